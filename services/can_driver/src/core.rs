@@ -1,0 +1,307 @@
+//! The driver's pure per-tick core: replies in, sensor frame and motor frames out.
+//!
+//! No I/O and no allocation after [`DriverCore::new`]: the shell drains the four buses,
+//! calls [`DriverCore::step`], publishes the `SensorOut` and sends the returned frames.
+
+use crate::config::{ConfigValidateError, DriverConfig};
+use crate::protocol::{
+    CanFrame, FrameDecodeError, MotorCommand, MotorFeedback, MotorProtocol, MotorRequest,
+};
+use crate::safety::{
+    JointMode, JointTargets, SafetyInput, SafetyMemory, SafetyRequest, apply_safety,
+};
+use crate::{MOTORS_PER_LEG, NUM_JOINTS, NUM_LEGS};
+
+/// One frame per motor, `[bus = leg][motor slot = abad, hip, knee]`.
+pub type BusFrames = [[CanFrame; MOTORS_PER_LEG]; NUM_LEGS];
+
+/// Cumulative counters (published in heartbeats by the shell).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DriverCounters {
+    pub ticks: u64,
+    /// Replies decoded and matched to a joint, per bus.
+    pub frames_ok: [u64; NUM_LEGS],
+    /// Frames rejected per bus (decode errors and unknown motor ids).
+    pub frames_rejected: [u64; NUM_LEGS],
+    /// Of `frames_rejected`: well-formed replies from a motor id not configured on that bus.
+    pub frames_unknown_motor: [u64; NUM_LEGS],
+    /// The most recent decode error per bus (for logs once a second).
+    pub last_decode_error: [Option<FrameDecodeError>; NUM_LEGS],
+    /// Joint-ticks where the command was non-finite and treated as missing.
+    pub cmd_joints_rejected: u64,
+    /// Joint-ticks where the command needed clamping.
+    pub cmd_joints_clamped: u64,
+    /// Ticks in which at least one leg was unhealthy.
+    pub unhealthy_leg_ticks: u64,
+}
+
+/// What the driver knows about the joints after one tick (joint convention).
+///
+/// A stale joint keeps its last measured values; consumers must look at `joint_stale`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorOut {
+    pub q_rad: [f64; NUM_JOINTS],
+    pub dq_rad_s: [f64; NUM_JOINTS],
+    pub tau_nm: [f64; NUM_JOINTS],
+    pub temperature_c: [f64; NUM_JOINTS],
+    pub fault_bits: [u8; NUM_JOINTS],
+    pub mode: [u8; NUM_JOINTS],
+    /// Ticks since the last good reply (0 = this tick; `u32::MAX` = never).
+    pub ticks_since_reply: [u32; NUM_JOINTS],
+    pub joint_stale: [bool; NUM_JOINTS],
+    pub leg_healthy: [bool; NUM_LEGS],
+    /// What the safety layer commanded each joint this tick.
+    pub joint_mode: [JointMode; NUM_JOINTS],
+    pub counters: DriverCounters,
+}
+
+impl SensorOut {
+    fn initial() -> Self {
+        Self {
+            q_rad: [0.0; NUM_JOINTS],
+            dq_rad_s: [0.0; NUM_JOINTS],
+            tau_nm: [0.0; NUM_JOINTS],
+            temperature_c: [0.0; NUM_JOINTS],
+            fault_bits: [0; NUM_JOINTS],
+            mode: [0; NUM_JOINTS],
+            ticks_since_reply: [u32::MAX; NUM_JOINTS],
+            joint_stale: [true; NUM_JOINTS],
+            leg_healthy: [false; NUM_LEGS],
+            joint_mode: [JointMode::Damp; NUM_JOINTS],
+            counters: DriverCounters::default(),
+        }
+    }
+}
+
+/// Fixed-size list of frame batches (start-up / shutdown sequences), sent batch by batch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameSequence {
+    batches: [BusFrames; 3],
+    len: usize,
+}
+
+impl FrameSequence {
+    /// The batches in order; send each one to all buses before the next.
+    pub fn batches(&self) -> &[BusFrames] {
+        &self.batches[..self.len]
+    }
+}
+
+/// The driver core.
+pub struct DriverCore {
+    cfg: DriverConfig,
+    protocol: &'static dyn MotorProtocol,
+    memory: SafetyMemory,
+    sensor: SensorOut,
+    frames: BusFrames,
+    startup: FrameSequence,
+    shutdown: FrameSequence,
+}
+
+impl DriverCore {
+    pub fn new(cfg: DriverConfig) -> Result<Self, ConfigValidateError> {
+        cfg.validate()?;
+        let protocol = cfg.protocol.protocol();
+        let mut core = Self {
+            cfg,
+            protocol,
+            memory: SafetyMemory::default(),
+            sensor: SensorOut::initial(),
+            frames: [[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS],
+            startup: FrameSequence {
+                batches: [[[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS]; 3],
+                len: 0,
+            },
+            shutdown: FrameSequence {
+                batches: [[[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS]; 3],
+                len: 0,
+            },
+        };
+        let stop_clear = core.request_frames(MotorRequest::Stop { clear_faults: true });
+        let zero = core.request_frames(MotorRequest::SetZero);
+        let enable = core.request_frames(MotorRequest::Enable);
+        core.startup.batches[0] = stop_clear;
+        core.startup.len = 1;
+        if core.cfg.set_zero_on_startup {
+            core.startup.batches[1] = zero;
+            core.startup.len = 2;
+        }
+        core.startup.batches[core.startup.len] = enable;
+        core.startup.len += 1;
+
+        let damp = core.damping_batch();
+        core.shutdown.batches[0] = damp;
+        core.shutdown.batches[1] = core.request_frames(MotorRequest::Stop {
+            clear_faults: false,
+        });
+        core.shutdown.len = 2;
+        core.frames = damp;
+        Ok(core)
+    }
+
+    pub fn config(&self) -> &DriverConfig {
+        &self.cfg
+    }
+
+    pub fn protocol(&self) -> &'static dyn MotorProtocol {
+        self.protocol
+    }
+
+    /// Stop + clear faults, optionally set zero, then enable.
+    pub fn startup_frames(&self) -> &FrameSequence {
+        &self.startup
+    }
+
+    /// Damping motion frames, then stop. The shell may repeat the first batch for a while.
+    pub fn shutdown_frames(&self) -> &FrameSequence {
+        &self.shutdown
+    }
+
+    /// The latest sensor frame (same as the last `step` returned).
+    pub fn sensor(&self) -> &SensorOut {
+        &self.sensor
+    }
+
+    /// One tick. `replies[bus]` are the frames drained from that bus since the last tick;
+    /// `cmd` is the latest command and `cmd_age_ticks` how many ticks ago it arrived.
+    pub fn step(
+        &mut self,
+        replies: [&[CanFrame]; NUM_LEGS],
+        cmd: Option<&JointTargets>,
+        cmd_age_ticks: u32,
+        safety: SafetyRequest,
+    ) -> (&SensorOut, &BusFrames) {
+        let s = &mut self.sensor;
+        s.counters.ticks += 1;
+        for t in &mut s.ticks_since_reply {
+            *t = t.saturating_add(1);
+        }
+        for (bus, frames) in replies.iter().enumerate() {
+            for frame in *frames {
+                Self::ingest(&self.cfg, self.protocol, s, bus, frame);
+            }
+        }
+        let timeout = self.cfg.motor_timeout_ticks;
+        for leg in 0..NUM_LEGS {
+            let mut healthy = true;
+            for m in 0..MOTORS_PER_LEG {
+                let j = leg * MOTORS_PER_LEG + m;
+                s.joint_stale[j] = s.ticks_since_reply[j] >= timeout;
+                healthy &= !s.joint_stale[j] && s.fault_bits[j] == 0;
+            }
+            s.leg_healthy[leg] = healthy;
+        }
+        if s.leg_healthy.iter().any(|h| !h) {
+            s.counters.unhealthy_leg_ticks += 1;
+        }
+
+        let input = SafetyInput {
+            targets: cmd,
+            cmd_age_ticks,
+            request: safety,
+            leg_healthy: s.leg_healthy,
+        };
+        let (out, memory) = apply_safety(&self.cfg.safety, &self.memory, &input);
+        self.memory = memory;
+        s.joint_mode = out.modes;
+        s.counters.cmd_joints_rejected += u64::from(out.rejected_joints);
+        s.counters.cmd_joints_clamped += u64::from(out.clamped_joints);
+
+        for leg in 0..NUM_LEGS {
+            for m in 0..MOTORS_PER_LEG {
+                let j = leg * MOTORS_PER_LEG + m;
+                let motor = self.joint_to_motor(leg, m, &out.commands[j]);
+                self.frames[leg][m] = self.protocol.encode_request(
+                    self.cfg.host_id,
+                    self.cfg.joints.motor_ids[leg][m],
+                    &MotorRequest::Motion(motor),
+                );
+            }
+        }
+        (&self.sensor, &self.frames)
+    }
+
+    fn ingest(
+        cfg: &DriverConfig,
+        protocol: &dyn MotorProtocol,
+        s: &mut SensorOut,
+        bus: usize,
+        frame: &CanFrame,
+    ) {
+        let (motor_id, fb) = match protocol.decode_feedback(frame) {
+            Ok(v) => v,
+            Err(e) => {
+                s.counters.frames_rejected[bus] += 1;
+                s.counters.last_decode_error[bus] = Some(e);
+                return;
+            }
+        };
+        let Some(m) = cfg.joints.motor_ids[bus].iter().position(|&id| id == motor_id) else {
+            s.counters.frames_rejected[bus] += 1;
+            s.counters.frames_unknown_motor[bus] += 1;
+            s.counters.last_decode_error[bus] =
+                Some(FrameDecodeError::BadMotorId(u32::from(motor_id)));
+            return;
+        };
+        let j = bus * MOTORS_PER_LEG + m;
+        let fbj = motor_to_joint(cfg, bus, m, &fb);
+        s.q_rad[j] = fbj.q_rad;
+        s.dq_rad_s[j] = fbj.dq_rad_s;
+        s.tau_nm[j] = fbj.tau_nm;
+        s.temperature_c[j] = fbj.temperature_c;
+        s.fault_bits[j] = fbj.fault_bits;
+        s.mode[j] = fbj.mode;
+        s.ticks_since_reply[j] = 0;
+        s.counters.frames_ok[bus] += 1;
+    }
+
+    fn joint_to_motor(&self, leg: usize, m: usize, c: &MotorCommand) -> MotorCommand {
+        let d = f64::from(self.cfg.joints.direction[leg][m]);
+        let off = self.cfg.joints.zero_offset_rad[leg][m];
+        MotorCommand {
+            q_rad: d * (c.q_rad - off),
+            dq_rad_s: d * c.dq_rad_s,
+            kp_nm_rad: c.kp_nm_rad,
+            kd_nm_s_rad: c.kd_nm_s_rad,
+            tau_ff_nm: d * c.tau_ff_nm,
+        }
+    }
+
+    fn request_frames(&self, req: MotorRequest) -> BusFrames {
+        std::array::from_fn(|leg| {
+            std::array::from_fn(|m| {
+                self.protocol.encode_request(
+                    self.cfg.host_id,
+                    self.cfg.joints.motor_ids[leg][m],
+                    &req,
+                )
+            })
+        })
+    }
+
+    /// Damping motion frames for every motor (motor convention).
+    fn damping_batch(&self) -> BusFrames {
+        std::array::from_fn(|leg| {
+            std::array::from_fn(|m| {
+                let j = leg * MOTORS_PER_LEG + m;
+                let c = self.joint_to_motor(leg, m, &self.cfg.safety.damping_command(j));
+                self.protocol.encode_request(
+                    self.cfg.host_id,
+                    self.cfg.joints.motor_ids[leg][m],
+                    &MotorRequest::Motion(c),
+                )
+            })
+        })
+    }
+}
+
+/// Motor convention -> joint convention (`q_joint = direction * q_motor + offset`).
+fn motor_to_joint(cfg: &DriverConfig, leg: usize, m: usize, fb: &MotorFeedback) -> MotorFeedback {
+    let d = f64::from(cfg.joints.direction[leg][m]);
+    MotorFeedback {
+        q_rad: d * fb.q_rad + cfg.joints.zero_offset_rad[leg][m],
+        dq_rad_s: d * fb.dq_rad_s,
+        tau_nm: d * fb.tau_nm,
+        ..*fb
+    }
+}

@@ -1,0 +1,1 @@
+//! estimator core (see docs/ARCHITECTURE.md).

@@ -1,0 +1,514 @@
+//! Force control: gait clock and transitions, early-touchdown hold, footholds and swing
+//! trajectories, stance forces (newest MPC solution or the static fallback), leg control and the
+//! MPC request. Frames: `_world` = world, `_body` = trunk axes, `_hip` = trunk axes at the hip.
+
+use nalgebra::{Matrix3, Vector3};
+use robot::{
+    FORCE_MAP_MIN_ABS_DET_M3, Leg, NUM_LEGS, inverse_kinematics, joint_torque_from_foot_force,
+};
+
+use crate::foothold::{FootholdInput, compute_foothold};
+use crate::forces::{ForceLimits, WrenchWorld, distribute_forces};
+use crate::gait::{GaitId, GaitTable, LegPhase};
+use crate::io::{
+    JointTarget, MAX_HORIZON, MPC_SOLUTION_STEPS, MPC_STATE_DIM, MpcSolutionInput, MpcSolveStatus,
+    OperatorMode, PlannerCounters, PlannerInput, PlannerOutput,
+};
+use crate::kinematics::{BodyKinematics, Command, LegKinematics, wrap_angle, yaw_rotation};
+use crate::params::PlannerParams;
+use crate::swing::SwingTrajectory;
+
+/// Slack on the solver's own bounds (0 <= f_z <= f_max) before a solution is called absurd:
+/// interior-point answers sit a hair outside their constraints.
+const MPC_FORCE_BOUND_SLACK_N: f64 = 1.0;
+
+/// Fixed data the controller reads (built once in `GaitPlanner::new`).
+pub(crate) struct Ctx<'a> {
+    pub params: &'a PlannerParams,
+    pub robot: &'a robot::RobotParams,
+    pub hips_body_m: &'a [Vector3<f64>; NUM_LEGS],
+    pub nominal_foot_body_m: &'a [Vector3<f64>; NUM_LEGS],
+    /// Lumped CoM in the body frame.
+    pub com_body_m: Vector3<f64>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct LegRuntime {
+    was_stance: bool,
+    liftoff_world_m: Vector3<f64>,
+    latched: bool,
+    latch_world_m: Vector3<f64>,
+    foothold_world_m: Vector3<f64>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct StoredSolution {
+    request_tick: u64,
+    num_steps: usize,
+    forces_world_n: [[Vector3<f64>; NUM_LEGS]; MPC_SOLUTION_STEPS],
+}
+
+/// State of one force-control session (from the hand-over after stand-up to passive).
+#[derive(Debug, Clone)]
+pub(crate) struct ForceController {
+    start_tick: u64,
+    gait: GaitId,
+    gait_start_tick: u64,
+    legs: [LegRuntime; NUM_LEGS],
+    desired_yaw_rad: f64,
+    solution: Option<StoredSolution>,
+    last_seen_solution: Option<(u64, MpcSolveStatus)>,
+}
+
+fn table(params: &PlannerParams, gait: GaitId) -> &GaitTable {
+    match gait {
+        GaitId::Stand => &params.gaits.stand,
+        GaitId::Trot => &params.gaits.trot,
+        GaitId::SlowTrot => &params.gaits.slow_trot,
+    }
+}
+
+fn diag(v: &[f64; 3]) -> Matrix3<f64> {
+    Matrix3::from_diagonal(&Vector3::from(*v))
+}
+
+fn scaled(v: &[f64; 3], s: f64) -> [f64; 3] {
+    v.map(|x| x * s)
+}
+
+/// J^-1 v, or zero near a singularity (a joint velocity target is only a feed-forward).
+fn joint_velocity_for(j: &Matrix3<f64>, v_m_s: &Vector3<f64>) -> Vector3<f64> {
+    if j.determinant().abs() < FORCE_MAP_MIN_ABS_DET_M3 {
+        return Vector3::zeros();
+    }
+    j.try_inverse().map_or_else(Vector3::zeros, |inv| inv * v_m_s)
+}
+
+/// One leg's joint targets before torque clamping.
+struct LegTargets {
+    q_des_rad: Vector3<f64>,
+    dq_des_rad_s: Vector3<f64>,
+    kp_nm_rad: [f64; 3],
+    kd_nm_s_rad: [f64; 3],
+    tau_nm: Vector3<f64>,
+}
+
+impl LegTargets {
+    fn write(&self, leg: Leg, joints: &mut [JointTarget]) {
+        for k in 0..3 {
+            joints[3 * leg.index() + k] = JointTarget {
+                q_des_rad: self.q_des_rad[k],
+                dq_des_rad_s: self.dq_des_rad_s[k],
+                kp_nm_rad: self.kp_nm_rad[k],
+                kd_nm_s_rad: self.kd_nm_s_rad[k],
+                tau_ff_nm: self.tau_nm[k],
+            };
+        }
+    }
+}
+
+/// Gains of a Cartesian foot-position servo.
+struct ServoGains {
+    kp_cartesian_n_m: [f64; 3],
+    kd_cartesian_n_s_m: [f64; 3],
+    joint_kp_nm_rad: [f64; 3],
+    joint_kd_nm_s_rad: [f64; 3],
+}
+
+impl ForceController {
+    /// Start a session at `tick` in the stand gait; all feet assumed on the ground.
+    pub fn start(tick: u64, body: &BodyKinematics, legs: &[LegKinematics; NUM_LEGS]) -> Self {
+        let rt = |leg: Leg| {
+            let p = body.to_world(&legs[leg.index()].p_body_m);
+            LegRuntime {
+                was_stance: true,
+                liftoff_world_m: p,
+                latched: false,
+                latch_world_m: p,
+                foothold_world_m: p,
+            }
+        };
+        Self {
+            start_tick: tick,
+            gait: GaitId::Stand,
+            gait_start_tick: tick,
+            legs: Leg::ALL.map(rt),
+            desired_yaw_rad: body.rpy_rad.z,
+            solution: None,
+            last_seen_solution: None,
+        }
+    }
+
+    /// Gait requested by the command (walk only once `allow_walk`).
+    fn desired_gait(cmd: &Command, allow_walk: bool) -> GaitId {
+        match cmd.mode {
+            OperatorMode::Walk if allow_walk => cmd.walk_gait,
+            _ => GaitId::Stand,
+        }
+    }
+
+    /// Runs one tick; writes joint targets (unclamped, unblended), gait state and, on segment
+    /// boundaries, the MPC request into `out`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        ctx: &Ctx<'_>,
+        input: &PlannerInput,
+        cmd: &Command,
+        body: &BodyKinematics,
+        legs: &[LegKinematics; NUM_LEGS],
+        allow_walk: bool,
+        out: &mut PlannerOutput,
+    ) {
+        let p = ctx.params;
+        let tick = input.tick;
+        let seg_ticks = p.timing.mpc_period_ticks;
+        let counters = &mut out.counters;
+
+        // Gait switch, only on a segment boundary that is safe for the running gait.
+        let desired = Self::desired_gait(cmd, allow_walk);
+        let ticks_in_gait = tick.saturating_sub(self.gait_start_tick);
+        if desired != self.gait && ticks_in_gait % u64::from(seg_ticks) == 0 {
+            let t = table(p, self.gait);
+            let seg = ((ticks_in_gait % t.cycle_ticks(seg_ticks)) / u64::from(seg_ticks)) as u32;
+            if t.is_safe_boundary(seg) {
+                self.gait = desired;
+                self.gait_start_tick = tick;
+                counters.gait_transitions += 1;
+            }
+        }
+        let gait_table = table(p, self.gait);
+        let in_cycle = tick.saturating_sub(self.gait_start_tick) % gait_table.cycle_ticks(seg_ticks);
+        let phases: [LegPhase; NUM_LEGS] =
+            std::array::from_fn(|l| gait_table.leg_phase(l, in_cycle, seg_ticks, p.timing.tick_s));
+
+        // Desired yaw: integrated command, kept within reach of the measured yaw.
+        let yaw = body.rpy_rad.z;
+        let yaw_err = wrap_angle(self.desired_yaw_rad + cmd.yaw_rate_rad_s * p.timing.tick_s - yaw)
+            .clamp(-p.fallback.max_yaw_error_rad, p.fallback.max_yaw_error_rad);
+        self.desired_yaw_rad = wrap_angle(yaw + yaw_err);
+
+        // Support plane and attitude reference; flat under the body when terrain is missing.
+        let terrain = &input.terrain;
+        let terrain_ok = terrain.valid
+            && terrain.plane_abc.iter().all(|v| v.is_finite())
+            && terrain.desired_roll_rad.is_finite()
+            && terrain.desired_pitch_rad.is_finite();
+        let (plane_abc, roll_des, pitch_des) = if terrain_ok {
+            (terrain.plane_abc, terrain.desired_roll_rad, terrain.desired_pitch_rad)
+        } else {
+            counters.terrain_invalid_ticks += 1;
+            ([body.p_world_m.z - body.relative_height_m, 0.0, 0.0], 0.0, 0.0)
+        };
+
+        // Swing bookkeeping: lift-off points, early-touchdown latch, footholds.
+        let v_cmd_world = yaw_rotation(yaw) * cmd.v_yaw_frame_m_s;
+        let gate = p.swing.contact_gate_phase[gait_table.family.index()];
+        let contact = &input.contact;
+        let contact_ok = contact.valid && contact.legs.iter().all(|c| c.probability.is_finite());
+        let mut support = [false; NUM_LEGS];
+        let mut feet_world = [Vector3::zeros(); NUM_LEGS];
+        for leg in Leg::ALL {
+            let i = leg.index();
+            let ph = phases[i];
+            let p_world = body.to_world(&legs[i].p_body_m);
+            feet_world[i] = p_world;
+            let rt = &mut self.legs[i];
+            if ph.stance {
+                rt.latched = false;
+                rt.foothold_world_m = p_world;
+            } else {
+                if rt.was_stance {
+                    rt.liftoff_world_m = p_world;
+                    rt.latched = false;
+                }
+                if !rt.latched && contact_ok && contact.legs[i].early_touchdown && ph.phase >= gate {
+                    rt.latched = true;
+                    rt.latch_world_m = p_world;
+                    counters.early_touchdowns += 1;
+                }
+                if !rt.latched {
+                    let fh = compute_foothold(
+                        &p.foothold,
+                        &FootholdInput {
+                            body_position_world_m: body.p_world_m,
+                            body_velocity_world_m_s: body.v_world_m_s,
+                            yaw_rad: yaw,
+                            v_cmd_world_m_s: v_cmd_world,
+                            yaw_rate_cmd_rad_s: cmd.yaw_rate_rad_s,
+                            nominal_foot_body_m: ctx.nominal_foot_body_m[i],
+                            swing_remaining_s: ph.remaining_s,
+                            stance_s: ph.stance_s,
+                            plane_abc,
+                        },
+                    );
+                    rt.foothold_world_m = fh.foothold_world_m;
+                }
+            }
+            rt.was_stance = ph.stance;
+            support[i] = ph.stance || rt.latched;
+        }
+
+        // Stance forces: newest fresh MPC solution, else the static distribution.
+        self.ingest_solution(ctx, &input.mpc, tick, counters);
+        let rot = body.rot_body_to_world;
+        let com_offset_world = rot * ctx.com_body_m;
+        let com_world = body.p_world_m + com_offset_world;
+        let foot_rel_com: [Vector3<f64>; NUM_LEGS] = std::array::from_fn(|i| feet_world[i] - com_world);
+        let forces_world = match self.fresh_forces(ctx, tick) {
+            Some(mut f) => {
+                for i in 0..NUM_LEGS {
+                    if !support[i] {
+                        f[i] = Vector3::zeros();
+                    }
+                }
+                f
+            }
+            None => {
+                counters.mpc_fallback_ticks += 1;
+                let fb = &p.fallback;
+                let v = body.v_world_m_s;
+                let height_err_m = cmd.body_height_m - body.relative_height_m;
+                let att_err = Vector3::new(
+                    roll_des - body.rpy_rad.x,
+                    pitch_des - body.rpy_rad.y,
+                    wrap_angle(self.desired_yaw_rad - yaw),
+                );
+                let correction = WrenchWorld {
+                    force_n: Vector3::new(
+                        fb.velocity_kd_n_s_m * (v_cmd_world.x - v.x),
+                        fb.velocity_kd_n_s_m * (v_cmd_world.y - v.y),
+                        fb.height_kp_n_m * height_err_m - fb.height_kd_n_s_m * v.z,
+                    ),
+                    torque_nm: diag(&fb.attitude_kp_nm_rad) * att_err
+                        - diag(&fb.attitude_kd_nm_s_rad) * body.omega_world_rad_s,
+                };
+                distribute_forces(
+                    ctx.robot.mpc.mass_kg,
+                    p.mpc.gravity_m_s2,
+                    &support,
+                    &foot_rel_com,
+                    &correction,
+                    fb.wrench_damping,
+                    &ForceLimits { mu: p.mpc.friction_coefficient, max_normal_force_n: p.mpc.max_normal_force_n },
+                )
+            }
+        };
+
+        // Leg control.
+        let rot_t = rot.transpose();
+        let v_cmd_body = rot_t * v_cmd_world;
+        let omega_cmd_body = rot_t * Vector3::new(0.0, 0.0, cmd.yaw_rate_rad_s);
+        for leg in Leg::ALL {
+            let i = leg.index();
+            let lk = &legs[i];
+            let ph = phases[i];
+            let rt = self.legs[i];
+            let f_body = rot_t * forces_world[i];
+            let tau_force = joint_torque_from_foot_force(&lk.jacobian, &f_body);
+            let targets = if ph.stance {
+                let v_des_rel = -(v_cmd_body + omega_cmd_body.cross(&lk.p_body_m));
+                let f_damp = diag(&p.stance.kd_cartesian_n_s_m) * (v_des_rel - lk.v_rel_body_m_s);
+                LegTargets {
+                    q_des_rad: lk.q_rad,
+                    dq_des_rad_s: joint_velocity_for(&lk.jacobian, &v_des_rel),
+                    kp_nm_rad: [0.0; 3],
+                    kd_nm_s_rad: p.stance.joint_kd_nm_s_rad,
+                    tau_nm: tau_force + lk.jacobian.transpose() * f_damp,
+                }
+            } else if rt.latched {
+                let s = p.swing.early_touchdown_gain_scale;
+                let gains = ServoGains {
+                    kp_cartesian_n_m: scaled(&p.swing.kp_cartesian_n_m, s),
+                    kd_cartesian_n_s_m: scaled(&p.swing.kd_cartesian_n_s_m, s),
+                    joint_kp_nm_rad: scaled(&p.swing.joint_kp_nm_rad, s),
+                    joint_kd_nm_s_rad: scaled(&p.swing.joint_kd_nm_s_rad, s),
+                };
+                servo_foot(ctx, leg, lk, body, &rt.latch_world_m, &Vector3::zeros(), &gains, tau_force, counters)
+            } else {
+                let traj = SwingTrajectory {
+                    start_world_m: rt.liftoff_world_m,
+                    landing_world_m: rt.foothold_world_m,
+                    height_m: cmd.step_height_m,
+                    depth_m: p.swing.depth_m,
+                    descent_fraction: p.swing.descent_fraction,
+                    duration_s: ph.swing_s,
+                };
+                let sample = traj.sample(ph.phase);
+                let gains = ServoGains {
+                    kp_cartesian_n_m: p.swing.kp_cartesian_n_m,
+                    kd_cartesian_n_s_m: p.swing.kd_cartesian_n_s_m,
+                    joint_kp_nm_rad: p.swing.joint_kp_nm_rad,
+                    joint_kd_nm_s_rad: p.swing.joint_kd_nm_s_rad,
+                };
+                servo_foot(
+                    ctx,
+                    leg,
+                    lk,
+                    body,
+                    &sample.p_world_m,
+                    &sample.v_world_m_s,
+                    &gains,
+                    Vector3::zeros(),
+                    counters,
+                )
+            };
+            targets.write(leg, &mut out.command.joints);
+        }
+
+        // Gait state.
+        let g = &mut out.gait;
+        g.active = true;
+        g.gait = self.gait;
+        g.family = gait_table.family;
+        g.contact_gate_phase = gate;
+        g.desired_yaw_rad = self.desired_yaw_rad;
+        for i in 0..NUM_LEGS {
+            let ph = phases[i];
+            g.legs[i].scheduled_stance = ph.stance;
+            g.legs[i].phase = ph.phase;
+            g.legs[i].swing_phase = if ph.stance { 0.0 } else { ph.phase };
+            g.legs[i].touchdown_latched = self.legs[i].latched;
+            g.legs[i].foothold_world_m = self.legs[i].foothold_world_m.into();
+        }
+
+        // MPC request on every segment boundary.
+        if in_cycle % u64::from(seg_ticks) == 0 {
+            let seg_now = (in_cycle / u64::from(seg_ticks)) as u32;
+            let next_table = table(p, desired);
+            let switch_at = if desired != self.gait {
+                (1..p.timing.mpc_horizon as u32).find(|j| gait_table.is_safe_boundary(seg_now + j))
+            } else {
+                None
+            };
+            let req = &mut out.mpc_request;
+            req.tick = tick;
+            req.horizon = p.timing.mpc_horizon;
+            req.dt_s = p.segment_s();
+            req.mu = p.mpc.friction_coefficient;
+            let v_com = body.v_world_m_s + body.omega_world_rad_s.cross(&com_offset_world);
+            req.x0 = [
+                body.rpy_rad.x,
+                body.rpy_rad.y,
+                yaw,
+                com_world.x,
+                com_world.y,
+                com_world.z,
+                body.omega_world_rad_s.x,
+                body.omega_world_rad_s.y,
+                body.omega_world_rad_s.z,
+                v_com.x,
+                v_com.y,
+                v_com.z,
+            ];
+            let dt = req.dt_s;
+            let z0 = com_world.z + (cmd.body_height_m - body.relative_height_m);
+            let mut xy = com_world;
+            for k in 0..MAX_HORIZON {
+                if k >= req.horizon {
+                    req.x_ref[k] = [0.0; MPC_STATE_DIM];
+                    req.contact_schedule[k] = [0; NUM_LEGS];
+                    continue;
+                }
+                let kf = k as f64;
+                xy += yaw_rotation(yaw + cmd.yaw_rate_rad_s * (kf + 0.5) * dt) * cmd.v_yaw_frame_m_s * dt;
+                let yaw_k = yaw + cmd.yaw_rate_rad_s * (kf + 1.0) * dt;
+                let v_k = yaw_rotation(yaw_k) * cmd.v_yaw_frame_m_s;
+                let z_k = z0 + plane_abc[1] * (xy.x - com_world.x) + plane_abc[2] * (xy.y - com_world.y);
+                req.x_ref[k] =
+                    [roll_des, pitch_des, yaw_k, xy.x, xy.y, z_k, 0.0, 0.0, cmd.yaw_rate_rad_s, v_k.x, v_k.y, 0.0];
+                for i in 0..NUM_LEGS {
+                    let stance = match switch_at {
+                        Some(j) if k as u32 >= j => next_table.stance_in_segment(i, k as u32 - j),
+                        _ => gait_table.stance_in_segment(i, seg_now + k as u32),
+                    };
+                    req.contact_schedule[k][i] = u8::from(stance || (k == 0 && self.legs[i].latched));
+                }
+            }
+            req.foot_rel_com_world_m = foot_rel_com.map(|r| r.into());
+            out.mpc_request_due = true;
+            counters.mpc_requests += 1;
+        }
+    }
+
+    /// Accept a new solution if it is sane and answers a request of this session.
+    fn ingest_solution(&mut self, ctx: &Ctx<'_>, s: &MpcSolutionInput, tick: u64, counters: &mut PlannerCounters) {
+        if !s.valid {
+            return;
+        }
+        let key = (s.request_tick, s.status);
+        if self.last_seen_solution == Some(key) {
+            return;
+        }
+        self.last_seen_solution = Some(key);
+        let seg_ticks = u64::from(ctx.params.timing.mpc_period_ticks);
+        let f_max = ctx.params.mpc.max_normal_force_n + MPC_FORCE_BOUND_SLACK_N;
+        let ok = s.status == MpcSolveStatus::Ok
+            && (1..=MPC_SOLUTION_STEPS).contains(&s.num_steps)
+            && s.request_tick >= self.start_tick
+            && s.request_tick <= tick
+            && (s.request_tick - self.start_tick) % seg_ticks == 0
+            && self.solution.is_none_or(|old| s.request_tick >= old.request_tick)
+            && s.forces_world_n[..s.num_steps].iter().flatten().all(|f| {
+                f.iter().all(|v| v.is_finite()) && f[2] >= -MPC_FORCE_BOUND_SLACK_N && f[2] <= f_max
+            });
+        if !ok {
+            counters.mpc_solutions_rejected += 1;
+            return;
+        }
+        counters.mpc_solutions_accepted += 1;
+        self.solution = Some(StoredSolution {
+            request_tick: s.request_tick,
+            num_steps: s.num_steps,
+            forces_world_n: s.forces_world_n.map(|step| step.map(Vector3::from)),
+        });
+    }
+
+    /// Forces of the stored solution for the step `tick` falls in, `None` when stale/missing.
+    fn fresh_forces(&self, ctx: &Ctx<'_>, tick: u64) -> Option<[Vector3<f64>; NUM_LEGS]> {
+        let s = self.solution.as_ref()?;
+        let age = tick.checked_sub(s.request_tick)?;
+        if age > u64::from(ctx.params.timing.mpc_stale_after_ticks) {
+            return None;
+        }
+        let step = ((age / u64::from(ctx.params.timing.mpc_period_ticks)) as usize).min(s.num_steps - 1);
+        Some(s.forces_world_n[step])
+    }
+}
+
+/// Cartesian PD of the foot toward a world-frame target (J^T of the force) plus a joint PD to
+/// the IK of the same target; `tau_extra_nm` is added (e.g. a support force).
+#[allow(clippy::too_many_arguments)]
+fn servo_foot(
+    ctx: &Ctx<'_>,
+    leg: Leg,
+    lk: &LegKinematics,
+    body: &BodyKinematics,
+    p_des_world_m: &Vector3<f64>,
+    v_des_world_m_s: &Vector3<f64>,
+    gains: &ServoGains,
+    tau_extra_nm: Vector3<f64>,
+    counters: &mut PlannerCounters,
+) -> LegTargets {
+    let rot_t = body.rot_body_to_world.transpose();
+    let p_des_body = rot_t * (p_des_world_m - body.p_world_m);
+    let v_des_rel = rot_t * (v_des_world_m_s - body.v_world_m_s) - body.omega_body_rad_s.cross(&p_des_body);
+    let p_des_hip = p_des_body - ctx.hips_body_m[leg.index()];
+    let force = diag(&gains.kp_cartesian_n_m) * (p_des_hip - lk.p_hip_m)
+        + diag(&gains.kd_cartesian_n_s_m) * (v_des_rel - lk.v_rel_body_m_s);
+    let tau = lk.jacobian.transpose() * force + tau_extra_nm;
+    let (q_des, kp) = match inverse_kinematics(&ctx.robot.geometry, leg, &p_des_hip) {
+        Ok(q) => (q, gains.joint_kp_nm_rad),
+        Err(_) => {
+            counters.ik_failures += 1;
+            (lk.q_rad, [0.0; 3])
+        }
+    };
+    LegTargets {
+        q_des_rad: q_des,
+        dq_des_rad_s: joint_velocity_for(&lk.jacobian, &v_des_rel),
+        kp_nm_rad: kp,
+        kd_nm_s_rad: gains.joint_kd_nm_s_rad,
+        tau_nm: tau,
+    }
+}

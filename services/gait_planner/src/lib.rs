@@ -1,0 +1,1 @@
+//! gait_planner core (see docs/ARCHITECTURE.md).

@@ -1,0 +1,1 @@
+//! mpc_solver core (see docs/ARCHITECTURE.md).

@@ -1,0 +1,315 @@
+//! MJCF generation: the CyberDog 2 model from `robot::RobotParams` plus the scenario's world.
+//!
+//! Kinematic chain per leg (derived so MuJoCo's foot equals SPEC.md 3's MIT formula):
+//! abad body at the hip offset, hinge about +x; thigh body offset `side * abad_link` along y,
+//! hinge about -y; shank body at -thigh along z, hinge about -y; foot centre at -shank along z.
+//! With R_x(q1) R_y(-q2) [(0, s l1, 0) + (0,0,-l2) + R_y(-q3)(0,0,-l3)] this gives exactly
+//! p_x = l3 s23 + l2 s2, p_y = l1 s c1 + s1 (l3 c23 + l2 c2), p_z = l1 s s1 - c1 (l3 c23 + l2 c2).
+
+use std::fmt::Write;
+
+use rand::Rng;
+use robot::{Leg, RigidBodyParams, RobotParams};
+
+use crate::config::{Scenario, Terrain};
+
+/// Names of generated objects, shared with the core for id lookups.
+pub const TRUNK_BODY: &str = "trunk";
+pub const IMU_SITE: &str = "imu";
+pub const LEG_NAMES: [&str; 4] = ["FR", "FL", "RR", "RL"];
+pub const JOINT_SUFFIX: [&str; 3] = ["abad", "hip", "knee"];
+
+/// Sensor order in `sensordata`: framequat (4), gyro (3), accelerometer (3).
+pub const SENSOR_QUAT_ADR: usize = 0;
+pub const SENSOR_GYRO_ADR: usize = 4;
+pub const SENSOR_ACCEL_ADR: usize = 7;
+pub const SENSOR_DATA_LEN: usize = 10;
+
+/// Collision shape sizes not given by the public parameters (approximations of the shells).
+const TRUNK_HALF_SIZE_M: [f64; 3] = [0.20, 0.055, 0.045];
+const THIGH_CAPSULE_RADIUS_M: f64 = 0.018;
+const SHANK_CAPSULE_RADIUS_M: f64 = 0.012;
+/// Terrain boxes are this thick below their top surface (so feet can never tunnel through).
+const STEP_FLOOR_Z_M: f64 = 0.0;
+
+pub fn foot_geom_name(leg: usize) -> String {
+    format!("{}_foot", LEG_NAMES[leg])
+}
+
+pub fn foot_site_name(leg: usize) -> String {
+    format!("{}_foot_site", LEG_NAMES[leg])
+}
+
+pub fn joint_name(leg: usize, j: usize) -> String {
+    format!("{}_{}", LEG_NAMES[leg], JOINT_SUFFIX[j])
+}
+
+/// Exact text for an f64 (Rust's shortest round-trip form; MuJoCo parses it back bit-exactly).
+fn v3(v: [f64; 3]) -> String {
+    format!("{} {} {}", v[0], v[1], v[2])
+}
+
+/// `<inertial>` from a rigid body; the params store inertia as xx xy xz yy yz zz, MuJoCo's
+/// fullinertia wants xx yy zz xy xz yz.
+fn inertial(b: &RigidBodyParams) -> String {
+    let i = b.inertia_kg_m2;
+    format!(
+        r#"<inertial pos="{}" mass="{}" fullinertia="{} {} {} {} {} {}"/>"#,
+        v3(b.com_m),
+        b.mass_kg,
+        i[0],
+        i[3],
+        i[5],
+        i[1],
+        i[2],
+        i[4]
+    )
+}
+
+/// A rotor as a welded point body: its own mass and inertia (the reflected spin inertia is the
+/// joint armature). `spin_axis` 0 = x, 1 = y.
+fn rotor_body(name: &str, pos: [f64; 3], p: &RobotParams, spin_axis: usize) -> String {
+    let d = p.rotor.inertia_diag_kg_m2;
+    let diag = if spin_axis == 0 {
+        [d[2], d[0], d[1]]
+    } else {
+        [d[0], d[2], d[1]]
+    };
+    format!(
+        r#"<body name="{name}" pos="{}"><inertial pos="0 0 0" mass="{}" diaginertia="{}"/></body>"#,
+        v3(pos),
+        p.rotor.mass_kg,
+        v3(diag)
+    )
+}
+
+/// Heights of each stair tread (top surface), with seeded jitter of the rises.
+fn stair_heights(rise_m: f64, steps: u32, jitter_m: f64, rng: &mut impl Rng) -> Vec<f64> {
+    let mut h = 0.0;
+    (0..steps)
+        .map(|_| {
+            let j = if jitter_m > 0.0 {
+                rng.random_range(-jitter_m..=jitter_m)
+            } else {
+                0.0
+            };
+            h += rise_m + j;
+            h
+        })
+        .collect()
+}
+
+fn terrain_box(out: &mut String, name: &str, x0: f64, x1: f64, top_z: f64, width: f64) {
+    let half = [0.5 * (x1 - x0), 0.5 * width, 0.5 * (top_z - STEP_FLOOR_Z_M)];
+    let centre = [0.5 * (x0 + x1), 0.0, STEP_FLOOR_Z_M + half[2]];
+    let _ = writeln!(
+        out,
+        r#"    <geom name="{name}" class="terrain" type="box" pos="{}" size="{}"/>"#,
+        v3(centre),
+        v3(half)
+    );
+}
+
+fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
+    let mut out = String::new();
+    out.push_str(
+        r#"    <geom name="floor" class="terrain" type="plane" size="0 0 0.05"/>
+"#,
+    );
+    match &scenario.terrain {
+        Terrain::Flat => {}
+        Terrain::Stairs {
+            start_x_m,
+            rise_m,
+            run_m,
+            steps,
+            width_m,
+            landing_m,
+            down,
+            rise_jitter_m,
+        } => {
+            let up = stair_heights(*rise_m, *steps, *rise_jitter_m, rng);
+            let mut x = *start_x_m;
+            for (i, h) in up.iter().enumerate() {
+                terrain_box(&mut out, &format!("stair_up_{i}"), x, x + run_m, *h, *width_m);
+                x += run_m;
+            }
+            let top = up.last().copied().unwrap_or(0.0);
+            terrain_box(&mut out, "landing", x, x + landing_m, top, *width_m);
+            x += landing_m;
+            if *down {
+                let dn = stair_heights(*rise_m, *steps, *rise_jitter_m, rng);
+                // Treads going down: the mirrored flight, lowest tread last.
+                let total = dn.last().copied().unwrap_or(0.0);
+                for i in 0..dn.len().saturating_sub(1) {
+                    let h = top - dn[i] * top / total.max(1e-9);
+                    terrain_box(&mut out, &format!("stair_down_{i}"), x, x + run_m, h, *width_m);
+                    x += run_m;
+                }
+            }
+        }
+        Terrain::Slope {
+            start_x_m,
+            angle_deg,
+            length_m,
+            width_m,
+        } => {
+            let th = angle_deg.to_radians();
+            let t = 0.1;
+            let c = [
+                start_x_m + 0.5 * length_m * th.cos() + 0.5 * t * th.sin(),
+                0.0,
+                0.5 * length_m * th.sin() - 0.5 * t * th.cos(),
+            ];
+            let _ = writeln!(
+                out,
+                r#"    <geom name="ramp" class="terrain" type="box" pos="{}" size="{}" euler="0 {} 0"/>"#,
+                v3(c),
+                v3([0.5 * length_m, 0.5 * width_m, 0.5 * t]),
+                -th
+            );
+            let x0 = start_x_m + length_m * th.cos();
+            terrain_box(&mut out, "plateau", x0, x0 + 3.0, length_m * th.sin(), *width_m);
+        }
+    }
+    out
+}
+
+fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
+    let i = leg.index();
+    let s = leg.side_sign();
+    let g = &p.geometry;
+    let a = &p.actuator;
+    let (abad_b, thigh_b, shank_b) = if s > 0.0 {
+        (p.abad, p.thigh, p.shank)
+    } else {
+        (
+            p.abad.mirrored_y(),
+            p.thigh.mirrored_y(),
+            p.shank.mirrored_y(),
+        )
+    };
+    let hip_range = if leg.is_front() {
+        p.limits.front_hip_rad
+    } else {
+        p.limits.rear_hip_rad
+    };
+    let hip_pos = [leg.front_sign() * g.hip_offset_x_m, s * g.hip_offset_y_m, 0.0];
+    let joint = |j: usize, axis: &str, range: [f64; 2]| {
+        format!(
+            r#"<joint name="{}" type="hinge" axis="{axis}" range="{} {}" armature="{armature}" damping="{}" frictionloss="{}"/>"#,
+            joint_name(i, j),
+            range[0],
+            range[1],
+            a.damping_nm_s_rad,
+            a.dry_friction_nm
+        )
+    };
+    let n = LEG_NAMES[i];
+    let foot_r = g.foot_radius_m;
+    // The shank capsule stops short of the foot sphere so only the sphere touches flat ground.
+    let shank_end = (g.shank_m - foot_r).max(0.0);
+    format!(
+        r#"      {rotor_abad}
+      <body name="{n}_abad" pos="{hip}">
+        {j0}
+        {in_abad}
+        {rotor_hip}
+        <body name="{n}_thigh" pos="0 {l1} 0">
+          {j1}
+          {in_thigh}
+          {rotor_knee}
+          <geom name="{n}_thigh_geom" class="robot" type="capsule" fromto="0 0 0 0 0 {neg_l2}" size="{tr}"/>
+          <body name="{n}_shank" pos="0 0 {neg_l2}">
+            {j2}
+            {in_shank}
+            <geom name="{n}_shank_geom" class="robot" type="capsule" fromto="0 0 0 0 0 {neg_se}" size="{sr}"/>
+            <geom name="{n}_foot" class="foot" type="sphere" pos="0 0 {neg_l3}" size="{foot_r}"/>
+            <site name="{n}_foot_site" pos="0 0 {neg_l3}"/>
+          </body>
+        </body>
+      </body>
+"#,
+        rotor_abad = rotor_body(&format!("{n}_abad_rotor"), hip_pos, p, 0),
+        hip = v3(hip_pos),
+        j0 = joint(0, "1 0 0", p.limits.abad_rad),
+        in_abad = inertial(&abad_b),
+        rotor_hip = rotor_body(&format!("{n}_hip_rotor"), [0.0, s * g.abad_link_m, 0.0], p, 1),
+        l1 = s * g.abad_link_m,
+        j1 = joint(1, "0 -1 0", hip_range),
+        in_thigh = inertial(&thigh_b),
+        rotor_knee = rotor_body(&format!("{n}_knee_rotor"), [0.0, 0.0, 0.0], p, 1),
+        neg_l2 = -g.thigh_m,
+        tr = THIGH_CAPSULE_RADIUS_M,
+        j2 = joint(2, "0 -1 0", p.limits.knee_rad),
+        in_shank = inertial(&shank_b),
+        neg_se = -shank_end,
+        sr = SHANK_CAPSULE_RADIUS_M,
+        neg_l3 = -g.shank_m,
+    )
+}
+
+/// Inputs of the model text besides the robot and the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MjcfOptions {
+    pub timestep_s: f64,
+    pub noslip_iterations: u32,
+    pub imu_position_body_m: [f64; 3],
+}
+
+/// The whole MJCF document. `rng` draws any randomised terrain geometry.
+pub fn build_mjcf(
+    p: &RobotParams,
+    scenario: &Scenario,
+    opts: &MjcfOptions,
+    rng: &mut impl Rng,
+) -> String {
+    let armature = p.rotor.reflected_inertia_kg_m2();
+    let legs: String = Leg::ALL.iter().map(|l| leg_xml(p, *l, armature)).collect();
+    let world = world_geoms(scenario, rng);
+    let mu = scenario.friction;
+    format!(
+        r#"<mujoco model="cyberdog2_{name}">
+  <compiler angle="radian" autolimits="true"/>
+  <!-- Contact: default soft friction lets PD-stood feet creep outward 1-1.5 cm in 5 s; noslip
+       iterations post-process the friction forces to remove that slip. implicitfast treats the
+       joint damping implicitly. -->
+  <option timestep="{dt}" integrator="implicitfast" noslip_iterations="{noslip}"/>
+  <default>
+    <default class="robot">
+      <geom contype="1" conaffinity="0" condim="3" friction="0.5 0.005 0.0001"/>
+    </default>
+    <default class="foot">
+      <geom contype="1" conaffinity="0" condim="3" friction="0.5 0.005 0.0001"/>
+    </default>
+    <!-- Terrain has priority so its friction (the scenario's) is the one used in every contact;
+         robot geoms never collide with each other (contype/conaffinity). -->
+    <default class="terrain">
+      <geom contype="0" conaffinity="1" condim="3" priority="1" friction="{mu} 0.005 0.0001"/>
+    </default>
+  </default>
+  <worldbody>
+{world}    <body name="{trunk}" pos="0 0 0.3">
+      <freejoint name="root"/>
+      {in_trunk}
+      <geom name="trunk_geom" class="robot" type="box" size="{trunk_half}"/>
+      <site name="{imu}" pos="{imu_pos}"/>
+{legs}    </body>
+  </worldbody>
+  <sensor>
+    <framequat name="imu_quat" objtype="site" objname="{imu}"/>
+    <gyro name="imu_gyro" site="{imu}"/>
+    <accelerometer name="imu_accel" site="{imu}"/>
+  </sensor>
+</mujoco>
+"#,
+        name = scenario.name,
+        dt = opts.timestep_s,
+        noslip = opts.noslip_iterations,
+        trunk = TRUNK_BODY,
+        in_trunk = inertial(&p.trunk),
+        trunk_half = v3(TRUNK_HALF_SIZE_M),
+        imu = IMU_SITE,
+        imu_pos = v3(opts.imu_position_body_m),
+    )
+}

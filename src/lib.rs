@@ -1,0 +1,1 @@
+//! Test helpers for the process-level tests in tests/.
