@@ -139,6 +139,26 @@ impl ForceController {
         }
     }
 
+    /// Placeholder before the first session (never stepped: `start` replaces it).
+    pub fn idle() -> Self {
+        let rt = LegRuntime {
+            was_stance: true,
+            liftoff_world_m: Vector3::zeros(),
+            latched: false,
+            latch_world_m: Vector3::zeros(),
+            foothold_world_m: Vector3::zeros(),
+        };
+        Self {
+            start_tick: 0,
+            gait: GaitId::Stand,
+            gait_start_tick: 0,
+            legs: [rt; NUM_LEGS],
+            desired_yaw_rad: 0.0,
+            solution: None,
+            last_seen_solution: None,
+        }
+    }
+
     /// Gait requested by the command (walk only once `allow_walk`).
     fn desired_gait(cmd: &Command, allow_walk: bool) -> GaitId {
         match cmd.mode {

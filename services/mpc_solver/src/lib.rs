@@ -1,1 +1,16 @@
-//! mpc_solver core (see docs/ARCHITECTURE.md).
+//! mpc_solver core: MIT/CyberDog-style convex MPC on a single rigid body, solved by clarabel.
+//! See README.md for the formulation and the clarabel settings.
+
+pub mod bench;
+pub mod model;
+pub mod params;
+pub mod problem;
+pub mod qp;
+pub mod reference;
+pub mod solver;
+
+pub use bench::{BenchConfig, BenchReport, SolverStats, run_benchmark};
+pub use params::{Formulation, MpcParams, MpcParamsLoadError, MpcParamsValidateError};
+pub use problem::{MAX_HORIZON, MpcInputError, MpcOutput, MpcProblemInput, MpcStatus};
+pub use reference::ReferenceSolver;
+pub use solver::{MpcSetupError, MpcSolver, SolverCounters};

@@ -1,1 +1,33 @@
-//! runtime
+//! The process shell shared by every stairdog service.
+//!
+//! A service is a pure core (in its own crate) plus a thin `main.rs` built from these pieces:
+//! - [`ServiceArgs`]: the command line every service binary accepts (`--prefix`, `--config`, ...).
+//! - [`Shell`]: opens the iceoryx2 node in the run's domain, cleans stale resources left by crashed
+//!   processes of the same domain, creates typed ports from `shm_types::topics`, installs the
+//!   SIGINT/SIGTERM handler (ctrlc; iceoryx2's own signal handling is disabled), and runs the
+//!   trigger loop ([`Shell::run`]): wait on the input's event (WaitSet, with a deadline), call the
+//!   service's step closure, publish, and publish a heartbeat at [`shm_types::topics::HEARTBEAT_HZ`].
+//! - [`LatestPublisher`] / [`LatestSubscriber`]: "latest value" topics with a notification event.
+//! - [`load_config`]: strict TOML config loading with errors that name the file and key.
+//! - [`clock`]: CLOCK_MONOTONIC timestamps and an absolute-time ticker for the robot's 500 Hz loop.
+//!
+//! Nothing here allocates per cycle except inside iceoryx2 itself (its WaitSet collects triggered
+//! file descriptors into a `Vec` per wait; noted in docs/ARCHITECTURE.md).
+
+pub mod clock;
+mod config;
+mod domain;
+mod ports;
+mod shell;
+mod stats;
+
+pub use config::{ConfigLoadError, Validated, load_config, parse_config};
+pub use domain::{
+    DomainError, cleanup_domain, domain_config, open_node, remove_domain_files, shm_files_of_prefix, validate_prefix,
+};
+pub use ports::{HasHeader, LatestPublisher, LatestSubscriber, PortError, Received, doorbell};
+pub use shell::{Flow, ServiceArgs, Shell, ShellError, Wake};
+pub use stats::LoopStats;
+
+/// The iceoryx2 service flavour used everywhere (inter-process).
+pub type Ipc = iceoryx2::service::ipc::Service;

@@ -29,7 +29,7 @@ pub const SENSOR_DATA_LEN: usize = 10;
 const TRUNK_HALF_SIZE_M: [f64; 3] = [0.20, 0.055, 0.045];
 const THIGH_CAPSULE_RADIUS_M: f64 = 0.018;
 const SHANK_CAPSULE_RADIUS_M: f64 = 0.012;
-/// Terrain boxes are this thick below their top surface (so feet can never tunnel through).
+/// Terrain boxes are solid from this height (the floor) up to their tread.
 const STEP_FLOOR_Z_M: f64 = 0.0;
 
 pub fn foot_geom_name(leg: usize) -> String {

@@ -1,0 +1,199 @@
+//! Solver behaviour: hand-sized QPs with known answers, input rejection, status mapping, cache.
+
+use mpc_solver::model::GRAVITY_M_S2;
+use mpc_solver::{
+    Formulation, MpcInputError, MpcOutput, MpcParams, MpcProblemInput, MpcSolver, MpcStatus,
+    ReferenceSolver,
+};
+
+const M: f64 = 8.3644;
+
+/// One step, one foot under the CoM, only v_x / v_z weighted.
+fn one_foot_problem(wx: f64, wz: f64, vx_ref: f64, f_max: f64) -> (MpcParams, MpcProblemInput) {
+    let mut p = MpcParams::cyberdog2_defaults();
+    p.weights = [0.0; 12];
+    p.weights[9] = wx;
+    p.weights[11] = wz;
+    p.f_max_n = f_max;
+    p.tol_gap_abs = 1e-9;
+    p.tol_feas = 1e-9;
+    let mut inp = MpcProblemInput::standing(1, 0.03, 0.4, [0.0; 12]);
+    inp.x_ref[0] = [0.0; 12];
+    inp.x_ref[0][9] = vx_ref;
+    inp.contact[0] = [1, 0, 0, 0];
+    inp.r_foot_world_m[0] = [0.0, 0.0, -0.25];
+    (p, inp)
+}
+
+fn all_solvers(p: &MpcParams, inp: &MpcProblemInput) -> Vec<(String, MpcStatus, MpcOutput)> {
+    let mut res = Vec::new();
+    for form in [Formulation::Sparse, Formulation::Condensed] {
+        let mut pp = p.clone();
+        pp.formulation = form;
+        let mut s = MpcSolver::new(pp).unwrap();
+        let mut out = MpcOutput::default();
+        let st = s.solve(inp, &mut out);
+        res.push((format!("{form:?}"), st, out));
+    }
+    let mut r = ReferenceSolver::new(p.clone()).unwrap();
+    let mut out = MpcOutput::default();
+    let st = r.solve(inp, &mut out);
+    res.push(("quadprog".into(), st, out));
+    res
+}
+
+#[test]
+fn unconstrained_vertical_force_has_closed_form() {
+    let (p, inp) = one_foot_problem(0.0, 1.0, 0.0, 150.0);
+    // min w (a fz - g dt)^2 + alpha fz^2, a = dt/m.
+    let (dt, a, al) = (0.03, 0.03 / M, p.alpha_force);
+    let fz = a * GRAVITY_M_S2 * dt / (a * a + al);
+    for (name, st, out) in all_solvers(&p, &inp) {
+        assert_eq!(st, MpcStatus::Solved, "{name}");
+        let f = out.forces_world_n[0][0];
+        assert!((f[2] - fz).abs() < 1e-3, "{name}: {} vs {fz}", f[2]);
+        assert!(f[0].abs() < 1e-4 && f[1].abs() < 1e-4, "{name}: {f:?}");
+        assert!((out.predicted_x[0][11] - (a * fz - GRAVITY_M_S2 * dt)).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn normal_force_bound_and_friction_are_active_when_expected() {
+    // f_max below the unconstrained optimum: fz = f_max.
+    let (p, inp) = one_foot_problem(0.0, 1.0, 0.0, 10.0);
+    for (name, st, out) in all_solvers(&p, &inp) {
+        assert_eq!(st, MpcStatus::Solved, "{name}");
+        assert!((out.forces_world_n[0][0][2] - 10.0).abs() < 1e-3, "{name}");
+    }
+    // A large forward speed demand saturates the pyramid: fx = mu fz, with
+    // fz = (wz a g dt + wx a mu v) / (wz a^2 + wx a^2 mu^2 + alpha (1 + mu^2)).
+    let (p, inp) = one_foot_problem(1.0, 1.0, 2.0, 150.0);
+    let (dt, a, al, mu) = (0.03, 0.03 / M, p.alpha_force, 0.4);
+    let fz = (a * GRAVITY_M_S2 * dt + a * mu * 2.0) / (a * a + a * a * mu * mu + al * (1.0 + mu * mu));
+    for (name, st, out) in all_solvers(&p, &inp) {
+        assert_eq!(st, MpcStatus::Solved, "{name}");
+        let f = out.forces_world_n[0][0];
+        assert!((f[2] - fz).abs() < 1e-3, "{name}: fz {} vs {fz}", f[2]);
+        assert!((f[0] - mu * fz).abs() < 1e-3, "{name}: fx {} vs {}", f[0], mu * fz);
+    }
+}
+
+#[test]
+fn steady_stand_carries_the_weight() {
+    let mut x0 = [0.0; 12];
+    x0[5] = 0.25;
+    let inp = MpcProblemInput::standing(10, 0.03, 0.4, x0);
+    let mut s = MpcSolver::new(MpcParams::cyberdog2_defaults()).unwrap();
+    let mut out = MpcOutput::default();
+    assert_eq!(s.solve(&inp, &mut out), MpcStatus::Solved);
+    let sum_fz: f64 = out.forces_world_n[0].iter().map(|f| f[2]).sum();
+    assert!((sum_fz / (M * GRAVITY_M_S2) - 1.0).abs() < 0.03, "sum fz {sum_fz}");
+    // Symmetric footprint, symmetric answer.
+    for f in &out.forces_world_n[0] {
+        assert!((f[2] - sum_fz / 4.0).abs() < 0.5, "{f:?}");
+    }
+    assert!((out.predicted_x[9][5] - 0.25).abs() < 2e-3);
+}
+
+#[test]
+fn bad_inputs_are_rejected_without_a_solve() {
+    let mut s = MpcSolver::new(MpcParams::cyberdog2_defaults()).unwrap();
+    let mut x0 = [0.0; 12];
+    x0[5] = 0.25;
+    let good = MpcProblemInput::standing(10, 0.03, 0.4, x0);
+    let cases: Vec<(Box<dyn Fn(&mut MpcProblemInput)>, MpcInputError)> = vec![
+        (Box::new(|i| i.horizon = 0), MpcInputError::HorizonOutOfRange { horizon: 0 }),
+        (Box::new(|i| i.horizon = 17), MpcInputError::HorizonOutOfRange { horizon: 17 }),
+        (Box::new(|i| i.dt_s = 0.0), MpcInputError::DtNotPositive),
+        (Box::new(|i| i.dt_s = -0.03), MpcInputError::DtNotPositive),
+        (Box::new(|i| i.mu = 0.0), MpcInputError::MuNotPositive),
+        (Box::new(|i| i.mu = f64::NAN), MpcInputError::NonFinite { field: "mu" }),
+        (Box::new(|i| i.x0[4] = f64::INFINITY), MpcInputError::NonFinite { field: "x0" }),
+        (Box::new(|i| i.x_ref[9][0] = f64::NAN), MpcInputError::NonFinite { field: "x_ref" }),
+        (
+            Box::new(|i| i.r_foot_world_m[2][1] = f64::NAN),
+            MpcInputError::NonFinite { field: "r_foot_world_m" },
+        ),
+        (Box::new(|i| i.contact[0] = [0; 4]), MpcInputError::NoStanceInFirstStep),
+        (
+            Box::new(|i| i.contact[3][2] = 2),
+            MpcInputError::BadContactFlag { step: 3, leg: 2, value: 2 },
+        ),
+    ];
+    for (mutate, want) in cases {
+        let mut inp = good.clone();
+        mutate(&mut inp);
+        let mut out = MpcOutput::default();
+        let st = s.solve(&inp, &mut out);
+        assert_eq!(st, MpcStatus::RejectedInput(want));
+        assert_eq!(st.code(), 16 + want.code());
+        assert_eq!(out.iterations, 0);
+    }
+    // Garbage beyond the horizon is ignored, and an all-swing later step is a valid flight phase.
+    let mut inp = good.clone();
+    inp.horizon = 5;
+    inp.x_ref[8][0] = f64::NAN;
+    inp.contact[9] = [7; 4];
+    inp.contact[3] = [0; 4];
+    let mut out = MpcOutput::default();
+    assert_eq!(s.solve(&inp, &mut out), MpcStatus::Solved);
+    assert_eq!(s.counters().cache_misses, 1);
+}
+
+#[test]
+fn iteration_cap_is_a_status_with_zeroed_forces() {
+    let mut p = MpcParams::cyberdog2_defaults();
+    p.max_iterations = 1;
+    let mut s = MpcSolver::new(p).unwrap();
+    let mut x0 = [0.0; 12];
+    x0[5] = 0.25;
+    let inp = MpcProblemInput::standing(10, 0.03, 0.4, x0);
+    let mut out = MpcOutput::default();
+    let st = s.solve(&inp, &mut out);
+    assert_eq!(st, MpcStatus::MaxIterations);
+    assert_eq!(st.code(), 2);
+    assert!(out.forces_world_n.iter().flatten().flatten().all(|&v| v == 0.0));
+}
+
+#[test]
+fn update_in_place_matches_a_fresh_solver() {
+    let mut x0 = [0.0; 12];
+    x0[5] = 0.25;
+    let a = MpcProblemInput::standing(10, 0.03, 0.4, x0);
+    let mut b = a.clone();
+    b.x0 = [0.05, -0.03, 0.3, 0.1, 0.0, 0.22, 0.4, -0.2, 0.1, 0.3, -0.1, -0.2];
+    for (k, r) in b.x_ref.iter_mut().enumerate() {
+        r[3] = 0.1 + 0.015 * k as f64;
+        r[9] = 0.5;
+        r[2] = 0.3;
+    }
+    b.mu = 0.6;
+    for form in [Formulation::Sparse, Formulation::Condensed] {
+        let mut p = MpcParams::cyberdog2_defaults();
+        p.formulation = form;
+        let mut warm = MpcSolver::new(p.clone()).unwrap();
+        let mut fresh = MpcSolver::new(p).unwrap();
+        let (mut o1, mut o2) = (MpcOutput::default(), MpcOutput::default());
+        assert_eq!(warm.solve(&a, &mut o1), MpcStatus::Solved);
+        assert_eq!(warm.solve(&b, &mut o1), MpcStatus::Solved);
+        assert_eq!(warm.counters().cache_hits, 1);
+        assert_eq!(fresh.solve(&b, &mut o2), MpcStatus::Solved);
+        for (x, y) in o1.forces_world_n.iter().flatten().flatten().zip(o2.forces_world_n.iter().flatten().flatten()) {
+            assert!((x - y).abs() < 0.2, "{form:?}: {x} vs {y}");
+        }
+    }
+}
+
+#[test]
+fn shipped_config_is_the_cyberdog2_default_and_schema_is_strict() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/mpc.toml");
+    let p = MpcParams::load(&path).unwrap();
+    assert_eq!(p, MpcParams::cyberdog2_defaults());
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(MpcParams::from_toml_str(&format!("{text}\nextra = 1\n")).is_err());
+    let bad = text.replace("alpha_force = 4e-5", "alpha_force = 0.0");
+    let err = MpcParams::from_toml_str(&bad).unwrap_err().to_string();
+    assert!(err.contains("alpha_force"), "{err}");
+    let missing = text.replace("f_max_n = 150.0\n", "");
+    assert!(MpcParams::from_toml_str(&missing).is_err());
+}

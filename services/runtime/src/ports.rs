@@ -1,0 +1,210 @@
+//! "Latest value" ports: a publish-subscribe service (history 1, buffer 1, safe overflow) plus an
+//! event service of the same name used as the "new sample" doorbell.
+
+use crate::{Ipc, clock::now_ns};
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{ServiceName, ZeroCopySend};
+use shm_types::topics::Topic;
+use shm_types::{Header, MessageRejectError, Validate};
+use std::fmt::Debug;
+use thiserror::Error;
+
+/// A port could not be created or used.
+#[derive(Debug, Error)]
+pub enum PortError {
+    #[error("topic {topic}: {what}: {detail}")]
+    Setup { topic: &'static str, what: &'static str, detail: String },
+    #[error("topic {topic}: send failed: {detail}")]
+    Send { topic: &'static str, detail: String },
+}
+
+/// Messages that carry a [`Header`].
+pub trait HasHeader {
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! has_header {
+    ($($t:ty),+) => {$(
+        impl HasHeader for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
+    )+};
+}
+use shm_types::*;
+has_header!(
+    SensorFrameV1, JointCommandV1, ContactStateV1, TerrainEstimateV1, BodyStateV1, GaitStateV1, MpcRequestV1,
+    MpcSolutionV1, OperatorCommandV1, HeartbeatV1, SafetyCommandV1, CanFrameBatchV1, ImuSampleV1, GroundTruthV1
+);
+
+fn setup(topic: &'static str, what: &'static str) -> impl Fn(String) -> PortError {
+    move |detail| PortError::Setup { topic, what, detail }
+}
+
+fn service_name(topic: &'static str) -> Result<ServiceName, PortError> {
+    ServiceName::new(topic).map_err(|e| setup(topic, "service name")(format!("{e:?}")))
+}
+
+/// Opens a doorbell listener for a topic (the trigger a service loop waits on).
+pub fn doorbell<T>(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Listener<Ipc>, PortError> {
+    let t = topic.name;
+    let ev = node
+        .service_builder(&service_name(t)?)
+        .event()
+        .max_notifiers(4)
+        .max_listeners(8)
+        .max_nodes(16)
+        .open_or_create()
+        .map_err(|e| setup(t, "event service")(format!("{e:?}")))?;
+    ev.listener_builder().create().map_err(|e| setup(t, "listener")(format!("{e:?}")))
+}
+
+/// Publishing end of a latest-value topic. Sets `seq` and `t_publish_ns` in the header.
+pub struct LatestPublisher<T: Debug + ZeroCopySend + 'static> {
+    topic: &'static str,
+    publisher: Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
+    seq: u64,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static> LatestPublisher<T> {
+    /// Opens (or creates) the topic's services and a publisher + notifier.
+    pub fn new(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, PortError> {
+        let t = topic.name;
+        let name = service_name(t)?;
+        let ps = node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .enable_safe_overflow(true)
+            // 2, not 1: a restarted publisher may overlap a hung predecessor until it is killed.
+            .max_publishers(2)
+            .max_subscribers(8)
+            .max_nodes(16)
+            .open_or_create()
+            .map_err(|e| setup(t, "publish-subscribe service")(format!("{e:?}")))?;
+        let publisher =
+            ps.publisher_builder().create().map_err(|e| setup(t, "publisher")(format!("{e:?}")))?;
+        let ev = node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(4)
+            .max_listeners(8)
+            .max_nodes(16)
+            .open_or_create()
+            .map_err(|e| setup(t, "event service")(format!("{e:?}")))?;
+        let notifier = ev.notifier_builder().create().map_err(|e| setup(t, "notifier")(format!("{e:?}")))?;
+        Ok(LatestPublisher { topic: t, publisher, notifier, seq: 0 })
+    }
+
+    /// Publishes `msg` (header `seq` and `t_publish_ns` are filled here) and rings the doorbell.
+    pub fn publish(&mut self, mut msg: T) -> Result<(), PortError> {
+        self.seq += 1;
+        let h = msg.header_mut();
+        h.seq = self.seq;
+        h.t_publish_ns = now_ns();
+        let send = |detail: String| PortError::Send { topic: self.topic, detail };
+        let sample = self.publisher.loan_uninit().map_err(|e| send(format!("{e:?}")))?;
+        sample.write_payload(msg).send().map_err(|e| send(format!("{e:?}")))?;
+        self.notifier.notify().map_err(|e| send(format!("{e:?}")))?;
+        Ok(())
+    }
+
+    /// Messages published so far.
+    pub fn seq(&self) -> u64 {
+        self.seq
+    }
+}
+
+/// What a receive found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Received<T> {
+    /// A new, structurally valid message.
+    New(T),
+    /// Nothing new since the last call.
+    Nothing,
+    /// A new message that failed validation (counted by the subscriber).
+    Rejected(MessageRejectError),
+}
+
+/// Subscribing end of a latest-value topic, with its doorbell listener.
+pub struct LatestSubscriber<T: Debug + ZeroCopySend + 'static> {
+    topic: &'static str,
+    subscriber: Subscriber<Ipc, T, ()>,
+    last_valid: Option<T>,
+    last_seq: u64,
+    /// Messages rejected by validation since start.
+    pub rejected: u64,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static> LatestSubscriber<T> {
+    /// Opens (or creates) the topic's services and a subscriber + listener.
+    pub fn new(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, PortError> {
+        let t = topic.name;
+        let name = service_name(t)?;
+        let ps = node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .enable_safe_overflow(true)
+            .max_publishers(2)
+            .max_subscribers(8)
+            .max_nodes(16)
+            .open_or_create()
+            .map_err(|e| setup(t, "publish-subscribe service")(format!("{e:?}")))?;
+        let subscriber =
+            ps.subscriber_builder().buffer_size(1).create().map_err(|e| setup(t, "subscriber")(format!("{e:?}")))?;
+        Ok(LatestSubscriber { topic: t, subscriber, last_valid: None, last_seq: 0, rejected: 0 })
+    }
+
+    /// The newest sample since the last call, validated. Older queued samples are skipped.
+    pub fn receive(&mut self) -> Received<T> {
+        let mut newest: Option<T> = None;
+        // Bounded: the buffer holds one sample, history one; a few iterations at most.
+        for _ in 0..8 {
+            match self.subscriber.receive() {
+                Ok(Some(sample)) => newest = Some(*sample),
+                Ok(None) | Err(_) => break,
+            }
+        }
+        let Some(msg) = newest else { return Received::Nothing };
+        // A restarted publisher begins again at seq 1: accept a lower seq as a new stream.
+        if msg.header().seq == self.last_seq && self.last_seq != 0 {
+            return Received::Nothing;
+        }
+        self.last_seq = msg.header().seq;
+        match msg.validate() {
+            Ok(()) => {
+                self.last_valid = Some(msg);
+                Received::New(msg)
+            }
+            Err(e) => {
+                self.rejected += 1;
+                Received::Rejected(e)
+            }
+        }
+    }
+
+    /// The last valid message ever received (judge its freshness from its header).
+    pub fn latest(&self) -> Option<&T> {
+        self.last_valid.as_ref()
+    }
+
+    /// Receives, then returns the latest valid message (new or not).
+    pub fn update(&mut self) -> Option<&T> {
+        let _ = self.receive();
+        self.latest()
+    }
+
+    /// The topic name.
+    pub fn topic(&self) -> &'static str {
+        self.topic
+    }
+}

@@ -1,0 +1,214 @@
+//! The service process shell: node, signals, trigger loop, heartbeats.
+
+use crate::ports::{LatestPublisher, LatestSubscriber, PortError, doorbell};
+use crate::stats::LoopStats;
+use crate::{DomainError, Ipc, cleanup_domain, clock::now_ns, open_node};
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder, ZeroCopySend};
+use shm_types::topics::{self, Topic};
+use shm_types::{HeartbeatV1, ServiceId, ServiceState, Validate};
+use std::fmt::Debug;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+use thiserror::Error;
+
+/// The command line every service binary accepts.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServiceArgs {
+    /// iceoryx2 prefix of the run's domain (e.g. `sd_1a2b3c_`); isolates runs from each other.
+    #[arg(long, env = "STAIRDOG_PREFIX")]
+    pub prefix: String,
+    /// The service's TOML configuration file.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The robot parameter file (defaults to the shipped CyberDog 2 file).
+    #[arg(long)]
+    pub robot_config: Option<PathBuf>,
+    /// Log filter (tracing EnvFilter syntax), e.g. `info` or `debug`.
+    #[arg(long, default_value = "info", env = "STAIRDOG_LOG")]
+    pub log: String,
+}
+
+/// Shell start-up or loop failure.
+#[derive(Debug, Error)]
+pub enum ShellError {
+    #[error(transparent)]
+    Domain(#[from] DomainError),
+    #[error(transparent)]
+    Port(#[from] PortError),
+    #[error("cannot install the signal handler: {0}")]
+    Signal(String),
+    #[error("waitset: {0}")]
+    WaitSet(String),
+}
+
+/// Why the loop closure was called.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// The trigger topic rang its doorbell.
+    Input,
+    /// No trigger within the timeout.
+    Timeout,
+}
+
+/// What the loop should do next.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Flow {
+    Continue,
+    Stop,
+}
+
+/// One service process's shell.
+pub struct Shell {
+    service: ServiceId,
+    node: Node<Ipc>,
+    shutdown: Arc<AtomicBool>,
+    heartbeat: LatestPublisher<HeartbeatV1>,
+    /// Loop statistics, published in heartbeats.
+    pub stats: LoopStats,
+    last_heartbeat_ns: u64,
+}
+
+impl Shell {
+    /// Sets up logging, the signal handler, cleans stale resources of the domain, and opens the node.
+    pub fn start(service: ServiceId, args: &ServiceArgs, budget: Duration) -> Result<Shell, ShellError> {
+        init_logging(&args.log);
+        let shutdown = Arc::new(AtomicBool::new(false));
+        let flag = shutdown.clone();
+        ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+            .map_err(|e| ShellError::Signal(e.to_string()))?;
+        let (cleaned, failed) = cleanup_domain(&args.prefix)?;
+        if cleaned + failed > 0 {
+            tracing::warn!(cleaned, failed, "removed stale iceoryx2 resources of dead processes");
+        }
+        let node = open_node(&args.prefix, service.binary_name())?;
+        let heartbeat = LatestPublisher::new(&node, &topics::heartbeat(service))?;
+        Ok(Shell {
+            service,
+            node,
+            shutdown,
+            heartbeat,
+            stats: LoopStats::new(budget.as_nanos() as u64),
+            last_heartbeat_ns: 0,
+        })
+    }
+
+    /// The iceoryx2 node (for ports this shell has no helper for).
+    pub fn node(&self) -> &Node<Ipc> {
+        &self.node
+    }
+
+    /// Which service this is.
+    pub fn service(&self) -> ServiceId {
+        self.service
+    }
+
+    /// A publisher on a topic of the run.
+    pub fn publisher<T: Debug + ZeroCopySend + Copy + crate::HasHeader + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<LatestPublisher<T>, ShellError> {
+        Ok(LatestPublisher::new(&self.node, topic)?)
+    }
+
+    /// A subscriber on a topic of the run.
+    pub fn subscriber<T: Debug + ZeroCopySend + Copy + crate::HasHeader + Validate + 'static>(
+        &self,
+        topic: &Topic<T>,
+    ) -> Result<LatestSubscriber<T>, ShellError> {
+        Ok(LatestSubscriber::new(&self.node, topic)?)
+    }
+
+    /// A doorbell listener for a topic, to pass to [`Shell::run`] as the trigger.
+    pub fn trigger<T>(&self, topic: &Topic<T>) -> Result<Listener<Ipc>, ShellError> {
+        Ok(doorbell(&self.node, topic)?)
+    }
+
+    /// True once SIGINT/SIGTERM arrived.
+    pub fn shutdown_requested(&self) -> bool {
+        self.shutdown.load(Ordering::SeqCst)
+    }
+
+    /// A clone of the shutdown flag (for loops that do not use [`Shell::run`]).
+    pub fn shutdown_flag(&self) -> Arc<AtomicBool> {
+        self.shutdown.clone()
+    }
+
+    /// Publishes a heartbeat if one is due (wall clock, [`topics::HEARTBEAT_HZ`]), or now if `force`.
+    pub fn heartbeat_if_due(&mut self, force: bool) {
+        let now = now_ns();
+        let period_ns = (1e9 / topics::HEARTBEAT_HZ) as u64;
+        if force || now.saturating_sub(self.last_heartbeat_ns) >= period_ns {
+            self.last_heartbeat_ns = now;
+            let mut hb = self.stats.to_heartbeat(self.service);
+            hb.header.tick = self.stats.cycles;
+            // A failed heartbeat is not worth stopping a control loop for; the orchestrator sees it missing.
+            let _ = self.heartbeat.publish(hb);
+        }
+    }
+
+    /// The trigger loop: waits for `trigger` (or `timeout`), calls `step`, measures it, publishes
+    /// heartbeats, and returns on shutdown or when `step` says [`Flow::Stop`].
+    pub fn run<F>(&mut self, trigger: &Listener<Ipc>, timeout: Duration, mut step: F) -> Result<(), ShellError>
+    where
+        F: FnMut(Wake, &mut LoopStats) -> Flow,
+    {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<Ipc>()
+            .map_err(|e| ShellError::WaitSet(format!("{e:?}")))?;
+        let guard = waitset.attach_notification(trigger).map_err(|e| ShellError::WaitSet(format!("{e:?}")))?;
+        self.stats.state = ServiceState::Running;
+        self.heartbeat_if_due(true);
+        while !self.shutdown_requested() {
+            let mut fired = false;
+            let r = waitset.wait_and_process_once_with_timeout(
+                |id| {
+                    if id.has_event_from(&guard) {
+                        fired = true;
+                    }
+                    CallbackProgression::Continue
+                },
+                timeout,
+            );
+            if let Err(e) = r {
+                return Err(ShellError::WaitSet(format!("{e:?}")));
+            }
+            let wake = if fired {
+                // Consume the doorbell so the next wait blocks until the next sample.
+                let _ = trigger.try_wait(|_| {});
+                Wake::Input
+            } else {
+                Wake::Timeout
+            };
+            let t0 = now_ns();
+            let flow = step(wake, &mut self.stats);
+            if wake == Wake::Input {
+                self.stats.record_step(now_ns().saturating_sub(t0));
+            }
+            self.heartbeat_if_due(false);
+            if flow == Flow::Stop {
+                break;
+            }
+        }
+        self.stats.state = ServiceState::Stopping;
+        self.heartbeat_if_due(true);
+        Ok(())
+    }
+}
+
+fn init_logging(filter: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_new(filter)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    // Plain lines without ANSI colours: the orchestrator prefixes and forwards them.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .without_time()
+        .with_target(false)
+        .try_init();
+}
