@@ -1,1 +1,118 @@
-//! Test helpers for the process-level tests in tests/.
+//! Helpers for the process-level tests in `tests/`: locate the built binaries, make unique run
+//! prefixes, start `stairdog` runs and make sure nothing outlives a test.
+
+use anyhow::{Context, Result, bail};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Repository root (the root package's manifest dir).
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A binary of the workspace, built into the same target profile directory as this test.
+pub fn target_bin(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("current_exe")?;
+    // target/<profile>/deps/<test> -> target/<profile>/<name>
+    let dir = exe.parent().and_then(|d| d.parent()).context("unexpected test binary location")?;
+    let p = dir.join(name);
+    if !p.is_file() {
+        bail!("{} not built: run `cargo build --workspace --bins` first (scripts/test.sh does)", p.display());
+    }
+    Ok(p)
+}
+
+/// A run prefix unique to this test process and tag.
+pub fn unique_prefix(tag: &str) -> String {
+    format!("sdt{}{}_", tag, std::process::id() % 1_000_000)
+}
+
+/// A `stairdog` child that is killed (with its whole run) if the test panics.
+pub struct Run {
+    pub child: Option<Child>,
+    pub prefix: String,
+}
+
+impl Run {
+    /// Starts `stairdog up --config FILE --prefix P` with stderr captured to a file.
+    pub fn up(config: &str, prefix: &str) -> Result<Run> {
+        let log = std::env::temp_dir().join(format!("{prefix}up.log"));
+        let child = Command::new(target_bin("stairdog")?)
+            .args(["up", "--config"])
+            .arg(repo_root().join(config))
+            .args(["--prefix", prefix])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log)?)
+            .spawn()
+            .context("spawning stairdog up")?;
+        Ok(Run { child: Some(child), prefix: prefix.into() })
+    }
+
+    /// The captured stderr so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(std::env::temp_dir().join(format!("{}up.log", self.prefix))).unwrap_or_default()
+    }
+
+    /// Sends a signal to the orchestrator.
+    pub fn signal(&self, sig: i32) {
+        if let Some(c) = &self.child {
+            let _ = Command::new("kill").arg(format!("-{sig}")).arg(c.id().to_string()).status();
+        }
+    }
+
+    /// Waits for the orchestrator to exit; `None` on timeout.
+    pub fn wait_exit(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if let Some(c) = &mut self.child {
+                if let Ok(Some(st)) = c.try_wait() {
+                    self.child = None;
+                    return Some(st);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        None
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        if let Some(c) = &mut self.child {
+            let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
+            std::thread::sleep(Duration::from_millis(2500));
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Runs `stairdog status --prefix P --once` and returns stdout.
+pub fn status_once(prefix: &str) -> Result<String> {
+    let out = Command::new(target_bin("stairdog")?).args(["status", "--once", "--prefix", prefix]).output()?;
+    if !out.status.success() {
+        bail!("status failed: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// Pids of live processes whose command line contains `needle`.
+pub fn pids_with_arg(needle: &str) -> Vec<u32> {
+    let mut v = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else { return v };
+    for e in dir.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        if pid == std::process::id() {
+            continue;
+        }
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            if cmd.contains(needle) {
+                v.push(pid);
+            }
+        }
+    }
+    v
+}

@@ -1,1 +1,84 @@
-fn main() {}
+//! `stairdog`: launch, supervise and inspect a stairdog run.
+
+mod deploy;
+mod runfile;
+mod status;
+mod supervisor;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+use supervisor::{SuperviseEnd, Supervisor, new_prefix};
+
+/// stairdog: a blind stair-climbing quadruped runtime (CyberDog 2 class) on iceoryx2.
+#[derive(Parser, Debug)]
+#[command(version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Start every process of a deployment file and supervise them until Ctrl-C / SIGTERM.
+    Up {
+        /// Deployment file (e.g. orchestrator/config/sim.toml).
+        #[arg(long)]
+        config: PathBuf,
+        /// iceoryx2 prefix for the run (default: a fresh unique one).
+        #[arg(long)]
+        prefix: Option<String>,
+    },
+    /// Show each service of a live run: pid, state, rate, cycle times (from heartbeats).
+    Status {
+        /// Prefix of the run (default: the newest live run).
+        #[arg(long)]
+        prefix: Option<String>,
+        /// Print once and exit instead of refreshing.
+        #[arg(long)]
+        once: bool,
+        /// Refresh period in milliseconds.
+        #[arg(long, default_value_t = 1000)]
+        interval_ms: u64,
+    },
+}
+
+fn main() {
+    if let Err(e) = real_main() {
+        eprintln!("stairdog: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn real_main() -> Result<()> {
+    let cli = Cli::parse();
+    let shutdown = Arc::new(AtomicBool::new(false));
+    let flag = shutdown.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst)).context("cannot install the signal handler")?;
+    match cli.command {
+        Cmd::Up { config, prefix } => up(&config, prefix, shutdown),
+        Cmd::Status { prefix, once, interval_ms } => {
+            status::run(prefix, once, Duration::from_millis(interval_ms), &shutdown)
+        }
+    }
+}
+
+fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool>) -> Result<()> {
+    let deployment = deploy::Deployment::load(config)?;
+    let prefix = prefix.unwrap_or_else(new_prefix);
+    sd_runtime::validate_prefix(&prefix)?;
+    let mut sup = Supervisor::new(deployment, prefix.clone(), shutdown, false)?;
+    sup.start_all()?;
+    eprintln!("[stairdog] run {prefix}: all {} services up; Ctrl-C stops", sup.services.len());
+    let end = sup.supervise(None);
+    sup.stop_all();
+    let left = sup.finish();
+    eprintln!("[stairdog] run {prefix} stopped ({end:?}); removed {left} leftover shm files");
+    match end {
+        SuperviseEnd::Failed(why) => anyhow::bail!("run failed: {why}"),
+        _ => Ok(()),
+    }
+}

@@ -14,13 +14,17 @@ use crate::protocol::CanFrame;
 /// allocate (the caller knows the bus from [`CanBus::name`]).
 #[derive(Debug, thiserror::Error)]
 pub enum CanBusError {
-    #[error("CAN interface `{iface}` does not exist (ENODEV): is it up / is the adapter plugged in?")]
+    #[error(
+        "CAN interface `{iface}` does not exist (ENODEV): is it up / is the adapter plugged in?"
+    )]
     InterfaceMissing { iface: String },
     #[error(
         "this kernel has no SocketCAN support (EAFNOSUPPORT) while opening `{iface}`: load can/can_raw or run on the robot"
     )]
     CanUnsupported { iface: String },
-    #[error("CAN interface `{iface}` is down (ENETDOWN): `ip link set {iface} up type can bitrate 1000000`")]
+    #[error(
+        "CAN interface `{iface}` is down (ENETDOWN): `ip link set {iface} up type can bitrate 1000000`"
+    )]
     InterfaceDown { iface: String },
     #[error("cannot open CAN interface `{iface}`: {source}")]
     Open {
@@ -298,10 +302,7 @@ mod tests {
     fn socketcan_frame_conversion_round_trips() {
         let ext = CanFrame::new(0x0284_02FD, true, [1, 2, 3, 4, 5, 6, 7, 8]);
         let sc = to_socketcan(&ext).unwrap();
-        assert_eq!(
-            from_socketcan(&socketcan::CanFrame::Data(sc)),
-            Some(ext)
-        );
+        assert_eq!(from_socketcan(&socketcan::CanFrame::Data(sc)), Some(ext));
         let std6 = CanFrame {
             id: 0x7FF,
             extended: false,
@@ -331,7 +332,10 @@ mod tests {
             assert!(matches!(bus.send(&a), Err(CanBusError::TxQueueFull)));
             let mut bad = a;
             bad.len = 12;
-            assert!(matches!(bus.send(&bad), Err(CanBusError::InvalidFrame { .. })));
+            assert!(matches!(
+                bus.send(&bad),
+                Err(CanBusError::InvalidFrame { .. })
+            ));
         }
         assert_eq!(lb.take_sent(), Some(a));
         assert_eq!(lb.take_sent(), Some(b));

@@ -149,7 +149,10 @@ impl DriverConfig {
                 let id = j.motor_ids[leg][m];
                 let field = format!("joints.motor_ids[{leg}][{m}]");
                 if !(1..=MAX_MOTOR_ID).contains(&id) {
-                    return Err(invalid(field, format!("{id} is outside 1..={MAX_MOTOR_ID}")));
+                    return Err(invalid(
+                        field,
+                        format!("{id} is outside 1..={MAX_MOTOR_ID}"),
+                    ));
                 }
                 if id == self.host_id {
                     return Err(invalid(field, "equals host_id"));
@@ -175,14 +178,51 @@ impl DriverConfig {
         Ok(())
     }
 
+    /// The safety limits must lie inside the robot model's joint and torque limits.
+    pub fn validate_against_robot(
+        &self,
+        robot: &robot::RobotParams,
+    ) -> Result<(), ConfigValidateError> {
+        if self.safety.tau_max_nm > robot.actuator.torque_max_nm {
+            return Err(invalid(
+                "safety.tau_max_nm",
+                format!(
+                    "exceeds the actuator limit {}",
+                    robot.actuator.torque_max_nm
+                ),
+            ));
+        }
+        for leg in robot::Leg::ALL {
+            let model = robot.joint_limits_rad(leg);
+            for (m, [lo, hi]) in self.safety.joint_limits_rad[leg.index()].iter().enumerate() {
+                let [mlo, mhi] = model[m];
+                if *lo < mlo || *hi > mhi {
+                    return Err(invalid(
+                        format!("safety.joint_limits_rad[{}][{m}]", leg.index()),
+                        format!("[{lo}, {hi}] is outside the robot model's [{mlo}, {mhi}]"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Every value the safety layer lets through must be representable on the wire.
     fn validate_against_protocol(&self) -> Result<(), ConfigValidateError> {
         let r = self.protocol.protocol().ranges();
         let s = &self.safety;
         let checks = [
             ("safety.kp_max_nm_rad", s.kp_max_nm_rad, r.kp_nm_rad[1]),
-            ("safety.kd_max_nm_s_rad", s.kd_max_nm_s_rad, r.kd_nm_s_rad[1]),
-            ("safety.tau_max_nm", s.tau_max_nm, r.tau_nm[1].min(-r.tau_nm[0])),
+            (
+                "safety.kd_max_nm_s_rad",
+                s.kd_max_nm_s_rad,
+                r.kd_nm_s_rad[1],
+            ),
+            (
+                "safety.tau_max_nm",
+                s.tau_max_nm,
+                r.tau_nm[1].min(-r.tau_nm[0]),
+            ),
             (
                 "safety.dq_max_rad_s",
                 s.dq_max_rad_s,
@@ -193,7 +233,10 @@ impl DriverConfig {
             if v > max {
                 return Err(invalid(
                     field,
-                    format!("{v} exceeds the {} wire range {max}", self.protocol.protocol().name()),
+                    format!(
+                        "{v} exceeds the {} wire range {max}",
+                        self.protocol.protocol().name()
+                    ),
                 ));
             }
         }
@@ -206,7 +249,9 @@ impl DriverConfig {
                     if !(r.q_rad[0]..=r.q_rad[1]).contains(&q_motor) {
                         return Err(invalid(
                             format!("safety.joint_limits_rad[{leg}][{m}]"),
-                            format!("limit {q} maps to motor angle {q_motor}, outside the wire range"),
+                            format!(
+                                "limit {q} maps to motor angle {q_motor}, outside the wire range"
+                            ),
                         ));
                     }
                 }

@@ -236,7 +236,10 @@ impl DriverCore {
                 return;
             }
         };
-        let Some(m) = cfg.joints.motor_ids[bus].iter().position(|&id| id == motor_id) else {
+        let Some(m) = cfg.joints.motor_ids[bus]
+            .iter()
+            .position(|&id| id == motor_id)
+        else {
             s.counters.frames_rejected[bus] += 1;
             s.counters.frames_unknown_motor[bus] += 1;
             s.counters.last_decode_error[bus] =
@@ -305,3 +308,7 @@ fn motor_to_joint(cfg: &DriverConfig, leg: usize, m: usize, fb: &MotorFeedback) 
         ..*fb
     }
 }
+
+#[cfg(test)]
+#[path = "core_tests.rs"]
+mod tests;

@@ -7,6 +7,9 @@
 //! - [`core`]: the per-tick core (`DriverCore::step`), no I/O, no allocation after `new`.
 //! - [`config`]: `DriverConfig` (TOML, strict).
 
+// Tests may unwrap; the library itself may not (workspace lints).
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod bus;
 pub mod config;
 pub mod core;
@@ -27,3 +30,8 @@ pub const NUM_LEGS: usize = 4;
 pub const MOTORS_PER_LEG: usize = 3;
 /// Joints in total; index = leg * 3 + motor slot.
 pub const NUM_JOINTS: usize = NUM_LEGS * MOTORS_PER_LEG;
+
+// The driver's joint layout is the robot model's.
+const _: () = assert!(NUM_LEGS == robot::NUM_LEGS);
+const _: () = assert!(MOTORS_PER_LEG == robot::JOINTS_PER_LEG);
+const _: () = assert!(NUM_JOINTS == robot::NUM_JOINTS);

@@ -1,9 +1,12 @@
+// Joint-indexed tests read several arrays at the same index.
+#![allow(clippy::needless_range_loop)]
+
 use super::*;
 use proptest::prelude::*;
 
 pub(crate) fn test_config() -> SafetyConfig {
     let front = [[-0.68, 0.68], [-2.79, 1.33], [0.52, 2.53]];
-    let rear = [[-0.68, 0.68], [-3.14, 0.98], [0.52, 2.53]];
+    let rear = [[-0.68, 0.68], [-3.1, 0.98], [0.52, 2.53]];
     SafetyConfig {
         hold_ticks: 3,
         damp_ticks: 10,
@@ -76,7 +79,7 @@ fn out_of_range_values_are_clamped_per_joint_limits() {
     let cfg = test_config();
     let mut t = stand();
     t[1].q_rad = 5.0; // FR hip above 1.33
-    t[7].q_rad = -5.0; // RR hip below -3.14
+    t[7].q_rad = -5.0; // RR hip below -3.1
     t[2].q_rad = 0.0; // FR knee below 0.52
     t[3].kp_nm_rad = 1e6;
     t[4].kd_nm_s_rad = -3.0;
@@ -84,7 +87,7 @@ fn out_of_range_values_are_clamped_per_joint_limits() {
     t[6].dq_rad_s = 99.0;
     let (out, _) = apply_safety(&cfg, &SafetyMemory::default(), &input(Some(&t), 0));
     assert_eq!(out.commands[1].q_rad, 1.33);
-    assert_eq!(out.commands[7].q_rad, -3.14);
+    assert_eq!(out.commands[7].q_rad, -3.1);
     assert_eq!(out.commands[2].q_rad, 0.52);
     assert_eq!(out.commands[3].kp_nm_rad, 100.0);
     assert_eq!(out.commands[4].kd_nm_s_rad, 0.0);
@@ -209,7 +212,12 @@ fn unhealthy_leg_damps_alone() {
 fn validate_names_the_field() {
     let mut c = test_config();
     c.hold_ticks = 20;
-    assert!(c.validate().unwrap_err().to_string().contains("safety.hold_ticks"));
+    assert!(
+        c.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("safety.hold_ticks")
+    );
     let mut c = test_config();
     c.damping_kd_nm_s_rad = 6.0;
     assert!(

@@ -160,6 +160,7 @@ impl ContactTerrainParams {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

@@ -9,6 +9,18 @@
 //! odometry frame of the estimator's previous body state. The touchdown score uses the world
 //! vertical load when the body rotation is valid, else the body-frame z (a fallback good to
 //! cos(tilt)).
+//!
+//! Support rows (p_st_end, SPEC 2.2): a foot's row is refreshed with `p_body + R p_foot_body(q)`
+//! only when it is scheduled stance with phase inside `plane.refresh_window`, in contact, NOT
+//! late (contact confirmed by force: on stair gaits contact follows the schedule, so a foot
+//! still in the air would otherwise enter the plane), its force map valid, and the body state
+//! valid. Otherwise the row keeps its last value (the lift-off position in swing). The fit and
+//! its low-pass run every tick once any row exists; `fresh_feet` (rows refreshed this tick) is
+//! the confidence. Consequence: on a stair gait at a four-leg stand (~20 N per foot, below the
+//! seed's 40 N) the feet stay "late" and the plane keeps its previous estimate.
+//!
+//! A leg whose joints are invalid or whose Jacobian is near singular has `force_valid = false`,
+//! P_f = P_dt = 0, contact from the schedule, `late = false`, and no row refresh.
 
 pub mod config;
 pub mod plane;
@@ -104,8 +116,8 @@ pub struct ContactOutput {
 pub enum ContactTerrainNewError {
     #[error(transparent)]
     Config(#[from] ContactTerrainConfigError),
-    #[error("robot parameters invalid: {0}")]
-    Robot(String),
+    #[error(transparent)]
+    Robot(#[from] robot::RobotParamsLoadError),
 }
 
 /// The contact and terrain estimator.
@@ -145,9 +157,7 @@ impl ContactTerrain {
         robot: RobotParams,
     ) -> Result<Self, ContactTerrainNewError> {
         params.validate()?;
-        robot
-            .validate()
-            .map_err(|e| ContactTerrainNewError::Robot(e.to_string()))?;
+        robot.validate()?;
         Ok(Self {
             params,
             robot,
@@ -198,10 +208,12 @@ impl ContactTerrain {
             let fz = force_world.map(|f| f.z);
             let d = self.detectors[i].update(input.schedule[i], fz, &td, self.params.dt_s);
 
-            // p_st_end: refresh while in contact and inside the stance window.
+            // p_st_end: refresh only for a force-confirmed contact (not late, force valid)
+            // inside the stance window, so a foot still in the air never enters the plane.
             if let LegSchedule::Stance { phase } = input.schedule[i]
                 && d.contact
-                && joints_ok
+                && !d.late
+                && force_body.is_some()
                 && body_ok
                 && (win_lo..=win_hi).contains(&phase)
                 && let Some(r) = rot
@@ -241,8 +253,7 @@ impl ContactTerrain {
         }
         let prev_slope = [self.plane_hat[1], self.plane_hat[2]];
         // Filter every tick once rows exist (seed); `fresh` only reports the confidence.
-        if let Some(fit) = plane::fit_plane(&pts[..n], prev_slope, self.params.plane.min_spread_m)
-        {
+        if let Some(fit) = plane::fit_plane(&pts[..n], prev_slope, self.params.plane.min_spread_m) {
             if self.plane_init {
                 let eta = self.params.plane.eta;
                 for (hat, new) in self.plane_hat.iter_mut().zip(fit) {

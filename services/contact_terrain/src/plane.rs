@@ -11,7 +11,11 @@ pub type PlaneCoeffs = [f64; 3];
 
 /// Fits a plane through `points` (world x, y, z); `prev_slope` fills undetermined directions.
 /// Returns None when there is no point.
-pub fn fit_plane(points: &[[f64; 3]], prev_slope: [f64; 2], min_spread_m: f64) -> Option<PlaneCoeffs> {
+pub fn fit_plane(
+    points: &[[f64; 3]],
+    prev_slope: [f64; 2],
+    min_spread_m: f64,
+) -> Option<PlaneCoeffs> {
     if points.is_empty() {
         return None;
     }
@@ -87,10 +91,13 @@ pub fn desired_roll_pitch(normal: [f64; 3], yaw_rad: f64) -> (f64, f64) {
 
 /// Angle between the plane and the horizontal.
 pub fn slope_rad(coeffs: PlaneCoeffs) -> f64 {
-    (coeffs[1] * coeffs[1] + coeffs[2] * coeffs[2]).sqrt().atan()
+    (coeffs[1] * coeffs[1] + coeffs[2] * coeffs[2])
+        .sqrt()
+        .atan()
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use nalgebra::{Rotation3, Vector3};

@@ -137,6 +137,7 @@ impl TouchdownState {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -221,7 +222,10 @@ mod tests {
         let mut s = TouchdownState::default();
         s.update(LegSchedule::Swing { phase: 0.99 }, Some(0.0), &p, 0.002);
         let d = s.update(LegSchedule::Stance { phase: 0.01 }, Some(1.0), &p, 0.002);
-        assert!(d.late && d.contact, "stairs: schedule contact, flagged late");
+        assert!(
+            d.late && d.contact,
+            "stairs: schedule contact, flagged late"
+        );
         let d = s.update(LegSchedule::Stance { phase: 0.02 }, Some(60.0), &p, 0.002);
         assert!(!d.late);
     }

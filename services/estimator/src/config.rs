@@ -22,8 +22,10 @@ pub struct KalmanParams {
     pub foot_position_std_m: f64,
     pub foot_velocity_std_m_s: f64,
     pub foot_height_std_m: f64,
-    /// Noise multiplier `1 + (1 - trust) * swing_suspect_factor` for untrusted feet.
+    /// Velocity / height measurement noise multiplier `1 + (1 - trust) * this` (MIT).
     pub swing_suspect_factor: f64,
+    /// Foot process noise multiplier at trust 0 (`this^(1 - trust)`): a swing foot is free.
+    pub swing_foot_process_factor: f64,
     /// Fraction of stance at each end over which trust ramps 0 -> 1 -> 0.
     pub trust_window: f64,
     pub initial_position_std_m: f64,
@@ -86,14 +88,22 @@ impl EstimatorParams {
             "must be finite and >= 0",
         )?;
         check(
-            o.quat_norm_tolerance.is_finite() && o.quat_norm_tolerance > 0.0 && o.quat_norm_tolerance < 1.0,
+            o.quat_norm_tolerance.is_finite()
+                && o.quat_norm_tolerance > 0.0
+                && o.quat_norm_tolerance < 1.0,
             "orientation.quat_norm_tolerance",
             "must be in (0, 1)",
         )?;
         let k = &self.kf;
         let fields = [
-            (k.position_process_std_m_sqrt_s, "kf.position_process_std_m_sqrt_s"),
-            (k.velocity_process_std_m_s_sqrt_s, "kf.velocity_process_std_m_s_sqrt_s"),
+            (
+                k.position_process_std_m_sqrt_s,
+                "kf.position_process_std_m_sqrt_s",
+            ),
+            (
+                k.velocity_process_std_m_s_sqrt_s,
+                "kf.velocity_process_std_m_s_sqrt_s",
+            ),
             (k.foot_process_std_m_sqrt_s, "kf.foot_process_std_m_sqrt_s"),
             (k.foot_position_std_m, "kf.foot_position_std_m"),
             (k.foot_velocity_std_m_s, "kf.foot_velocity_std_m_s"),
@@ -113,6 +123,11 @@ impl EstimatorParams {
             "must be finite and >= 0",
         )?;
         check(
+            k.swing_foot_process_factor.is_finite() && k.swing_foot_process_factor >= 1.0,
+            "kf.swing_foot_process_factor",
+            "must be finite and >= 1",
+        )?;
+        check(
             k.trust_window.is_finite() && k.trust_window > 0.0 && k.trust_window <= 0.5,
             "kf.trust_window",
             "must be in (0, 0.5]",
@@ -121,7 +136,8 @@ impl EstimatorParams {
     }
 
     pub fn from_toml_str(text: &str) -> Result<Self, EstimatorConfigError> {
-        let p: Self = toml::from_str(text).map_err(|e| EstimatorConfigError::Parse(e.to_string()))?;
+        let p: Self =
+            toml::from_str(text).map_err(|e| EstimatorConfigError::Parse(e.to_string()))?;
         p.validate()?;
         Ok(p)
     }
@@ -136,6 +152,7 @@ impl EstimatorParams {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -167,7 +184,10 @@ mod tests {
         let bad = text.replace("trust_window = 0.2", "trust_window = 0.7");
         assert!(matches!(
             EstimatorParams::from_toml_str(&bad),
-            Err(EstimatorConfigError::Invalid { field: "kf.trust_window", .. })
+            Err(EstimatorConfigError::Invalid {
+                field: "kf.trust_window",
+                ..
+            })
         ));
     }
 }

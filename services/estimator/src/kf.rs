@@ -73,6 +73,14 @@ impl LinearKf {
         1.0 + (1.0 - trust.clamp(0.0, 1.0)) * self.params.swing_suspect_factor
     }
 
+    /// Foot process-noise scale: 1 in full stance, `swing_foot_process_factor` in swing,
+    /// log-linear in between so the ramp anchors the foot progressively.
+    fn foot_process_scale(&self, trust: f64) -> f64 {
+        self.params
+            .swing_foot_process_factor
+            .powf(1.0 - trust.clamp(0.0, 1.0))
+    }
+
     /// Time update with the world acceleration (R f_imu + g).
     pub fn predict(&mut self, a_world_m_s2: &Vector3<f64>, dt_s: f64, trust: &[f64; 4]) {
         for i in 0..3 {
@@ -103,7 +111,7 @@ impl LinearKf {
             self.p[(V + i, V + i)] += qv;
         }
         for (leg, t) in trust.iter().enumerate() {
-            let q = qf * self.suspect(*t);
+            let q = qf * self.foot_process_scale(*t);
             for i in 0..3 {
                 self.p[(foot(leg) + i, foot(leg) + i)] += q;
             }
@@ -137,7 +145,10 @@ impl LinearKf {
             }
             let trust = m.trust.clamp(0.0, 1.0);
             let sus = self.suspect(trust);
-            let r_pos = k.foot_position_std_m.powi(2) * sus;
+            // Kinematics are as good in swing as in stance: what is uncertain in swing is the
+            // foot's world position, which the process noise frees. Scaling this noise too
+            // (MIT) lets a lagging swing-foot state drag the body back (~2 % of speed).
+            let r_pos = k.foot_position_std_m.powi(2);
             let r_vel = k.foot_velocity_std_m_s.powi(2) * sus;
             let r_h = k.foot_height_std_m.powi(2) * sus;
             for i in 0..3 {
@@ -197,6 +208,7 @@ pub fn contact_trust(in_contact: bool, stance_phase: f64, window: f64) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -209,6 +221,7 @@ mod tests {
             foot_velocity_std_m_s: 0.3,
             foot_height_std_m: 0.03,
             swing_suspect_factor: 100.0,
+            swing_foot_process_factor: 1e4,
             trust_window: 0.2,
             initial_position_std_m: 0.1,
             initial_velocity_std_m_s: 0.5,
@@ -222,7 +235,8 @@ mod tests {
     fn predict_matches_dense_a_p_at() {
         let mut kf = LinearKf::new(params());
         // A generic symmetric positive definite covariance.
-        let m = SMatrix::<f64, N_STATE, N_STATE>::from_fn(|r, c| ((r * 7 + c * 3) % 11) as f64 * 0.01);
+        let m =
+            SMatrix::<f64, N_STATE, N_STATE>::from_fn(|r, c| ((r * 7 + c * 3) % 11) as f64 * 0.01);
         kf.p = m * m.transpose() + StateCov::identity();
         let p0 = kf.p;
         let dt = 0.002;
@@ -241,7 +255,7 @@ mod tests {
         for (leg, t) in trust.iter().enumerate() {
             for i in 0..3 {
                 expected[(foot(leg) + i, foot(leg) + i)] +=
-                    k.foot_process_std_m_sqrt_s.powi(2) * dt * (1.0 + (1.0 - t) * 100.0);
+                    k.foot_process_std_m_sqrt_s.powi(2) * dt * 1e4f64.powf(1.0 - t);
             }
         }
         assert!((kf.p - expected).abs().max() < 1e-14);

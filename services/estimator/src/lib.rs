@@ -86,8 +86,8 @@ pub struct EstimatorOutput {
 pub enum EstimatorNewError {
     #[error(transparent)]
     Config(#[from] EstimatorConfigError),
-    #[error("robot parameters invalid: {0}")]
-    Robot(String),
+    #[error(transparent)]
+    Robot(#[from] robot::RobotParamsLoadError),
 }
 
 #[derive(Debug, Clone)]
@@ -132,9 +132,7 @@ fn leg_kinematics(
 impl Estimator {
     pub fn new(params: EstimatorParams, robot: RobotParams) -> Result<Self, EstimatorNewError> {
         params.validate()?;
-        robot
-            .validate()
-            .map_err(|e| EstimatorNewError::Robot(e.to_string()))?;
+        robot.validate()?;
         Ok(Self {
             orientation: OrientationFilter::new(params.orientation, params.dt_s),
             kf: LinearKf::new(params.kf),
@@ -152,7 +150,8 @@ impl Estimator {
     pub fn step(&mut self, input: &EstimatorInput) -> &EstimatorOutput {
         let accel_ok = input.imu_accel_body_m_s2.iter().all(|v| v.is_finite());
         let sample = if input.imu_valid && accel_ok {
-            self.orientation.update(input.imu_quat_wxyz, input.imu_gyro_body_rad_s)
+            self.orientation
+                .update(input.imu_quat_wxyz, input.imu_gyro_body_rad_s)
         } else {
             self.orientation.mark_gap();
             None
@@ -200,7 +199,7 @@ impl Estimator {
         }
 
         if !self.initialized {
-            self.initialize(&meas, &rot);
+            self.initialize(&meas, &input.legs, &rot);
         } else {
             let backup = (self.kf.x, self.kf.p);
             let f_body = Vector3::from(input.imu_accel_body_m_s2);
@@ -212,24 +211,41 @@ impl Estimator {
                 self.output.rejected_updates = self.output.rejected_updates.saturating_add(1);
             }
         }
-        self.write_output(&rot, &omega, input, &meas, valid_legs, stance_legs, plane_ok);
+        self.write_output(
+            &rot,
+            &omega,
+            input,
+            &meas,
+            valid_legs,
+            stance_legs,
+            plane_ok,
+        );
         &self.output
     }
 
     /// Start-up: feet from kinematics, body z so their mean is at 0, velocity from stance legs.
-    fn initialize(&mut self, meas: &[LegMeasurement; NUM_LEGS], rot: &UnitQuaternion<f64>) {
-        let valid: Vec3Sum = meas.iter().filter(|m| m.valid).fold(Vec3Sum::default(), |s, m| {
-            s.add(m.foot_rel_world_m)
-        });
+    fn initialize(
+        &mut self,
+        meas: &[LegMeasurement; NUM_LEGS],
+        contacts: &[LegContactInput; NUM_LEGS],
+        rot: &UnitQuaternion<f64>,
+    ) {
+        let valid: Vec3Sum = meas
+            .iter()
+            .filter(|m| m.valid)
+            .fold(Vec3Sum::default(), |s, m| s.add(m.foot_rel_world_m));
         let z0 = if valid.n > 0 {
             -valid.sum.z / valid.n as f64
         } else {
             self.params.kf.nominal_height_m
         };
         let p = Vector3::new(0.0, 0.0, z0);
+        // Any foot in contact (trust may still be 0 at a phase edge) is at rest.
         let vel: Vec3Sum = meas
             .iter()
-            .filter(|m| m.valid && m.trust > 0.0)
+            .zip(contacts)
+            .filter(|(m, c)| m.valid && c.in_contact)
+            .map(|(m, _)| m)
             .fold(Vec3Sum::default(), |s, m| s.add(-m.foot_rel_vel_world_m_s));
         let v = if vel.n > 0 {
             vel.sum / vel.n as f64

@@ -63,8 +63,15 @@ impl OrientationFilter {
 
     /// Validates one IMU sample and updates the bias; None when the sample is unusable
     /// (non-finite, quaternion norm off); the state is then untouched except the gap mark.
-    pub fn update(&mut self, quat_wxyz: [f64; 4], gyro_body_rad_s: [f64; 3]) -> Option<OrientationSample> {
-        let finite = quat_wxyz.iter().chain(gyro_body_rad_s.iter()).all(|v| v.is_finite());
+    pub fn update(
+        &mut self,
+        quat_wxyz: [f64; 4],
+        gyro_body_rad_s: [f64; 3],
+    ) -> Option<OrientationSample> {
+        let finite = quat_wxyz
+            .iter()
+            .chain(gyro_body_rad_s.iter())
+            .all(|v| v.is_finite());
         let raw = Quaternion::new(quat_wxyz[0], quat_wxyz[1], quat_wxyz[2], quat_wxyz[3]);
         if !finite || (raw.norm() - 1.0).abs() > self.params.quat_norm_tolerance {
             self.mark_gap();
@@ -94,6 +101,7 @@ impl OrientationFilter {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -131,7 +139,11 @@ mod tests {
             last = f.update([q.w, q.i, q.j, q.k], [g.x, g.y, g.z]);
         }
         let s = last.unwrap();
-        assert!((f.gyro_bias_rad_s() - bias).norm() < 1e-4, "{}", f.gyro_bias_rad_s());
+        assert!(
+            (f.gyro_bias_rad_s() - bias).norm() < 1e-4,
+            "{}",
+            f.gyro_bias_rad_s()
+        );
         assert!((s.omega_body_rad_s - omega).norm() < 1e-4);
     }
 
@@ -139,7 +151,10 @@ mod tests {
     fn bad_samples_are_rejected() {
         let mut f = OrientationFilter::new(params(), 0.002);
         assert!(f.update([f64::NAN, 0.0, 0.0, 0.0], [0.0; 3]).is_none());
-        assert!(f.update([1.0, 0.0, 0.0, 0.0], [0.0, f64::INFINITY, 0.0]).is_none());
+        assert!(
+            f.update([1.0, 0.0, 0.0, 0.0], [0.0, f64::INFINITY, 0.0])
+                .is_none()
+        );
         assert!(f.update([0.5, 0.0, 0.0, 0.0], [0.0; 3]).is_none());
         assert!(f.update([1.0, 0.0, 0.0, 0.0], [0.0; 3]).is_some());
     }

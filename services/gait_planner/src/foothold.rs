@@ -45,19 +45,25 @@ pub fn plane_height_m(plane_abc: &[f64; 3], x_m: f64, y_m: f64) -> f64 {
 /// Foothold = hip at the mid-stance yaw, advanced by the commanded velocity over the remaining
 /// swing, plus `raibert_gain v T_stance + k (v - v_cmd)` clamped per axis.
 pub fn compute_foothold(params: &FootholdParams, input: &FootholdInput) -> Foothold {
-    let yaw_mid_stance_rad = input.yaw_rad
-        + input.yaw_rate_cmd_rad_s * (input.swing_remaining_s + 0.5 * input.stance_s);
+    let yaw_mid_stance_rad =
+        input.yaw_rad + input.yaw_rate_cmd_rad_s * (input.swing_remaining_s + 0.5 * input.stance_s);
     let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), yaw_mid_stance_rad);
-    let nominal_xy_body = Vector3::new(input.nominal_foot_body_m.x, input.nominal_foot_body_m.y, 0.0);
+    let nominal_xy_body = Vector3::new(
+        input.nominal_foot_body_m.x,
+        input.nominal_foot_body_m.y,
+        0.0,
+    );
     let mut hip = input.body_position_world_m
         + input.v_cmd_world_m_s * input.swing_remaining_s
         + rot * nominal_xy_body;
     let v = input.body_velocity_world_m_s;
     let v_err = v - input.v_cmd_world_m_s;
     let limit = params.max_offset_from_hip_m;
-    let offset_x = (params.raibert_gain * v.x * input.stance_s + params.capture_gain_s[0] * v_err.x)
+    let offset_x = (params.raibert_gain * v.x * input.stance_s
+        + params.capture_gain_s[0] * v_err.x)
         .clamp(-limit, limit);
-    let offset_y = (params.raibert_gain * v.y * input.stance_s + params.capture_gain_s[1] * v_err.y)
+    let offset_y = (params.raibert_gain * v.y * input.stance_s
+        + params.capture_gain_s[1] * v_err.y)
         .clamp(-limit, limit);
     hip.z = plane_height_m(&input.plane_abc, hip.x, hip.y);
     let x = hip.x + offset_x;
@@ -73,7 +79,11 @@ mod tests {
     use super::*;
 
     fn params() -> FootholdParams {
-        FootholdParams { raibert_gain: 0.5, capture_gain_s: [0.06, 0.05], max_offset_from_hip_m: 0.35 }
+        FootholdParams {
+            raibert_gain: 0.5,
+            capture_gain_s: [0.06, 0.05],
+            max_offset_from_hip_m: 0.35,
+        }
     }
 
     fn input() -> FootholdInput {
@@ -125,7 +135,7 @@ mod tests {
         let mut i = input();
         i.yaw_rate_cmd_rad_s = 1.0;
         let f = compute_foothold(&params(), &i);
-        let yaw = 0.1 + 0.075;
+        let yaw: f64 = 0.1 + 0.075;
         let r = f.hip_reference_world_m - i.body_position_world_m;
         let expected = Vector3::new(
             0.164 * yaw.cos() + 0.136 * yaw.sin(),

@@ -81,7 +81,8 @@ fn joint_velocity_for(j: &Matrix3<f64>, v_m_s: &Vector3<f64>) -> Vector3<f64> {
     if j.determinant().abs() < FORCE_MAP_MIN_ABS_DET_M3 {
         return Vector3::zeros();
     }
-    j.try_inverse().map_or_else(Vector3::zeros, |inv| inv * v_m_s)
+    j.try_inverse()
+        .map_or_else(Vector3::zeros, |inv| inv * v_m_s)
 }
 
 /// One leg's joint targets before torque clamping.
@@ -119,7 +120,7 @@ impl ForceController {
     /// Start a session at `tick` in the stand gait; all feet assumed on the ground.
     pub fn start(tick: u64, body: &BodyKinematics, legs: &[LegKinematics; NUM_LEGS]) -> Self {
         let rt = |leg: Leg| {
-            let p = body.to_world(&legs[leg.index()].p_body_m);
+            let p = body.point_to_world(&legs[leg.index()].p_body_m);
             LegRuntime {
                 was_stance: true,
                 liftoff_world_m: p,
@@ -188,7 +189,7 @@ impl ForceController {
         // Gait switch, only on a segment boundary that is safe for the running gait.
         let desired = Self::desired_gait(cmd, allow_walk);
         let ticks_in_gait = tick.saturating_sub(self.gait_start_tick);
-        if desired != self.gait && ticks_in_gait % u64::from(seg_ticks) == 0 {
+        if desired != self.gait && ticks_in_gait.is_multiple_of(u64::from(seg_ticks)) {
             let t = table(p, self.gait);
             let seg = ((ticks_in_gait % t.cycle_ticks(seg_ticks)) / u64::from(seg_ticks)) as u32;
             if t.is_safe_boundary(seg) {
@@ -198,7 +199,8 @@ impl ForceController {
             }
         }
         let gait_table = table(p, self.gait);
-        let in_cycle = tick.saturating_sub(self.gait_start_tick) % gait_table.cycle_ticks(seg_ticks);
+        let in_cycle =
+            tick.saturating_sub(self.gait_start_tick) % gait_table.cycle_ticks(seg_ticks);
         let phases: [LegPhase; NUM_LEGS] =
             std::array::from_fn(|l| gait_table.leg_phase(l, in_cycle, seg_ticks, p.timing.tick_s));
 
@@ -215,10 +217,18 @@ impl ForceController {
             && terrain.desired_roll_rad.is_finite()
             && terrain.desired_pitch_rad.is_finite();
         let (plane_abc, roll_des, pitch_des) = if terrain_ok {
-            (terrain.plane_abc, terrain.desired_roll_rad, terrain.desired_pitch_rad)
+            (
+                terrain.plane_abc,
+                terrain.desired_roll_rad,
+                terrain.desired_pitch_rad,
+            )
         } else {
             counters.terrain_invalid_ticks += 1;
-            ([body.p_world_m.z - body.relative_height_m, 0.0, 0.0], 0.0, 0.0)
+            (
+                [body.p_world_m.z - body.relative_height_m, 0.0, 0.0],
+                0.0,
+                0.0,
+            )
         };
 
         // Swing bookkeeping: lift-off points, early-touchdown latch, footholds.
@@ -231,7 +241,7 @@ impl ForceController {
         for leg in Leg::ALL {
             let i = leg.index();
             let ph = phases[i];
-            let p_world = body.to_world(&legs[i].p_body_m);
+            let p_world = body.point_to_world(&legs[i].p_body_m);
             feet_world[i] = p_world;
             let rt = &mut self.legs[i];
             if ph.stance {
@@ -242,7 +252,8 @@ impl ForceController {
                     rt.liftoff_world_m = p_world;
                     rt.latched = false;
                 }
-                if !rt.latched && contact_ok && contact.legs[i].early_touchdown && ph.phase >= gate {
+                if !rt.latched && contact_ok && contact.legs[i].early_touchdown && ph.phase >= gate
+                {
                     rt.latched = true;
                     rt.latch_world_m = p_world;
                     counters.early_touchdowns += 1;
@@ -274,7 +285,8 @@ impl ForceController {
         let rot = body.rot_body_to_world;
         let com_offset_world = rot * ctx.com_body_m;
         let com_world = body.p_world_m + com_offset_world;
-        let foot_rel_com: [Vector3<f64>; NUM_LEGS] = std::array::from_fn(|i| feet_world[i] - com_world);
+        let foot_rel_com: [Vector3<f64>; NUM_LEGS] =
+            std::array::from_fn(|i| feet_world[i] - com_world);
         let forces_world = match self.fresh_forces(ctx, tick) {
             Some(mut f) => {
                 for i in 0..NUM_LEGS {
@@ -310,7 +322,10 @@ impl ForceController {
                     &foot_rel_com,
                     &correction,
                     fb.wrench_damping,
-                    &ForceLimits { mu: p.mpc.friction_coefficient, max_normal_force_n: p.mpc.max_normal_force_n },
+                    &ForceLimits {
+                        mu: p.mpc.friction_coefficient,
+                        max_normal_force_n: p.mpc.max_normal_force_n,
+                    },
                 )
             }
         };
@@ -344,7 +359,17 @@ impl ForceController {
                     joint_kp_nm_rad: scaled(&p.swing.joint_kp_nm_rad, s),
                     joint_kd_nm_s_rad: scaled(&p.swing.joint_kd_nm_s_rad, s),
                 };
-                servo_foot(ctx, leg, lk, body, &rt.latch_world_m, &Vector3::zeros(), &gains, tau_force, counters)
+                servo_foot(
+                    ctx,
+                    leg,
+                    lk,
+                    body,
+                    &rt.latch_world_m,
+                    &Vector3::zeros(),
+                    &gains,
+                    tau_force,
+                    counters,
+                )
             } else {
                 let traj = SwingTrajectory {
                     start_world_m: rt.liftoff_world_m,
@@ -383,17 +408,16 @@ impl ForceController {
         g.family = gait_table.family;
         g.contact_gate_phase = gate;
         g.desired_yaw_rad = self.desired_yaw_rad;
-        for i in 0..NUM_LEGS {
-            let ph = phases[i];
-            g.legs[i].scheduled_stance = ph.stance;
-            g.legs[i].phase = ph.phase;
-            g.legs[i].swing_phase = if ph.stance { 0.0 } else { ph.phase };
-            g.legs[i].touchdown_latched = self.legs[i].latched;
-            g.legs[i].foothold_world_m = self.legs[i].foothold_world_m.into();
+        for ((out_leg, ph), rt) in g.legs.iter_mut().zip(phases.iter()).zip(self.legs.iter()) {
+            out_leg.scheduled_stance = ph.stance;
+            out_leg.phase = ph.phase;
+            out_leg.swing_phase = if ph.stance { 0.0 } else { ph.phase };
+            out_leg.touchdown_latched = rt.latched;
+            out_leg.foothold_world_m = rt.foothold_world_m.into();
         }
 
         // MPC request on every segment boundary.
-        if in_cycle % u64::from(seg_ticks) == 0 {
+        if in_cycle.is_multiple_of(u64::from(seg_ticks)) {
             let seg_now = (in_cycle / u64::from(seg_ticks)) as u32;
             let next_table = table(p, desired);
             let switch_at = if desired != self.gait {
@@ -431,18 +455,34 @@ impl ForceController {
                     continue;
                 }
                 let kf = k as f64;
-                xy += yaw_rotation(yaw + cmd.yaw_rate_rad_s * (kf + 0.5) * dt) * cmd.v_yaw_frame_m_s * dt;
+                xy += yaw_rotation(yaw + cmd.yaw_rate_rad_s * (kf + 0.5) * dt)
+                    * cmd.v_yaw_frame_m_s
+                    * dt;
                 let yaw_k = yaw + cmd.yaw_rate_rad_s * (kf + 1.0) * dt;
                 let v_k = yaw_rotation(yaw_k) * cmd.v_yaw_frame_m_s;
-                let z_k = z0 + plane_abc[1] * (xy.x - com_world.x) + plane_abc[2] * (xy.y - com_world.y);
-                req.x_ref[k] =
-                    [roll_des, pitch_des, yaw_k, xy.x, xy.y, z_k, 0.0, 0.0, cmd.yaw_rate_rad_s, v_k.x, v_k.y, 0.0];
+                let z_k =
+                    z0 + plane_abc[1] * (xy.x - com_world.x) + plane_abc[2] * (xy.y - com_world.y);
+                req.x_ref[k] = [
+                    roll_des,
+                    pitch_des,
+                    yaw_k,
+                    xy.x,
+                    xy.y,
+                    z_k,
+                    0.0,
+                    0.0,
+                    cmd.yaw_rate_rad_s,
+                    v_k.x,
+                    v_k.y,
+                    0.0,
+                ];
                 for i in 0..NUM_LEGS {
                     let stance = match switch_at {
                         Some(j) if k as u32 >= j => next_table.stance_in_segment(i, k as u32 - j),
                         _ => gait_table.stance_in_segment(i, seg_now + k as u32),
                     };
-                    req.contact_schedule[k][i] = u8::from(stance || (k == 0 && self.legs[i].latched));
+                    req.contact_schedule[k][i] =
+                        u8::from(stance || (k == 0 && self.legs[i].latched));
                 }
             }
             req.foot_rel_com_world_m = foot_rel_com.map(|r| r.into());
@@ -452,7 +492,13 @@ impl ForceController {
     }
 
     /// Accept a new solution if it is sane and answers a request of this session.
-    fn ingest_solution(&mut self, ctx: &Ctx<'_>, s: &MpcSolutionInput, tick: u64, counters: &mut PlannerCounters) {
+    fn ingest_solution(
+        &mut self,
+        ctx: &Ctx<'_>,
+        s: &MpcSolutionInput,
+        tick: u64,
+        counters: &mut PlannerCounters,
+    ) {
         if !s.valid {
             return;
         }
@@ -467,8 +513,10 @@ impl ForceController {
             && (1..=MPC_SOLUTION_STEPS).contains(&s.num_steps)
             && s.request_tick >= self.start_tick
             && s.request_tick <= tick
-            && (s.request_tick - self.start_tick) % seg_ticks == 0
-            && self.solution.is_none_or(|old| s.request_tick >= old.request_tick)
+            && (s.request_tick - self.start_tick).is_multiple_of(seg_ticks)
+            && self
+                .solution
+                .is_none_or(|old| s.request_tick >= old.request_tick)
             && s.forces_world_n[..s.num_steps].iter().flatten().all(|f| {
                 f.iter().all(|v| v.is_finite()) && f[2] >= -MPC_FORCE_BOUND_SLACK_N && f[2] <= f_max
             });
@@ -491,7 +539,8 @@ impl ForceController {
         if age > u64::from(ctx.params.timing.mpc_stale_after_ticks) {
             return None;
         }
-        let step = ((age / u64::from(ctx.params.timing.mpc_period_ticks)) as usize).min(s.num_steps - 1);
+        let step =
+            ((age / u64::from(ctx.params.timing.mpc_period_ticks)) as usize).min(s.num_steps - 1);
         Some(s.forces_world_n[step])
     }
 }
@@ -512,7 +561,8 @@ fn servo_foot(
 ) -> LegTargets {
     let rot_t = body.rot_body_to_world.transpose();
     let p_des_body = rot_t * (p_des_world_m - body.p_world_m);
-    let v_des_rel = rot_t * (v_des_world_m_s - body.v_world_m_s) - body.omega_body_rad_s.cross(&p_des_body);
+    let v_des_rel =
+        rot_t * (v_des_world_m_s - body.v_world_m_s) - body.omega_body_rad_s.cross(&p_des_body);
     let p_des_hip = p_des_body - ctx.hips_body_m[leg.index()];
     let force = diag(&gains.kp_cartesian_n_m) * (p_des_hip - lk.p_hip_m)
         + diag(&gains.kd_cartesian_n_s_m) * (v_des_rel - lk.v_rel_body_m_s);

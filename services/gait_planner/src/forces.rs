@@ -32,7 +32,11 @@ fn clamp_to_cone(f: Vector3<f64>, limits: &ForceLimits) -> Vector3<f64> {
     let fz = f.z.clamp(0.0, limits.max_normal_force_n);
     let tangential = f.xy().norm();
     let max_t = limits.mu * fz;
-    let scale = if tangential > max_t && tangential > 0.0 { max_t / tangential } else { 1.0 };
+    let scale = if tangential > max_t && tangential > 0.0 {
+        max_t / tangential
+    } else {
+        1.0
+    };
     Vector3::new(f.x * scale, f.y * scale, fz)
 }
 
@@ -57,8 +61,10 @@ pub fn distribute_forces(
     let mut a = SMatrix::<f64, 6, 12>::zeros();
     for leg in 0..NUM_LEGS {
         if support[leg] {
-            a.fixed_view_mut::<3, 3>(0, 3 * leg).copy_from(&Matrix3::identity());
-            a.fixed_view_mut::<3, 3>(3, 3 * leg).copy_from(&skew(&foot_rel_com_world_m[leg]));
+            a.fixed_view_mut::<3, 3>(0, 3 * leg)
+                .copy_from(&Matrix3::identity());
+            a.fixed_view_mut::<3, 3>(3, 3 * leg)
+                .copy_from(&skew(&foot_rel_com_world_m[leg]));
         }
     }
     let w = Vector6::new(
@@ -76,7 +82,11 @@ pub fn distribute_forces(
     };
     for leg in 0..NUM_LEGS {
         if support[leg] {
-            let f = Vector3::new(delta[3 * leg], delta[3 * leg + 1], delta[3 * leg + 2] + fz_each);
+            let f = Vector3::new(
+                delta[3 * leg],
+                delta[3 * leg + 1],
+                delta[3 * leg + 2] + fz_each,
+            );
             forces[leg] = clamp_to_cone(f, limits);
         }
     }
@@ -87,7 +97,10 @@ pub fn distribute_forces(
 mod tests {
     use super::*;
 
-    const LIMITS: ForceLimits = ForceLimits { mu: 0.4, max_normal_force_n: 150.0 };
+    const LIMITS: ForceLimits = ForceLimits {
+        mu: 0.4,
+        max_normal_force_n: 150.0,
+    };
 
     fn arms() -> [Vector3<f64>; 4] {
         [
@@ -99,7 +112,10 @@ mod tests {
     }
 
     fn zero_wrench() -> WrenchWorld {
-        WrenchWorld { force_n: Vector3::zeros(), torque_nm: Vector3::zeros() }
+        WrenchWorld {
+            force_n: Vector3::zeros(),
+            torque_nm: Vector3::zeros(),
+        }
     }
 
     #[test]
@@ -131,15 +147,19 @@ mod tests {
         let f = distribute_forces(8.0, 9.81, &[true; 4], &arms(), &w, 1e-6, &LIMITS);
         let total: Vector3<f64> = f.iter().sum();
         let moment: Vector3<f64> = (0..4).map(|i| arms()[i].cross(&f[i])).sum();
-        let moment_gravity: Vector3<f64> =
-            (0..4).map(|i| arms()[i].cross(&Vector3::new(0.0, 0.0, 8.0 * 9.81 / 4.0))).sum();
+        let moment_gravity: Vector3<f64> = (0..4)
+            .map(|i| arms()[i].cross(&Vector3::new(0.0, 0.0, 8.0 * 9.81 / 4.0)))
+            .sum();
         assert!((total - Vector3::new(3.0, -2.0, 10.0 + 8.0 * 9.81)).norm() < 1e-3);
         assert!((moment - moment_gravity - w.torque_nm).norm() < 1e-3);
     }
 
     #[test]
     fn forces_respect_the_cone() {
-        let w = WrenchWorld { force_n: Vector3::new(500.0, 0.0, -900.0), torque_nm: Vector3::zeros() };
+        let w = WrenchWorld {
+            force_n: Vector3::new(500.0, 0.0, -900.0),
+            torque_nm: Vector3::zeros(),
+        };
         let f = distribute_forces(8.0, 9.81, &[true; 4], &arms(), &w, 1e-3, &LIMITS);
         for fi in f {
             assert!(fi.z >= 0.0 && fi.z <= 150.0);

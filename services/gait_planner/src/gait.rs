@@ -225,8 +225,9 @@ mod tests {
         for g in [trot(), slow] {
             let cycle = g.cycle_ticks(15);
             for leg in 0..4 {
-                let stance =
-                    (0..cycle).filter(|t| g.leg_phase(leg, *t, 15, 0.002).stance).count();
+                let stance = (0..cycle)
+                    .filter(|t| g.leg_phase(leg, *t, 15, 0.002).stance)
+                    .count();
                 let measured = stance as f64 / cycle as f64;
                 assert!((measured - g.duty(leg)).abs() < 1e-12);
             }
@@ -257,7 +258,10 @@ mod tests {
         let safe: Vec<u32> = (0..10).filter(|s| g.is_safe_boundary(*s)).collect();
         assert_eq!(safe, vec![0, 5]);
         assert!(g.validate("t").is_ok());
-        let bad = GaitTable { offsets: [3, 8, 8, 3], ..trot() };
+        let bad = GaitTable {
+            offsets: [3, 8, 8, 3],
+            ..trot()
+        };
         assert!(bad.validate("t").is_err());
     }
 
@@ -267,7 +271,10 @@ mod tests {
         for seg in 0..20u32 {
             for leg in 0..4 {
                 let tick = u64::from(seg % 10) * 15 + 7;
-                assert_eq!(g.stance_in_segment(leg, seg), g.leg_phase(leg, tick, 15, 0.002).stance);
+                assert_eq!(
+                    g.stance_in_segment(leg, seg),
+                    g.leg_phase(leg, tick, 15, 0.002).stance
+                );
             }
         }
     }

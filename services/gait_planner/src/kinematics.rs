@@ -64,7 +64,7 @@ impl BodyKinematics {
     }
 
     /// World position of a body-frame point.
-    pub fn to_world(&self, p_body_m: &Vector3<f64>) -> Vector3<f64> {
+    pub fn point_to_world(&self, p_body_m: &Vector3<f64>) -> Vector3<f64> {
         self.p_world_m + self.rot_body_to_world * p_body_m
     }
 }
@@ -89,13 +89,23 @@ pub(crate) fn legs_from_joints(
     hips_body_m: &[Vector3<f64>; NUM_LEGS],
     joints: &JointStateInput,
 ) -> Option<[LegKinematics; NUM_LEGS]> {
-    if !joints.valid || !joints.q_rad.iter().chain(joints.dq_rad_s.iter()).all(|v| v.is_finite()) {
+    if !joints.valid
+        || !joints
+            .q_rad
+            .iter()
+            .chain(joints.dq_rad_s.iter())
+            .all(|v| v.is_finite())
+    {
         return None;
     }
     Some(Leg::ALL.map(|leg| {
         let i = 3 * leg.index();
         let q = Vector3::new(joints.q_rad[i], joints.q_rad[i + 1], joints.q_rad[i + 2]);
-        let dq = Vector3::new(joints.dq_rad_s[i], joints.dq_rad_s[i + 1], joints.dq_rad_s[i + 2]);
+        let dq = Vector3::new(
+            joints.dq_rad_s[i],
+            joints.dq_rad_s[i + 1],
+            joints.dq_rad_s[i + 2],
+        );
         let jacobian = leg_jacobian(&robot.geometry, leg, &q);
         let p_hip = foot_position_hip_m(&robot.geometry, leg, &q);
         LegKinematics {
@@ -124,7 +134,13 @@ pub(crate) struct Command {
 impl Command {
     /// `None` for a non-finite command (never acted on); otherwise clamped to the limits.
     pub fn sanitise(c: &OperatorCommand, limits: &CommandLimits) -> Option<Self> {
-        let values = [c.vx_body_m_s, c.vy_body_m_s, c.yaw_rate_rad_s, c.body_height_m, c.step_height_m];
+        let values = [
+            c.vx_body_m_s,
+            c.vy_body_m_s,
+            c.yaw_rate_rad_s,
+            c.body_height_m,
+            c.step_height_m,
+        ];
         if !values.iter().all(|v| v.is_finite()) {
             return None;
         }
@@ -136,8 +152,12 @@ impl Command {
                 c.vy_body_m_s.clamp(-limits.max_vy_m_s, limits.max_vy_m_s),
                 0.0,
             ),
-            yaw_rate_rad_s: c.yaw_rate_rad_s.clamp(-limits.max_yaw_rate_rad_s, limits.max_yaw_rate_rad_s),
-            body_height_m: c.body_height_m.clamp(limits.min_body_height_m, limits.max_body_height_m),
+            yaw_rate_rad_s: c
+                .yaw_rate_rad_s
+                .clamp(-limits.max_yaw_rate_rad_s, limits.max_yaw_rate_rad_s),
+            body_height_m: c
+                .body_height_m
+                .clamp(limits.min_body_height_m, limits.max_body_height_m),
             step_height_m: c.step_height_m.clamp(0.0, limits.max_step_height_m),
         })
     }
@@ -153,5 +173,9 @@ pub(crate) fn yaw_rotation(yaw_rad: f64) -> Matrix3<f64> {
 pub(crate) fn wrap_angle(a_rad: f64) -> f64 {
     let two_pi = std::f64::consts::TAU;
     let w = a_rad - two_pi * ((a_rad + std::f64::consts::PI) / two_pi).floor();
-    if w <= -std::f64::consts::PI { w + two_pi } else { w }
+    if w <= -std::f64::consts::PI {
+        w + two_pi
+    } else {
+        w
+    }
 }

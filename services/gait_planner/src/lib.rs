@@ -10,8 +10,8 @@
 //! loaded), as the MPC produces them; joint torques come from
 //! `robot::joint_torque_from_foot_force(J, R^T f) = -J^T R^T f`.
 
-mod force_control;
 pub mod foothold;
+mod force_control;
 pub mod forces;
 pub mod gait;
 pub mod io;

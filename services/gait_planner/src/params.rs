@@ -219,11 +219,19 @@ fn err(field: &'static str, reason: &'static str) -> PlannerParamsValidateError 
 }
 
 fn positive(field: &'static str, v: f64) -> Result<(), PlannerParamsValidateError> {
-    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(err(field, "must be finite and > 0")) }
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(err(field, "must be finite and > 0"))
+    }
 }
 
 fn non_negative(field: &'static str, v: f64) -> Result<(), PlannerParamsValidateError> {
-    if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(err(field, "must be finite and >= 0")) }
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(err(field, "must be finite and >= 0"))
+    }
 }
 
 fn non_negative_all(field: &'static str, v: &[f64]) -> Result<(), PlannerParamsValidateError> {
@@ -231,7 +239,11 @@ fn non_negative_all(field: &'static str, v: &[f64]) -> Result<(), PlannerParamsV
 }
 
 fn unit_interval(field: &'static str, v: f64) -> Result<(), PlannerParamsValidateError> {
-    if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(err(field, "must be in [0, 1]")) }
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(err(field, "must be in [0, 1]"))
+    }
 }
 
 impl PlannerParams {
@@ -244,16 +256,19 @@ impl PlannerParams {
 
     /// Read, parse and validate a TOML file.
     pub fn load(path: &Path) -> Result<Self, PlannerParamsLoadError> {
-        let text = std::fs::read_to_string(path).map_err(|source| PlannerParamsLoadError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let text =
+            std::fs::read_to_string(path).map_err(|source| PlannerParamsLoadError::Read {
+                path: path.display().to_string(),
+                source,
+            })?;
         Self::from_toml_str(&text)
     }
 
     /// The shipped CyberDog 2 configuration path (`config/planner.toml` of this crate).
     pub fn default_config_path() -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("config").join("planner.toml")
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("config")
+            .join("planner.toml")
     }
 
     /// Duration of one MPC segment.
@@ -272,7 +287,10 @@ impl PlannerParams {
             return Err(err("timing.mpc_horizon", "must be in 1..=MAX_HORIZON (16)"));
         }
         if t.mpc_stale_after_ticks < t.mpc_period_ticks {
-            return Err(err("timing.mpc_stale_after_ticks", "must be >= mpc_period_ticks"));
+            return Err(err(
+                "timing.mpc_stale_after_ticks",
+                "must be >= mpc_period_ticks",
+            ));
         }
         let m = &self.mpc;
         positive("mpc.friction_coefficient", m.friction_coefficient)?;
@@ -285,7 +303,10 @@ impl PlannerParams {
         positive("command_limits.min_body_height_m", c.min_body_height_m)?;
         positive("command_limits.max_body_height_m", c.max_body_height_m)?;
         if c.min_body_height_m > c.max_body_height_m {
-            return Err(err("command_limits.min_body_height_m", "must be <= max_body_height_m"));
+            return Err(err(
+                "command_limits.min_body_height_m",
+                "must be <= max_body_height_m",
+            ));
         }
         non_negative("command_limits.max_step_height_m", c.max_step_height_m)?;
         let s = &self.stand_up;
@@ -311,7 +332,10 @@ impl PlannerParams {
         if !(sw.descent_fraction > 0.0 && sw.descent_fraction < 1.0) {
             return Err(err("swing.descent_fraction", "must be in (0, 1)"));
         }
-        unit_interval("swing.early_touchdown_gain_scale", sw.early_touchdown_gain_scale)?;
+        unit_interval(
+            "swing.early_touchdown_gain_scale",
+            sw.early_touchdown_gain_scale,
+        )?;
         for g in sw.contact_gate_phase {
             unit_interval("swing.contact_gate_phase", g)?;
         }
@@ -327,12 +351,18 @@ impl PlannerParams {
         non_negative_all("fallback.attitude_kd_nm_s_rad", &fb.attitude_kd_nm_s_rad)?;
         positive("fallback.wrench_damping", fb.wrench_damping)?;
         non_negative("fallback.max_yaw_error_rad", fb.max_yaw_error_rad)?;
-        non_negative("degraded.damping_kd_nm_s_rad", self.degraded.damping_kd_nm_s_rad)?;
+        non_negative(
+            "degraded.damping_kd_nm_s_rad",
+            self.degraded.damping_kd_nm_s_rad,
+        )?;
         self.gaits.stand.validate("gaits.stand")?;
         self.gaits.trot.validate("gaits.trot")?;
         self.gaits.slow_trot.validate("gaits.slow_trot")?;
         if !self.gaits.stand.is_full_stance() {
-            return Err(err("gaits.stand", "every leg must be in stance for the whole cycle"));
+            return Err(err(
+                "gaits.stand",
+                "every leg must be in stance for the whole cycle",
+            ));
         }
         Ok(())
     }

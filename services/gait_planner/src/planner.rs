@@ -33,16 +33,25 @@ pub enum PlannerSetupError {
     Params(#[from] PlannerParamsValidateError),
     #[error("stand pose: {0}")]
     StandPose(#[from] StandPoseBuildError),
-    #[error("stance.tau_limit_nm ({planner_nm} N m) exceeds the actuator limit ({actuator_nm} N m)")]
+    #[error(
+        "stance.tau_limit_nm ({planner_nm} N m) exceeds the actuator limit ({actuator_nm} N m)"
+    )]
     TorqueLimit { planner_nm: f64, actuator_nm: f64 },
 }
 
 #[derive(Debug, Clone)]
 enum Mode {
     Passive,
-    StandingUp { start_tick: u64, profile: StandUpProfile },
-    JointHold { since_tick: u64 },
-    Force { blend_start_tick: u64 },
+    StandingUp {
+        start_tick: u64,
+        profile: StandUpProfile,
+    },
+    JointHold {
+        since_tick: u64,
+    },
+    Force {
+        blend_start_tick: u64,
+    },
 }
 
 /// Gait planner + leg controller core. Allocation-free after [`GaitPlanner::new`].
@@ -76,7 +85,8 @@ impl GaitPlanner {
         let stand_pose = stand_pose_rad(&robot, params.stance.foot_lateral_offset_m, height_m)?;
         let hips_body_m = Leg::ALL.map(|leg| robot.hip_position_body_m(leg));
         let nominal_foot_body_m = Leg::ALL.map(|leg| {
-            hips_body_m[leg.index()] + nominal_foot_hip_m(leg, params.stance.foot_lateral_offset_m, height_m)
+            hips_body_m[leg.index()]
+                + nominal_foot_hip_m(leg, params.stance.foot_lateral_offset_m, height_m)
         });
         let com_body_m = Vector3::new(robot.mpc.com_offset_x_m, 0.0, 0.0);
         Ok(Self {
@@ -146,16 +156,27 @@ impl GaitPlanner {
         match self.mode {
             Mode::Passive => {
                 for (j, t) in self.output.command.joints.iter_mut().enumerate() {
-                    *t = JointTarget { q_des_rad: input.joints.q_rad[j], ..JointTarget::default() };
+                    *t = JointTarget {
+                        q_des_rad: input.joints.q_rad[j],
+                        ..JointTarget::default()
+                    };
                 }
             }
-            Mode::StandingUp { start_tick, profile } => {
+            Mode::StandingUp {
+                start_tick,
+                profile,
+            } => {
                 let t_s = tick.saturating_sub(start_tick) as f64 * self.params.timing.tick_s;
                 let s = profile.sample(t_s);
                 let p = &self.params.stand_up;
-                let ff = gravity_feed_forward(&self.robot, &self.params, &legs, p.gravity_ff_fraction * s.progress);
-                for j in 0..NUM_JOINTS {
-                    self.output.command.joints[j] = JointTarget {
+                let ff = gravity_feed_forward(
+                    &self.robot,
+                    &self.params,
+                    &legs,
+                    p.gravity_ff_fraction * s.progress,
+                );
+                for (j, target) in self.output.command.joints.iter_mut().enumerate() {
+                    *target = JointTarget {
                         q_des_rad: s.q_rad[j],
                         dq_des_rad_s: s.dq_rad_s[j],
                         kp_nm_rad: p.kp_nm_rad[j % 3],
@@ -176,7 +197,8 @@ impl GaitPlanner {
                     self.degrade(tick);
                     return &self.output;
                 };
-                let blend_s = tick.saturating_sub(blend_start_tick) as f64 * self.params.timing.tick_s;
+                let blend_s =
+                    tick.saturating_sub(blend_start_tick) as f64 * self.params.timing.tick_s;
                 let alpha = if self.params.stand_up.force_blend_s > 0.0 {
                     (blend_s / self.params.stand_up.force_blend_s).min(1.0)
                 } else {
@@ -189,7 +211,15 @@ impl GaitPlanner {
                     nominal_foot_body_m: &self.nominal_foot_body_m,
                     com_body_m: self.com_body_m,
                 };
-                self.force.step(&ctx, input, &cmd, &body, &legs, alpha >= 1.0, &mut self.output);
+                self.force.step(
+                    &ctx,
+                    input,
+                    &cmd,
+                    &body,
+                    &legs,
+                    alpha >= 1.0,
+                    &mut self.output,
+                );
                 if alpha < 1.0 {
                     let hold = hold_targets(&self.robot, &self.params, &self.stand_pose_rad, &legs);
                     for (t, h) in self.output.command.joints.iter_mut().zip(hold.iter()) {
@@ -199,7 +229,11 @@ impl GaitPlanner {
             }
         }
         self.clamp_torques();
-        for (q, t) in self.last_safe_q_des_rad.iter_mut().zip(self.output.command.joints.iter()) {
+        for (q, t) in self
+            .last_safe_q_des_rad
+            .iter_mut()
+            .zip(self.output.command.joints.iter())
+        {
             *q = t.q_des_rad;
         }
         &self.output
@@ -218,7 +252,8 @@ impl GaitPlanner {
             return;
         }
         let tick_s = self.params.timing.tick_s;
-        let wants_force = cmd.mode == OperatorMode::Walk || self.params.stand_up.force_stand_enabled;
+        let wants_force =
+            cmd.mode == OperatorMode::Walk || self.params.stand_up.force_stand_enabled;
         match &self.mode {
             Mode::Passive => {
                 self.mode = Mode::StandingUp {
@@ -231,16 +266,22 @@ impl GaitPlanner {
                 };
                 self.output.counters.stand_ups += 1;
             }
-            Mode::StandingUp { start_tick, profile } => {
+            Mode::StandingUp {
+                start_tick,
+                profile,
+            } => {
                 if tick.saturating_sub(*start_tick) as f64 * tick_s >= profile.duration_s {
                     self.mode = Mode::JointHold { since_tick: tick };
                 }
             }
             Mode::JointHold { since_tick } => {
-                let settled = tick.saturating_sub(*since_tick) as f64 * tick_s >= self.params.stand_up.settle_s;
+                let settled = tick.saturating_sub(*since_tick) as f64 * tick_s
+                    >= self.params.stand_up.settle_s;
                 if let (true, true, Some(b)) = (wants_force, settled, body) {
                     self.force = ForceController::start(tick, b, legs);
-                    self.mode = Mode::Force { blend_start_tick: tick };
+                    self.mode = Mode::Force {
+                        blend_start_tick: tick,
+                    };
                 }
             }
             Mode::Force { .. } => {}
@@ -257,7 +298,8 @@ impl GaitPlanner {
         }
         for (i, l) in g.legs.iter_mut().enumerate() {
             l.scheduled_stance = true;
-            l.foothold_world_m = body.map_or([0.0; 3], |b| b.to_world(&legs[i].p_body_m).into());
+            l.foothold_world_m =
+                body.map_or([0.0; 3], |b| b.point_to_world(&legs[i].p_body_m).into());
         }
     }
 
@@ -284,8 +326,20 @@ impl GaitPlanner {
         self.output.command.status = CommandStatus::Degraded;
         self.output.command.mode = ControlMode::Degraded;
         let kd = self.params.degraded.damping_kd_nm_s_rad;
-        for (t, q) in self.output.command.joints.iter_mut().zip(self.last_safe_q_des_rad.iter()) {
-            *t = JointTarget { q_des_rad: *q, dq_des_rad_s: 0.0, kp_nm_rad: 0.0, kd_nm_s_rad: kd, tau_ff_nm: 0.0 };
+        for (t, q) in self
+            .output
+            .command
+            .joints
+            .iter_mut()
+            .zip(self.last_safe_q_des_rad.iter())
+        {
+            *t = JointTarget {
+                q_des_rad: *q,
+                dq_des_rad_s: 0.0,
+                kp_nm_rad: 0.0,
+                kd_nm_s_rad: kd,
+                tau_ff_nm: 0.0,
+            };
         }
     }
 }
@@ -297,7 +351,11 @@ fn gravity_feed_forward(
     legs: &[LegKinematics; NUM_LEGS],
     fraction: f64,
 ) -> [f64; NUM_JOINTS] {
-    let f_on_foot = Vector3::new(0.0, 0.0, fraction * robot.mpc.mass_kg * params.mpc.gravity_m_s2 / NUM_LEGS as f64);
+    let f_on_foot = Vector3::new(
+        0.0,
+        0.0,
+        fraction * robot.mpc.mass_kg * params.mpc.gravity_m_s2 / NUM_LEGS as f64,
+    );
     let mut tau = [0.0; NUM_JOINTS];
     for (i, l) in legs.iter().enumerate() {
         let t = joint_torque_from_foot_force(&l.jacobian, &f_on_foot);
@@ -334,7 +392,9 @@ fn blend(hold: &JointTarget, force: &JointTarget, a: f64) -> JointTarget {
         force.q_des_rad
     };
     let dq = if kd > 0.0 {
-        ((1.0 - a) * hold.kd_nm_s_rad * hold.dq_des_rad_s + a * force.kd_nm_s_rad * force.dq_des_rad_s) / kd
+        ((1.0 - a) * hold.kd_nm_s_rad * hold.dq_des_rad_s
+            + a * force.kd_nm_s_rad * force.dq_des_rad_s)
+            / kd
     } else {
         force.dq_des_rad_s
     };

@@ -36,7 +36,11 @@ impl StandUpProfile {
             q_rad[j] = self.q_start_rad[j] + d * s;
             dq_rad_s[j] = d * ds / self.duration_s;
         }
-        StandUpSample { q_rad, dq_rad_s, progress: s }
+        StandUpSample {
+            q_rad,
+            dq_rad_s,
+            progress: s,
+        }
     }
 }
 
@@ -73,7 +77,11 @@ pub fn stand_pose_rad(
         for joint in 0..3 {
             let v = q_leg[joint];
             if !(limits[joint][0]..=limits[joint][1]).contains(&v) {
-                return Err(StandPoseBuildError::OutsideLimits { leg, joint, q_rad: v });
+                return Err(StandPoseBuildError::OutsideLimits {
+                    leg,
+                    joint,
+                    q_rad: v,
+                });
             }
             q[3 * leg.index() + joint] = v;
         }
@@ -105,7 +113,10 @@ mod tests {
             let i = 3 * leg.index();
             let q_leg = Vector3::new(q[i], q[i + 1], q[i + 2]);
             let p = foot_position_hip_m(&r.geometry, leg, &q_leg);
-            assert!((p - nominal_foot_hip_m(leg, 0.094, 0.25)).norm() < 1e-9, "{leg:?} {p}");
+            assert!(
+                (p - nominal_foot_hip_m(leg, 0.094, 0.25)).norm() < 1e-9,
+                "{leg:?} {p}"
+            );
             // Controller convention: hip negative, knee positive when standing.
             assert!(q[i + 1] < 0.0 && q[i + 2] > 0.0);
         }
@@ -124,7 +135,11 @@ mod tests {
             Ok(q) => q,
             Err(e) => panic!("{e}"),
         };
-        let prof = StandUpProfile { q_start_rad: q0, q_target_rad: q1, duration_s: 1.5 };
+        let prof = StandUpProfile {
+            q_start_rad: q0,
+            q_target_rad: q1,
+            duration_s: 1.5,
+        };
         let start = prof.sample(0.0);
         let end = prof.sample(1.5);
         for j in 0..NUM_JOINTS {

@@ -51,7 +51,11 @@ pub struct SwingTrajectory {
 impl SwingTrajectory {
     /// Fraction of the swing used by the nominal lift-off -> landing part.
     fn nominal_fraction(&self) -> f64 {
-        if self.depth_m > 0.0 { 1.0 - self.descent_fraction } else { 1.0 }
+        if self.depth_m > 0.0 {
+            1.0 - self.descent_fraction
+        } else {
+            1.0
+        }
     }
 
     /// The trajectory at swing phase `phase` (clamped to [0, 1]).
@@ -80,12 +84,20 @@ impl SwingTrajectory {
         // z: two halves, each over half the nominal span (d/dt of the half-phase is 2 / span).
         let apex = p0.z.max(pf.z) + self.height_m;
         let half_s = 0.5 * span_s;
-        let (z_from, z_to, w) = if u < 0.5 { (p0.z, apex, 2.0 * u) } else { (apex, pf.z, 2.0 * u - 1.0) };
+        let (z_from, z_to, w) = if u < 0.5 {
+            (p0.z, apex, 2.0 * u)
+        } else {
+            (apex, pf.z, 2.0 * u - 1.0)
+        };
         let (bz, dbz, ddbz) = min_jerk(w);
         p.z = z_from + (z_to - z_from) * bz;
         v.z = (z_to - z_from) * dbz / half_s;
         a.z = (z_to - z_from) * ddbz / (half_s * half_s);
-        SwingSample { p_world_m: p, v_world_m_s: v, a_world_m_s2: a }
+        SwingSample {
+            p_world_m: p,
+            v_world_m_s: v,
+            a_world_m_s2: a,
+        }
     }
 }
 
@@ -116,8 +128,14 @@ mod tests {
             let a_fd = (p.v_world_m_s - m.v_world_m_s) / (2.0 * h_s);
             let v_err = (v_fd - c.v_world_m_s).norm();
             let a_err = (a_fd - c.a_world_m_s2).norm();
-            assert!(v_err < 1e-6 * (1.0 + c.v_world_m_s.norm()), "v at {time_s}: {v_err}");
-            assert!(a_err < 1e-4 * (1.0 + c.a_world_m_s2.norm()), "a at {time_s}: {a_err}");
+            assert!(
+                v_err < 1e-6 * (1.0 + c.v_world_m_s.norm()),
+                "v at {time_s}: {v_err}"
+            );
+            assert!(
+                a_err < 1e-4 * (1.0 + c.a_world_m_s2.norm()),
+                "a at {time_s}: {a_err}"
+            );
         }
     }
 

@@ -43,11 +43,24 @@ fn body(height_m: f64) -> BodyStateInput {
 fn input(tick: u64, q: [f64; 12], mode: OperatorMode) -> PlannerInput {
     PlannerInput {
         tick,
-        joints: JointStateInput { valid: true, q_rad: q, dq_rad_s: [0.0; 12] },
+        joints: JointStateInput {
+            valid: true,
+            q_rad: q,
+            dq_rad_s: [0.0; 12],
+        },
         body: body(0.25),
-        contact: ContactInput { valid: true, legs: Default::default() },
-        terrain: TerrainInput { valid: true, ..Default::default() },
-        command: OperatorCommand { mode, ..Default::default() },
+        contact: ContactInput {
+            valid: true,
+            legs: Default::default(),
+        },
+        terrain: TerrainInput {
+            valid: true,
+            ..Default::default()
+        },
+        command: OperatorCommand {
+            mode,
+            ..Default::default()
+        },
         mpc: MpcSolutionInput::default(),
     }
 }
@@ -92,9 +105,15 @@ fn shipped_config_loads_and_bad_values_name_the_field() {
         other => panic!("expected a validation error, got {other:?}"),
     }
     let unknown = text.replace("[timing]", "[timing]\nsurprise = 1");
-    assert!(matches!(PlannerParams::from_toml_str(&unknown), Err(PlannerParamsLoadError::Parse(_))));
+    assert!(matches!(
+        PlannerParams::from_toml_str(&unknown),
+        Err(PlannerParamsLoadError::Parse(_))
+    ));
     let missing = text.replace("tau_limit_nm = 12.0", "");
-    assert!(matches!(PlannerParams::from_toml_str(&missing), Err(PlannerParamsLoadError::Parse(_))));
+    assert!(matches!(
+        PlannerParams::from_toml_str(&missing),
+        Err(PlannerParamsLoadError::Parse(_))
+    ));
 }
 
 #[test]
@@ -125,26 +144,34 @@ fn stand_up_reaches_the_stand_pose_at_1_5_s_smoothly_then_holds() {
             max_dq = max_dq.max(t.dq_des_rad_s.abs());
             // Successive targets move by at most peak velocity x tick.
             let peak = 1.875 * (target[j] - q0[j]).abs() / 1.5;
-            assert!((t.q_des_rad - prev_q_des[j]).abs() <= peak * 0.002 + 1e-12, "joint {j} tick {tick}");
+            assert!(
+                (t.q_des_rad - prev_q_des[j]).abs() <= peak * 0.002 + 1e-12,
+                "joint {j} tick {tick}"
+            );
             assert!(t.kp_nm_rad > 0.0 && t.kd_nm_s_rad > 0.0);
         }
         prev_q_des = out.command.joints.map(|t| t.q_des_rad);
         if tick == 0 {
             assert_eq!(out.command.mode, ControlMode::StandingUp);
-            for j in 0..12 {
-                assert!((out.command.joints[j].q_des_rad - q0[j]).abs() < 1e-12);
+            for (t, q) in out.command.joints.iter().zip(q0.iter()) {
+                assert!((t.q_des_rad - q).abs() < 1e-12);
             }
         }
         if tick == 750 {
-            for j in 0..12 {
-                assert!((out.command.joints[j].q_des_rad - target[j]).abs() < 1e-9);
+            for (t, q) in out.command.joints.iter().zip(target.iter()) {
+                assert!((t.q_des_rad - q).abs() < 1e-9);
             }
         }
         q = prev_q_des;
     }
-    let largest_move = (0..12).map(|j| (target[j] - q0[j]).abs()).fold(0.0, f64::max);
+    let largest_move = (0..12)
+        .map(|j| (target[j] - q0[j]).abs())
+        .fold(0.0, f64::max);
     assert!(max_dq <= 1.875 * largest_move / 1.5 + 1e-9);
-    assert!(max_dq > 0.5 * largest_move / 1.5, "the profile moved at all");
+    assert!(
+        max_dq > 0.5 * largest_move / 1.5,
+        "the profile moved at all"
+    );
     let out = g.step(&input(751, q, OperatorMode::Stand));
     assert_eq!(out.command.mode, ControlMode::JointHold);
     assert_eq!(out.command.joints.map(|t| t.q_des_rad), target);
@@ -182,7 +209,10 @@ fn invalid_input_gives_damping_from_the_last_safe_target() {
         b.joints.valid = false;
         g.step(&b);
     }
-    assert_eq!(g.step(&input(1000, q, OperatorMode::Stand)).command.mode, ControlMode::StandingUp);
+    assert_eq!(
+        g.step(&input(1000, q, OperatorMode::Stand)).command.mode,
+        ControlMode::StandingUp
+    );
 }
 
 /// Stand up, then walk command -> force control after settle + blend; returns (planner, q, tick).
@@ -205,7 +235,10 @@ fn into_force_control(mode: OperatorMode, mut p: PlannerParams) -> (GaitPlanner,
 fn force_stand_without_mpc_carries_the_weight_through_the_legs() {
     let (mut g, q, tick) = into_force_control(OperatorMode::Stand, params());
     let r = robot();
-    let before = g.step(&input(tick, q, OperatorMode::Stand)).counters.mpc_fallback_ticks;
+    let before = g
+        .step(&input(tick, q, OperatorMode::Stand))
+        .counters
+        .mpc_fallback_ticks;
     let out = *g.step(&input(tick + 1, q, OperatorMode::Stand));
     assert_eq!(out.counters.mpc_fallback_ticks, before + 1);
     assert!(out.gait.active && out.gait.gait == GaitId::Stand);
@@ -215,18 +248,28 @@ fn force_stand_without_mpc_carries_the_weight_through_the_legs() {
         let f = grf_from_tau(&j, &leg_tau(&out, leg));
         assert!(f.z > 0.0, "{leg:?} pushes the body up");
         // Virtual work: extending the leg (foot down relative to the hip) gains positive work.
-        let Some(j_inv) = j.try_inverse() else { panic!("singular") };
+        let Some(j_inv) = j.try_inverse() else {
+            panic!("singular")
+        };
         let dq_extend = j_inv * Vector3::new(0.0, 0.0, -1.0);
         assert!(leg_tau(&out, leg).dot(&dq_extend) > 0.0);
         total += f;
         for k in 0..3 {
-            assert_eq!(out.command.joints[3 * leg.index() + k].kp_nm_rad, 0.0, "stance is force control");
+            assert_eq!(
+                out.command.joints[3 * leg.index() + k].kp_nm_rad,
+                0.0,
+                "stance is force control"
+            );
         }
     }
     // Body exactly at the commanded height, level and at rest: the PD terms vanish except the
     // small attitude correction for the CoM offset, so the legs carry m g.
     let mg = r.mpc.mass_kg * g.params().mpc.gravity_m_s2;
-    assert!((total.z - mg).abs() < 0.02 * mg, "sum f_z {} vs m g {mg}", total.z);
+    assert!(
+        (total.z - mg).abs() < 0.02 * mg,
+        "sum f_z {} vs m g {mg}",
+        total.z
+    );
 }
 
 #[test]
@@ -246,7 +289,11 @@ fn mpc_request_every_segment_with_reference_and_schedule() {
         }
         tick += 1;
     }
-    assert!(requests.len() >= 7 && requests.len() <= 9, "{} requests", requests.len());
+    assert!(
+        requests.len() >= 7 && requests.len() <= 9,
+        "{} requests",
+        requests.len()
+    );
     for w in requests.windows(2) {
         assert_eq!(w[1].tick - w[0].tick, 15);
     }
@@ -255,7 +302,10 @@ fn mpc_request_every_segment_with_reference_and_schedule() {
     assert!((r.dt_s - 0.03).abs() < 1e-12);
     let com_z = r.x0[5];
     for k in 0..10 {
-        assert!((r.x_ref[k][5] - (com_z - 0.02)).abs() < 1e-9, "z_ref = z + h_cmd - rel_h");
+        assert!(
+            (r.x_ref[k][5] - (com_z - 0.02)).abs() < 1e-9,
+            "z_ref = z + h_cmd - rel_h"
+        );
         let expected_x = r.x0[3] + 0.4 * 0.03 * (k + 1) as f64;
         assert!((r.x_ref[k][3] - expected_x).abs() < 1e-9);
         assert!((r.x_ref[k][9] - 0.4).abs() < 1e-12);
@@ -289,9 +339,17 @@ fn fresh_mpc_forces_are_applied_and_stale_ones_fall_back() {
         num_steps: 1,
         ..Default::default()
     };
-    let forces = [[1.0, 0.5, 18.0], [-1.0, 0.5, 22.0], [0.0, -0.5, 20.0], [2.0, 0.0, 21.0]];
+    let forces = [
+        [1.0, 0.5, 18.0],
+        [-1.0, 0.5, 22.0],
+        [0.0, -0.5, 20.0],
+        [2.0, 0.0, 21.0],
+    ];
     sol.forces_world_n[0] = forces;
-    let fallback_before = g.step(&input(tick, q, OperatorMode::Stand)).counters.mpc_fallback_ticks;
+    let fallback_before = g
+        .step(&input(tick, q, OperatorMode::Stand))
+        .counters
+        .mpc_fallback_ticks;
     tick += 1;
     let mut i = input(tick, q, OperatorMode::Stand);
     i.mpc = sol;
@@ -303,6 +361,23 @@ fn fresh_mpc_forces_are_applied_and_stale_ones_fall_back() {
         let f = grf_from_tau(&j, &leg_tau(&out, leg));
         let expected = Vector3::from(forces[leg.index()]);
         assert!((f - expected).norm() < 1e-9, "{leg:?}: {f} vs {expected}");
+    }
+    // Same solution with the body yawed by 90 degrees: the leg sees R^T f.
+    tick += 1;
+    let mut i = input(tick, q, OperatorMode::Stand);
+    i.mpc = sol;
+    i.body.rpy_rad = [0.0, 0.0, std::f64::consts::FRAC_PI_2];
+    i.body.rotation_body_to_world = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+    let yawed = *g.step(&i);
+    for leg in Leg::ALL {
+        let j = leg_jacobian(&r.geometry, leg, &leg_q(&q, leg));
+        let f = grf_from_tau(&j, &leg_tau(&yawed, leg));
+        let fw = forces[leg.index()];
+        let expected_body = Vector3::new(fw[1], -fw[0], fw[2]);
+        assert!(
+            (f - expected_body).norm() < 1e-9,
+            "{leg:?}: {f} vs {expected_body}"
+        );
     }
     // Past the stale limit the static distribution takes over again.
     let stale = u64::from(g.params().timing.mpc_stale_after_ticks);
@@ -317,7 +392,10 @@ fn fresh_mpc_forces_are_applied_and_stale_ones_fall_back() {
     // A failed or NaN solution is refused.
     tick += 1;
     let mut i = input(tick, q, OperatorMode::Stand);
-    i.mpc = MpcSolutionInput { request_tick: req_tick + 15, ..sol };
+    i.mpc = MpcSolutionInput {
+        request_tick: req_tick + 15,
+        ..sol
+    };
     i.mpc.forces_world_n[0][1][2] = f64::NAN;
     assert_eq!(g.step(&i).counters.mpc_solutions_rejected, 1);
 }
@@ -345,7 +423,10 @@ fn trot_lifts_diagonal_pairs_and_swing_targets_rise() {
                 let q_des = Vector3::from_fn(|k, _| out.command.joints[3 * i + k].q_des_rad);
                 let p = foot_position_body_m(&r, leg, &q_des);
                 max_rise[i] = max_rise[i].max(p.z + 0.25);
-                assert!(out.command.joints[3 * i].kp_nm_rad > 0.0, "swing uses IK joint PD");
+                assert!(
+                    out.command.joints[3 * i].kp_nm_rad > 0.0,
+                    "swing uses IK joint PD"
+                );
             }
         }
     }

@@ -2,6 +2,9 @@
 //! reference, a turning segment and pushes, solved by clarabel and by the quadprog reference on
 //! identical requests. Timing is wall time per `solve` call (including QP assembly).
 
+// Matrix code indexes several arrays with the same row/column index: kept as index loops.
+#![allow(clippy::needless_range_loop)]
+
 use crate::model::{RigidBody, Stage, discretise};
 use crate::params::MpcParams;
 use crate::problem::{MpcOutput, MpcProblemInput};
@@ -103,7 +106,11 @@ fn stats(mut times_us: Vec<f64>, iterations: u64, failures: usize) -> SolverStat
         p50_us: percentile(&times_us, 0.5),
         p99_us: percentile(&times_us, 0.99),
         max_us: times_us.last().copied().unwrap_or(0.0),
-        mean_iterations: if n > 0 { iterations as f64 / n as f64 } else { 0.0 },
+        mean_iterations: if n > 0 {
+            iterations as f64 / n as f64
+        } else {
+            0.0
+        },
         failures,
         solves: n,
     }
@@ -129,7 +136,12 @@ fn trotting(i: usize) -> bool {
 const TROT_PERIOD: usize = 20;
 const TROT_STANCE: usize = 12;
 const LEG_OFFSET: [usize; 4] = [0, 10, 10, 0];
-const HIP_XY_M: [[f64; 2]; 4] = [[0.164, -0.136], [0.164, 0.136], [-0.164, -0.136], [-0.164, 0.136]];
+const HIP_XY_M: [[f64; 2]; 4] = [
+    [0.164, -0.136],
+    [0.164, 0.136],
+    [-0.164, -0.136],
+    [-0.164, 0.136],
+];
 
 fn stance(i: usize, leg: usize) -> bool {
     !trotting(i) || (i + LEG_OFFSET[leg]) % TROT_PERIOD < TROT_STANCE
@@ -140,7 +152,11 @@ pub fn scenario_request(i: usize, horizon: usize, dt_s: f64, x: &[f64; 12]) -> M
     let mut inp = MpcProblemInput::standing(horizon, dt_s, 0.4, *x);
     inp.tick = i as u64;
     let v_des = if trotting(i) { 0.5 } else { 0.0 };
-    let yaw_rate = if i % 720 >= 480 && trotting(i) { 0.3 } else { 0.0 };
+    let yaw_rate = if i % 720 >= 480 && trotting(i) {
+        0.3
+    } else {
+        0.0
+    };
     let pitch_ref = -0.05 * ((i / 30) % 4) as f64;
     let (s, c) = x[2].sin_cos();
     for k in 0..horizon {
@@ -244,7 +260,9 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         let mut next = [0.0; 12];
         for (r, n) in next.iter_mut().enumerate() {
             *n = plant.c[r]
-                + (0..12).map(|j| plant.a[r][j] * x[j] + plant.b[r][j] * u[j]).sum::<f64>();
+                + (0..12)
+                    .map(|j| plant.a[r][j] * x[j] + plant.b[r][j] * u[j])
+                    .sum::<f64>();
         }
         x = next;
         if i % 50 == 25 {
@@ -271,7 +289,11 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         reference: reference_stats,
         max_force_diff_n: diffs_sorted.last().copied().unwrap_or(0.0),
         p99_force_diff_n: percentile(&diffs_sorted, 0.99),
-        mean_sum_fz_over_mg: if n_ratio > 0 { sum_ratio / n_ratio as f64 } else { 0.0 },
+        mean_sum_fz_over_mg: if n_ratio > 0 {
+            sum_ratio / n_ratio as f64
+        } else {
+            0.0
+        },
         max_friction_violation_n: max_viol,
         cache_hits: counters.cache_hits,
         cache_misses: counters.cache_misses,

@@ -7,6 +7,9 @@
 //! exactly; `discretise` evaluates that closed form, `discretise_expm` the general matrix
 //! exponential (used by tests to check it).
 
+// Matrix code indexes several arrays with the same row/column index: kept as index loops.
+#![allow(clippy::needless_range_loop)]
+
 use faer::Mat;
 use faer::linalg::solvers::Solve;
 
@@ -244,12 +247,7 @@ pub fn expm(a: &Mat<f64>) -> Mat<f64> {
 }
 
 /// Discretisation by the general exponential of the augmented [[A, B], [0, 0]] dt (25x25).
-pub fn discretise_expm(
-    body: &RigidBody,
-    yaw_rad: f64,
-    r_foot: &[[f64; 3]; 4],
-    dt_s: f64,
-) -> Stage {
+pub fn discretise_expm(body: &RigidBody, yaw_rad: f64, r_foot: &[[f64; 3]; 4], dt_s: f64) -> Stage {
     let (a, b) = continuous(body, yaw_rad, r_foot);
     let n = NX_AUG + NU;
     let m = Mat::from_fn(n, n, |i, j| {

@@ -86,7 +86,11 @@ pub enum MpcParamsLoadError {
     Invalid(#[from] MpcParamsValidateError),
 }
 
-fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), MpcParamsValidateError> {
+fn check(
+    ok: bool,
+    field: &'static str,
+    reason: &'static str,
+) -> Result<(), MpcParamsValidateError> {
     if ok {
         Ok(())
     } else {
@@ -100,7 +104,9 @@ impl MpcParams {
         Self {
             mass_kg: 8.3644,
             inertia_body_kg_m2: [0.0764, 0.1784, 0.1976],
-            weights: [1.25, 1.25, 2.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 1.5, 1.5, 0.2],
+            weights: [
+                1.25, 1.25, 2.0, 2.0, 2.0, 50.0, 0.0, 0.0, 0.3, 1.5, 1.5, 0.2,
+            ],
             alpha_force: 4e-5,
             f_max_n: 150.0,
             max_iterations: 50,

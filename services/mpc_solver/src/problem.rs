@@ -104,7 +104,11 @@ impl MpcProblemInput {
         for (step, row) in self.contact[..self.horizon].iter().enumerate() {
             for (leg, &c) in row.iter().enumerate() {
                 if c > 1 {
-                    return Err(MpcInputError::BadContactFlag { step, leg, value: c });
+                    return Err(MpcInputError::BadContactFlag {
+                        step,
+                        leg,
+                        value: c,
+                    });
                 }
             }
         }

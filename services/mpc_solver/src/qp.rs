@@ -6,6 +6,9 @@
 //! -fy - mu fz <= 0, fz <= f_max. fz >= 0 is implied by the first two rows (their sum is
 //! -2 mu fz <= 0, mu > 0), so it is not a separate row. Swing feet have no variables at all.
 
+// Matrix code indexes several arrays with the same row/column index: kept as index loops.
+#![allow(clippy::needless_range_loop)]
+
 use crate::model::{NX, Stage};
 use crate::problem::{MAX_HORIZON, MpcProblemInput};
 use faer::linalg::matmul::matmul;

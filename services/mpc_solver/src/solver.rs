@@ -6,8 +6,7 @@ use crate::problem::{MAX_HORIZON, MpcOutput, MpcProblemInput, MpcStatus, OUTPUT_
 use crate::qp::{Condensed, CostLimits, Layout, QpData, build_condensed_qp, build_sparse};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
-    SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use thiserror::Error;
 

@@ -1,4 +1,5 @@
 //! Discretisation: closed form vs general expm (faer) vs nalgebra, analytic cases, patterns.
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 use faer::Mat;
 use mpc_solver::model::{
@@ -70,7 +71,9 @@ fn free_fall_and_constant_force_match_analytic_motion() {
     discretise(&b, 0.4, &feet(), dt, &mut st);
     // State with angular and linear velocity, no force: p += v dt - g dt^2/2, v_z -= g dt,
     // Theta += Rz(yaw)^T omega dt (omega constant without torque).
-    let x0 = [0.1, -0.05, 0.4, 1.0, 2.0, 0.3, 0.2, -0.1, 0.5, 0.5, -0.2, 0.1];
+    let x0 = [
+        0.1, -0.05, 0.4, 1.0, 2.0, 0.3, 0.2, -0.1, 0.5, 0.5, -0.2, 0.1,
+    ];
     let mut x1 = [0.0; 12];
     for i in 0..NX {
         x1[i] = st.c[i] + (0..NX).map(|j| st.a[i][j] * x0[j]).sum::<f64>();
@@ -122,7 +125,11 @@ fn angular_input_block_is_inverse_inertia_times_r_cross_f() {
     let aw = [c * ab[0] - s * ab[1], s * ab[0] + c * ab[1], ab[2]];
     for i in 0..3 {
         let got: f64 = (0..3).map(|j| bc[6 + i][3 + j] * f[j]).sum();
-        assert!((got - aw[i]).abs() < 1e-12 * aw[i].abs().max(1.0), "{got} vs {}", aw[i]);
+        assert!(
+            (got - aw[i]).abs() < 1e-12 * aw[i].abs().max(1.0),
+            "{got} vs {}",
+            aw[i]
+        );
     }
 }
 

@@ -1,6 +1,7 @@
 //! Solver behaviour: hand-sized QPs with known answers, input rejection, status mapping, cache.
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-use mpc_solver::model::GRAVITY_M_S2;
+use mpc_solver::model::{GRAVITY_M_S2, RigidBody, Stage, discretise};
 use mpc_solver::{
     Formulation, MpcInputError, MpcOutput, MpcParams, MpcProblemInput, MpcSolver, MpcStatus,
     ReferenceSolver,
@@ -69,30 +70,61 @@ fn normal_force_bound_and_friction_are_active_when_expected() {
     // fz = (wz a g dt + wx a mu v) / (wz a^2 + wx a^2 mu^2 + alpha (1 + mu^2)).
     let (p, inp) = one_foot_problem(1.0, 1.0, 2.0, 150.0);
     let (dt, a, al, mu) = (0.03, 0.03 / M, p.alpha_force, 0.4);
-    let fz = (a * GRAVITY_M_S2 * dt + a * mu * 2.0) / (a * a + a * a * mu * mu + al * (1.0 + mu * mu));
+    let fz =
+        (a * GRAVITY_M_S2 * dt + a * mu * 2.0) / (a * a + a * a * mu * mu + al * (1.0 + mu * mu));
     for (name, st, out) in all_solvers(&p, &inp) {
         assert_eq!(st, MpcStatus::Solved, "{name}");
         let f = out.forces_world_n[0][0];
         assert!((f[2] - fz).abs() < 1e-3, "{name}: fz {} vs {fz}", f[2]);
-        assert!((f[0] - mu * fz).abs() < 1e-3, "{name}: fx {} vs {}", f[0], mu * fz);
+        assert!(
+            (f[0] - mu * fz).abs() < 1e-3,
+            "{name}: fx {} vs {}",
+            f[0],
+            mu * fz
+        );
     }
 }
 
 #[test]
 fn steady_stand_carries_the_weight() {
-    let mut x0 = [0.0; 12];
-    x0[5] = 0.25;
-    let inp = MpcProblemInput::standing(10, 0.03, 0.4, x0);
-    let mut s = MpcSolver::new(MpcParams::cyberdog2_defaults()).unwrap();
+    // Closed loop on the exact discrete model: the first-step forces of one open-loop plan are
+    // front-loaded (no terminal weight), but in steady state they must carry m g exactly.
+    let p = MpcParams::cyberdog2_defaults();
+    let body = RigidBody::new(p.mass_kg, p.inertia_body_kg_m2);
+    let mut s = MpcSolver::new(p).unwrap();
+    let mut x = [0.0; 12];
+    x[5] = 0.25;
+    let mut reference = x;
+    reference[5] = 0.25;
     let mut out = MpcOutput::default();
-    assert_eq!(s.solve(&inp, &mut out), MpcStatus::Solved);
+    let mut plant = Stage::default();
+    for _ in 0..150 {
+        let mut inp = MpcProblemInput::standing(10, 0.03, 0.4, x);
+        inp.x_ref = [reference; 16];
+        assert_eq!(s.solve(&inp, &mut out), MpcStatus::Solved);
+        discretise(&body, x[2], &inp.r_foot_world_m, 0.03, &mut plant);
+        let u: Vec<f64> = out.forces_world_n[0].iter().flatten().copied().collect();
+        let mut next = [0.0; 12];
+        for (r, n) in next.iter_mut().enumerate() {
+            *n = plant.c[r]
+                + (0..12)
+                    .map(|j| plant.a[r][j] * x[j] + plant.b[r][j] * u[j])
+                    .sum::<f64>();
+        }
+        x = next;
+    }
     let sum_fz: f64 = out.forces_world_n[0].iter().map(|f| f[2]).sum();
-    assert!((sum_fz / (M * GRAVITY_M_S2) - 1.0).abs() < 0.03, "sum fz {sum_fz}");
-    // Symmetric footprint, symmetric answer.
+    assert!(
+        (sum_fz / (M * GRAVITY_M_S2) - 1.0).abs() < 0.005,
+        "sum fz {sum_fz}"
+    );
+    // Symmetric footprint, symmetric answer; the body settles near the reference height.
     for f in &out.forces_world_n[0] {
         assert!((f[2] - sum_fz / 4.0).abs() < 0.5, "{f:?}");
+        assert!(f[0].abs() < 0.1 && f[1].abs() < 0.1, "{f:?}");
     }
-    assert!((out.predicted_x[9][5] - 0.25).abs() < 2e-3);
+    assert!((x[5] - 0.25).abs() < 0.02, "z {}", x[5]);
+    assert!(x[9..12].iter().all(|v| v.abs() < 1e-3), "{x:?}");
 }
 
 #[test]
@@ -102,22 +134,46 @@ fn bad_inputs_are_rejected_without_a_solve() {
     x0[5] = 0.25;
     let good = MpcProblemInput::standing(10, 0.03, 0.4, x0);
     let cases: Vec<(Box<dyn Fn(&mut MpcProblemInput)>, MpcInputError)> = vec![
-        (Box::new(|i| i.horizon = 0), MpcInputError::HorizonOutOfRange { horizon: 0 }),
-        (Box::new(|i| i.horizon = 17), MpcInputError::HorizonOutOfRange { horizon: 17 }),
+        (
+            Box::new(|i| i.horizon = 0),
+            MpcInputError::HorizonOutOfRange { horizon: 0 },
+        ),
+        (
+            Box::new(|i| i.horizon = 17),
+            MpcInputError::HorizonOutOfRange { horizon: 17 },
+        ),
         (Box::new(|i| i.dt_s = 0.0), MpcInputError::DtNotPositive),
         (Box::new(|i| i.dt_s = -0.03), MpcInputError::DtNotPositive),
         (Box::new(|i| i.mu = 0.0), MpcInputError::MuNotPositive),
-        (Box::new(|i| i.mu = f64::NAN), MpcInputError::NonFinite { field: "mu" }),
-        (Box::new(|i| i.x0[4] = f64::INFINITY), MpcInputError::NonFinite { field: "x0" }),
-        (Box::new(|i| i.x_ref[9][0] = f64::NAN), MpcInputError::NonFinite { field: "x_ref" }),
+        (
+            Box::new(|i| i.mu = f64::NAN),
+            MpcInputError::NonFinite { field: "mu" },
+        ),
+        (
+            Box::new(|i| i.x0[4] = f64::INFINITY),
+            MpcInputError::NonFinite { field: "x0" },
+        ),
+        (
+            Box::new(|i| i.x_ref[9][0] = f64::NAN),
+            MpcInputError::NonFinite { field: "x_ref" },
+        ),
         (
             Box::new(|i| i.r_foot_world_m[2][1] = f64::NAN),
-            MpcInputError::NonFinite { field: "r_foot_world_m" },
+            MpcInputError::NonFinite {
+                field: "r_foot_world_m",
+            },
         ),
-        (Box::new(|i| i.contact[0] = [0; 4]), MpcInputError::NoStanceInFirstStep),
+        (
+            Box::new(|i| i.contact[0] = [0; 4]),
+            MpcInputError::NoStanceInFirstStep,
+        ),
         (
             Box::new(|i| i.contact[3][2] = 2),
-            MpcInputError::BadContactFlag { step: 3, leg: 2, value: 2 },
+            MpcInputError::BadContactFlag {
+                step: 3,
+                leg: 2,
+                value: 2,
+            },
         ),
     ];
     for (mutate, want) in cases {
@@ -152,7 +208,13 @@ fn iteration_cap_is_a_status_with_zeroed_forces() {
     let st = s.solve(&inp, &mut out);
     assert_eq!(st, MpcStatus::MaxIterations);
     assert_eq!(st.code(), 2);
-    assert!(out.forces_world_n.iter().flatten().flatten().all(|&v| v == 0.0));
+    assert!(
+        out.forces_world_n
+            .iter()
+            .flatten()
+            .flatten()
+            .all(|&v| v == 0.0)
+    );
 }
 
 #[test]
@@ -161,7 +223,9 @@ fn update_in_place_matches_a_fresh_solver() {
     x0[5] = 0.25;
     let a = MpcProblemInput::standing(10, 0.03, 0.4, x0);
     let mut b = a.clone();
-    b.x0 = [0.05, -0.03, 0.3, 0.1, 0.0, 0.22, 0.4, -0.2, 0.1, 0.3, -0.1, -0.2];
+    b.x0 = [
+        0.05, -0.03, 0.3, 0.1, 0.0, 0.22, 0.4, -0.2, 0.1, 0.3, -0.1, -0.2,
+    ];
     for (k, r) in b.x_ref.iter_mut().enumerate() {
         r[3] = 0.1 + 0.015 * k as f64;
         r[9] = 0.5;
@@ -178,7 +242,13 @@ fn update_in_place_matches_a_fresh_solver() {
         assert_eq!(warm.solve(&b, &mut o1), MpcStatus::Solved);
         assert_eq!(warm.counters().cache_hits, 1);
         assert_eq!(fresh.solve(&b, &mut o2), MpcStatus::Solved);
-        for (x, y) in o1.forces_world_n.iter().flatten().flatten().zip(o2.forces_world_n.iter().flatten().flatten()) {
+        for (x, y) in o1
+            .forces_world_n
+            .iter()
+            .flatten()
+            .flatten()
+            .zip(o2.forces_world_n.iter().flatten().flatten())
+        {
             assert!((x - y).abs() < 0.2, "{form:?}: {x} vs {y}");
         }
     }

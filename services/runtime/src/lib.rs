@@ -26,7 +26,7 @@ pub use domain::{
     DomainError, cleanup_domain, domain_config, open_node, remove_domain_files, shm_files_of_prefix, validate_prefix,
 };
 pub use ports::{HasHeader, LatestPublisher, LatestSubscriber, PortError, Received, doorbell};
-pub use shell::{Flow, ServiceArgs, Shell, ShellError, Wake};
+pub use shell::{ClockMode, Flow, ServiceArgs, Shell, ShellError, Wake};
 pub use stats::LoopStats;
 
 /// The iceoryx2 service flavour used everywhere (inter-process).

@@ -192,6 +192,32 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static> LatestSubs
         }
     }
 
+    /// The newest new valid message, or `None`; a rejected one is counted in `stats`.
+    pub fn take(&mut self, stats: &mut crate::LoopStats) -> Option<T> {
+        match self.receive() {
+            Received::New(m) => Some(m),
+            Received::Nothing => None,
+            Received::Rejected(_) => {
+                stats.rejected_inputs += 1;
+                None
+            }
+        }
+    }
+
+    /// Receives (counting rejections), then returns the latest valid message if it is exactly
+    /// from `tick` (lockstep chains) or at most `max_age` ticks older; a stale one is counted.
+    pub fn fresh(&mut self, tick: u64, max_age: u64, stats: &mut crate::LoopStats) -> Option<T> {
+        let _ = self.take(stats);
+        let m = *self.latest()?;
+        match shm_types::check_fresh(m.header().tick, tick, max_age) {
+            Ok(()) => Some(m),
+            Err(_) => {
+                stats.stale_inputs += 1;
+                None
+            }
+        }
+    }
+
     /// The last valid message ever received (judge its freshness from its header).
     pub fn latest(&self) -> Option<&T> {
         self.last_valid.as_ref()

@@ -27,9 +27,32 @@ pub struct ServiceArgs {
     /// The robot parameter file (defaults to the shipped CyberDog 2 file).
     #[arg(long)]
     pub robot_config: Option<PathBuf>,
+    /// Clock mode of a simulated run: `lockstep` (deterministic, waits for each stage) or `realtime`.
+    #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
+    pub clock: ClockMode,
     /// Log filter (tracing EnvFilter syntax), e.g. `info` or `debug`.
     #[arg(long, default_value = "info", env = "STAIRDOG_LOG")]
     pub log: String,
+}
+
+/// How simulated time advances (DESIGN.md section 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockMode {
+    /// Each stage waits for its input; deterministic, may run faster than real time.
+    Lockstep,
+    /// Wall-clock 500 Hz, like the robot.
+    Realtime,
+}
+
+impl ClockMode {
+    /// The flag value.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ClockMode::Lockstep => "lockstep",
+            ClockMode::Realtime => "realtime",
+        }
+    }
 }
 
 /// Shell start-up or loop failure.
@@ -67,6 +90,7 @@ pub struct Shell {
     node: Node<Ipc>,
     shutdown: Arc<AtomicBool>,
     heartbeat: LatestPublisher<HeartbeatV1>,
+    parent_pid: i32,
     /// Loop statistics, published in heartbeats.
     pub stats: LoopStats,
     last_heartbeat_ns: u64,
@@ -91,6 +115,7 @@ impl Shell {
             node,
             shutdown,
             heartbeat,
+            parent_pid: nix::unistd::getppid().as_raw(),
             stats: LoopStats::new(budget.as_nanos() as u64),
             last_heartbeat_ns: 0,
         })
@@ -143,6 +168,10 @@ impl Shell {
         let period_ns = (1e9 / topics::HEARTBEAT_HZ) as u64;
         if force || now.saturating_sub(self.last_heartbeat_ns) >= period_ns {
             self.last_heartbeat_ns = now;
+            // The orchestrator died (we were re-parented): stop cleanly rather than run orphaned.
+            if nix::unistd::getppid().as_raw() != self.parent_pid {
+                self.shutdown.store(true, Ordering::SeqCst);
+            }
             let mut hb = self.stats.to_heartbeat(self.service);
             hb.header.tick = self.stats.cycles;
             // A failed heartbeat is not worth stopping a control loop for; the orchestrator sees it missing.

@@ -19,12 +19,19 @@ fn main() {
     };
     let t0 = Instant::now();
     let mut core = SimCore::new(cfg).unwrap();
-    println!("SimCore::new (incl. settling): {:.1} ms", t0.elapsed().as_secs_f64() * 1e3);
+    println!(
+        "SimCore::new (incl. settling): {:.1} ms",
+        t0.elapsed().as_secs_f64() * 1e3
+    );
     let proto = ProtocolKind::CyberGear.protocol();
     let mut q = [0.0; 12];
     for leg in Leg::ALL {
         let g = &robot.geometry;
-        let t = Vector3::new(0.0, leg.side_sign() * g.abad_link_m, -(0.25 - g.foot_radius_m));
+        let t = Vector3::new(
+            0.0,
+            leg.side_sign() * g.abad_link_m,
+            -(0.25 - g.foot_radius_m),
+        );
         let ql = robot::inverse_kinematics(g, leg, &t).unwrap();
         for j in 0..3 {
             q[3 * leg.index() + j] = ql[j];
@@ -32,27 +39,34 @@ fn main() {
     }
     let mut frames = [[CanFrame::default(); 3]; 4];
     let mut out = SimTickOutput::default();
-    let mut set = |req: &dyn Fn(usize) -> MotorRequest, frames: &mut [[CanFrame; 3]; 4]| {
-        for b in 0..4 {
-            for m in 0..3 {
-                frames[b][m] = proto.encode_request(0xFD, (m + 1) as u8, &req(3 * b + m));
+    let set = |req: &dyn Fn(usize) -> MotorRequest, frames: &mut [[CanFrame; 3]; 4]| {
+        for (b, row) in frames.iter_mut().enumerate() {
+            for (m, f) in row.iter_mut().enumerate() {
+                *f = proto.encode_request(0xFD, (m + 1) as u8, &req(3 * b + m));
             }
         }
     };
     set(&|_| MotorRequest::Enable, &mut frames);
     core.step([&frames[0], &frames[1], &frames[2], &frames[3]], &mut out);
-    set(
-        &|j| {
-            MotorRequest::Motion(MotorCommand {
-                q_rad: q[j],
-                dq_rad_s: 0.0,
-                kp_nm_rad: 50.0,
-                kd_nm_s_rad: 1.5,
-                tau_ff_nm: 0.0,
-            })
-        },
-        &mut frames,
-    );
+    // Stand up slowly (not timed), then time the standing robot.
+    let q0 = out.truth.q_rad;
+    for k in 0..=750 {
+        let s = f64::from(k) / 750.0;
+        let s = s * s * (3.0 - 2.0 * s);
+        set(
+            &|j| {
+                MotorRequest::Motion(MotorCommand {
+                    q_rad: q0[j] + (q[j] - q0[j]) * s,
+                    dq_rad_s: 0.0,
+                    kp_nm_rad: 50.0,
+                    kd_nm_s_rad: 1.5,
+                    tau_ff_nm: 0.0,
+                })
+            },
+            &mut frames,
+        );
+        core.step([&frames[0], &frames[1], &frames[2], &frames[3]], &mut out);
+    }
     let n = 5000;
     let mut samples = Vec::with_capacity(n);
     for _ in 0..n {

@@ -127,7 +127,10 @@ impl Scenario {
                 check_range("terrain.landing_m", *landing_m, 0.3, 20.0)?;
                 check_range("terrain.rise_jitter_m", *rise_jitter_m, 0.0, 0.5 * rise_m)?;
                 if !(1..=40).contains(steps) {
-                    return Err(invalid("terrain.steps", format!("{steps} is outside [1, 40]")));
+                    return Err(invalid(
+                        "terrain.steps",
+                        format!("{steps} is outside [1, 40]"),
+                    ));
                 }
             }
             Terrain::Slope {
@@ -240,8 +243,18 @@ impl SimModelParams {
         check_range("physics.settle_s", self.physics.settle_s, 0.0, 10.0)?;
         let m = &self.motor;
         check_range("motor.command_timeout_s", m.command_timeout_s, 0.002, 10.0)?;
-        check_range("motor.timeout_kd_nm_s_rad", m.timeout_kd_nm_s_rad, 0.0, 10.0)?;
-        check_range("motor.torque_noise_sigma_nm", m.torque_noise_sigma_nm, 0.0, 2.0)?;
+        check_range(
+            "motor.timeout_kd_nm_s_rad",
+            m.timeout_kd_nm_s_rad,
+            0.0,
+            10.0,
+        )?;
+        check_range(
+            "motor.torque_noise_sigma_nm",
+            m.torque_noise_sigma_nm,
+            0.0,
+            2.0,
+        )?;
         check_range("motor.temperature_c", m.temperature_c, -40.0, 150.0)?;
         if !(256..=1 << 24).contains(&m.encoder_counts_per_rev) {
             return Err(invalid(
@@ -253,10 +266,30 @@ impl SimModelParams {
         for v in i.position_body_m {
             check_range("imu.position_body_m", v, -0.3, 0.3)?;
         }
-        check_range("imu.gyro_noise_sigma_rad_s", i.gyro_noise_sigma_rad_s, 0.0, 1.0)?;
-        check_range("imu.gyro_bias_sigma_rad_s", i.gyro_bias_sigma_rad_s, 0.0, 1.0)?;
-        check_range("imu.accel_noise_sigma_m_s2", i.accel_noise_sigma_m_s2, 0.0, 5.0)?;
-        check_range("imu.accel_bias_sigma_m_s2", i.accel_bias_sigma_m_s2, 0.0, 5.0)?;
+        check_range(
+            "imu.gyro_noise_sigma_rad_s",
+            i.gyro_noise_sigma_rad_s,
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            "imu.gyro_bias_sigma_rad_s",
+            i.gyro_bias_sigma_rad_s,
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            "imu.accel_noise_sigma_m_s2",
+            i.accel_noise_sigma_m_s2,
+            0.0,
+            5.0,
+        )?;
+        check_range(
+            "imu.accel_bias_sigma_m_s2",
+            i.accel_bias_sigma_m_s2,
+            0.0,
+            5.0,
+        )?;
         check_range(
             "imu.orientation_noise_sigma_rad",
             i.orientation_noise_sigma_rad,

@@ -184,7 +184,12 @@ fn gauss(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
     }
 }
 
-fn lookup(model: &MjModel, kind: MjtObjBase, kind_name: &'static str, name: &str) -> Result<usize, SimSetupError> {
+fn lookup(
+    model: &MjModel,
+    kind: MjtObjBase,
+    kind_name: &'static str,
+    name: &str,
+) -> Result<usize, SimSetupError> {
     model
         .name_to_id(kind, name)
         .ok_or_else(|| SimSetupError::MissingObject {
@@ -211,8 +216,18 @@ impl SimCore {
         let mut foot_geom = [0; 4];
         let mut foot_site = [0; 4];
         for leg in 0..4 {
-            foot_geom[leg] = lookup(&model, MjtObjBase::mjOBJ_GEOM, "geom", &mjcf::foot_geom_name(leg))?;
-            foot_site[leg] = lookup(&model, MjtObjBase::mjOBJ_SITE, "site", &mjcf::foot_site_name(leg))?;
+            foot_geom[leg] = lookup(
+                &model,
+                MjtObjBase::mjOBJ_GEOM,
+                "geom",
+                &mjcf::foot_geom_name(leg),
+            )?;
+            foot_site[leg] = lookup(
+                &model,
+                MjtObjBase::mjOBJ_SITE,
+                "site",
+                &mjcf::foot_site_name(leg),
+            )?;
         }
         let gravity = model.opt().gravity;
         let g = (gravity[0].powi(2) + gravity[1].powi(2) + gravity[2].powi(2)).sqrt();
@@ -366,8 +381,14 @@ impl SimCore {
         for j in 0..NUM_JOINTS {
             let q_meas = self.measured_q_rad(j);
             let dq = self.data.qvel()[NV_FREE + j];
-            let (tau, act) =
-                motor_torque_nm(&self.motors[j], &self.watchdog, &self.limits, now, q_meas, dq);
+            let (tau, act) = motor_torque_nm(
+                &self.motors[j],
+                &self.watchdog,
+                &self.limits,
+                now,
+                q_meas,
+                dq,
+            );
             self.tau_applied_nm[j] = tau;
             self.activity[j] = act;
         }
@@ -423,8 +444,8 @@ impl SimCore {
         self.data.forward();
         self.tick += 1;
 
-        for bus in 0..NUM_BUSES {
-            self.fill_replies(bus, n_pending[bus], out, bitrate);
+        for (bus, &n) in n_pending.iter().enumerate() {
+            self.fill_replies(bus, n, out, bitrate);
         }
         self.fill_imu(&mut out.imu);
         self.fill_truth(&mut out.truth);
@@ -512,8 +533,10 @@ impl SimCore {
         // Free joint: linear velocity in world, angular velocity in the body frame.
         t.base_v_world_m_s.copy_from_slice(&qvel[..3]);
         t.base_omega_body_rad_s.copy_from_slice(&qvel[3..NV_FREE]);
-        t.q_rad.copy_from_slice(&qpos[NQ_FREE..NQ_FREE + NUM_JOINTS]);
-        t.dq_rad_s.copy_from_slice(&qvel[NV_FREE..NV_FREE + NUM_JOINTS]);
+        t.q_rad
+            .copy_from_slice(&qpos[NQ_FREE..NQ_FREE + NUM_JOINTS]);
+        t.dq_rad_s
+            .copy_from_slice(&qvel[NV_FREE..NV_FREE + NUM_JOINTS]);
         t.tau_applied_nm = self.tau_applied_nm;
         t.motor_activity = self.activity;
         t.weight_n = self.weight_n;
@@ -533,8 +556,8 @@ impl SimCore {
                     continue;
                 };
                 for k in 0..3 {
-                    t.foot_force_world_n[leg][k] += sign
-                        * (f[0] * c.frame[k] + f[1] * c.frame[3 + k] + f[2] * c.frame[6 + k]);
+                    t.foot_force_world_n[leg][k] +=
+                        sign * (f[0] * c.frame[k] + f[1] * c.frame[3 + k] + f[2] * c.frame[6 + k]);
                 }
             }
         }
@@ -555,7 +578,10 @@ fn check_layout(model: &MjModel) -> Result<(), SimSetupError> {
         return Err(SimSetupError::Layout(format!("nq {} nv {}", f.nq, f.nv)));
     }
     if f.nsensordata as usize != mjcf::SENSOR_DATA_LEN {
-        return Err(SimSetupError::Layout(format!("nsensordata {}", f.nsensordata)));
+        return Err(SimSetupError::Layout(format!(
+            "nsensordata {}",
+            f.nsensordata
+        )));
     }
     for leg in 0..4 {
         for j in 0..3 {

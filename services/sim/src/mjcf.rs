@@ -26,7 +26,10 @@ pub const SENSOR_ACCEL_ADR: usize = 7;
 pub const SENSOR_DATA_LEN: usize = 10;
 
 /// Collision shape sizes not given by the public parameters (approximations of the shells).
-const TRUNK_HALF_SIZE_M: [f64; 3] = [0.20, 0.055, 0.045];
+/// The belly reaches 9 cm below the hip axes, so the lying robot rests on it with the legs folded
+/// (the folded feet reach 11.75 cm below the hips) instead of splaying them.
+const TRUNK_HALF_SIZE_M: [f64; 3] = [0.20, 0.055, 0.065];
+const TRUNK_GEOM_POS_M: [f64; 3] = [0.0, 0.0, -0.025];
 const THIGH_CAPSULE_RADIUS_M: f64 = 0.018;
 const SHANK_CAPSULE_RADIUS_M: f64 = 0.012;
 /// Terrain boxes are solid from this height (the floor) up to their tread.
@@ -131,7 +134,14 @@ fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
             let up = stair_heights(*rise_m, *steps, *rise_jitter_m, rng);
             let mut x = *start_x_m;
             for (i, h) in up.iter().enumerate() {
-                terrain_box(&mut out, &format!("stair_up_{i}"), x, x + run_m, *h, *width_m);
+                terrain_box(
+                    &mut out,
+                    &format!("stair_up_{i}"),
+                    x,
+                    x + run_m,
+                    *h,
+                    *width_m,
+                );
                 x += run_m;
             }
             let top = up.last().copied().unwrap_or(0.0);
@@ -141,9 +151,16 @@ fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
                 let dn = stair_heights(*rise_m, *steps, *rise_jitter_m, rng);
                 // Treads going down: the mirrored flight, lowest tread last.
                 let total = dn.last().copied().unwrap_or(0.0);
-                for i in 0..dn.len().saturating_sub(1) {
-                    let h = top - dn[i] * top / total.max(1e-9);
-                    terrain_box(&mut out, &format!("stair_down_{i}"), x, x + run_m, h, *width_m);
+                for (i, d) in dn.iter().take(dn.len().saturating_sub(1)).enumerate() {
+                    let h = top - d * top / total.max(1e-9);
+                    terrain_box(
+                        &mut out,
+                        &format!("stair_down_{i}"),
+                        x,
+                        x + run_m,
+                        h,
+                        *width_m,
+                    );
                     x += run_m;
                 }
             }
@@ -169,7 +186,14 @@ fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
                 -th
             );
             let x0 = start_x_m + length_m * th.cos();
-            terrain_box(&mut out, "plateau", x0, x0 + 3.0, length_m * th.sin(), *width_m);
+            terrain_box(
+                &mut out,
+                "plateau",
+                x0,
+                x0 + 3.0,
+                length_m * th.sin(),
+                *width_m,
+            );
         }
     }
     out
@@ -194,7 +218,11 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
     } else {
         p.limits.rear_hip_rad
     };
-    let hip_pos = [leg.front_sign() * g.hip_offset_x_m, s * g.hip_offset_y_m, 0.0];
+    let hip_pos = [
+        leg.front_sign() * g.hip_offset_x_m,
+        s * g.hip_offset_y_m,
+        0.0,
+    ];
     let joint = |j: usize, axis: &str, range: [f64; 2]| {
         format!(
             r#"<joint name="{}" type="hinge" axis="{axis}" range="{} {}" armature="{armature}" damping="{}" frictionloss="{}"/>"#,
@@ -234,7 +262,12 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
         hip = v3(hip_pos),
         j0 = joint(0, "1 0 0", p.limits.abad_rad),
         in_abad = inertial(&abad_b),
-        rotor_hip = rotor_body(&format!("{n}_hip_rotor"), [0.0, s * g.abad_link_m, 0.0], p, 1),
+        rotor_hip = rotor_body(
+            &format!("{n}_hip_rotor"),
+            [0.0, s * g.abad_link_m, 0.0],
+            p,
+            1
+        ),
         l1 = s * g.abad_link_m,
         j1 = joint(1, "0 -1 0", hip_range),
         in_thigh = inertial(&thigh_b),
@@ -292,7 +325,7 @@ pub fn build_mjcf(
 {world}    <body name="{trunk}" pos="0 0 0.3">
       <freejoint name="root"/>
       {in_trunk}
-      <geom name="trunk_geom" class="robot" type="box" size="{trunk_half}"/>
+      <geom name="trunk_geom" class="robot" type="box" pos="{trunk_pos}" size="{trunk_half}"/>
       <site name="{imu}" pos="{imu_pos}"/>
 {legs}    </body>
   </worldbody>
@@ -309,6 +342,7 @@ pub fn build_mjcf(
         trunk = TRUNK_BODY,
         in_trunk = inertial(&p.trunk),
         trunk_half = v3(TRUNK_HALF_SIZE_M),
+        trunk_pos = v3(TRUNK_GEOM_POS_M),
         imu = IMU_SITE,
         imu_pos = v3(opts.imu_position_body_m),
     )

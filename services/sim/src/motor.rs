@@ -169,8 +169,7 @@ mod tests {
         assert_eq!(clamp_torque_nm(&LIM, 20.0, 40.0), 0.0);
         // Slope check by finite difference.
         let d = 1e-3;
-        let slope = (clamp_torque_nm(&LIM, 20.0, 20.0 + d) - clamp_torque_nm(&LIM, 20.0, 20.0))
-            / d;
+        let slope = (clamp_torque_nm(&LIM, 20.0, 20.0 + d) - clamp_torque_nm(&LIM, 20.0, 20.0)) / d;
         assert!((slope + 12.0 / (31.0 - 11.52)).abs() < 1e-6);
         // Braking quadrant keeps full torque.
         assert_eq!(clamp_torque_nm(&LIM, -20.0, 25.0), -12.0);

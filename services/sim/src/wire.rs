@@ -101,7 +101,12 @@ mod tests {
     fn extended_frame_bits_in_expected_band() {
         // Unstuffed extended 8-byte frame: 118 + 13 = 131 bits; stuffing adds at most 23.
         let zeros = frame_bits(0, true, 8, &[0; 8]);
-        let mixed = frame_bits(0x0200_fd01, true, 8, &[0x7f, 0xa3, 0x80, 0x01, 0x12, 0x34, 0x56, 0x78]);
+        let mixed = frame_bits(
+            0x0200_fd01,
+            true,
+            8,
+            &[0x7f, 0xa3, 0x80, 0x01, 0x12, 0x34, 0x56, 0x78],
+        );
         assert!(zeros > 131 && zeros <= 131 + 24, "{zeros}");
         assert!((131..=155).contains(&mixed), "{mixed}");
         // All-zero data stuffs far more than alternating bits.

@@ -36,6 +36,7 @@ fn mujoco_foot_position_matches_robot_fk() {
             }
         }
     }
+    eprintln!("FK: worst MuJoCo vs robot mismatch {worst:.2e} m over 300 poses x 4 legs");
     assert!(worst < 1e-9, "worst FK mismatch {worst} m");
 }
 
@@ -68,10 +69,21 @@ fn lying_start_is_at_rest() {
         max_speed = max_speed.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
     }
     let end = out.truth.base_pos_world_m;
-    let drift = ((end[0] - start[0]).powi(2) + (end[1] - start[1]).powi(2) + (end[2] - start[2]).powi(2)).sqrt();
+    let drift =
+        ((end[0] - start[0]).powi(2) + (end[1] - start[1]).powi(2) + (end[2] - start[2]).powi(2))
+            .sqrt();
+    eprintln!(
+        "lying: trunk z {:.4} m, drift {drift:.2e} m in 1 s, max speed {max_speed:.2e} m/s, q {:.3?}",
+        start[2], out.truth.q_rad
+    );
     assert!(drift < 1e-3, "lying robot moved {drift} m in 1 s");
     assert!(max_speed < 5e-3, "lying robot speed {max_speed} m/s");
-    assert!(out.truth.motor_activity.iter().all(|a| *a == MotorActivity::Disabled));
+    assert!(
+        out.truth
+            .motor_activity
+            .iter()
+            .all(|a| *a == MotorActivity::Disabled)
+    );
     assert!(out.truth.tau_applied_nm.iter().all(|t| *t == 0.0));
 }
 
@@ -83,9 +95,17 @@ fn pd_stand_reaches_height_carries_weight_and_feet_do_not_creep() {
     assert!((z - 0.25).abs() < 0.02, "trunk height {z}");
     let fz: f64 = out.truth.foot_force_world_n.iter().map(|f| f[2]).sum();
     let w = out.truth.weight_n;
-    assert!((fz - w).abs() < 0.05 * w, "foot force sum {fz} N vs weight {w} N");
+    assert!(
+        (fz - w).abs() < 0.05 * w,
+        "foot force sum {fz} N vs weight {w} N"
+    );
     assert!(out.truth.foot_contact.iter().all(|c| *c));
-    assert!(out.truth.motor_activity.iter().all(|a| *a == MotorActivity::Tracking));
+    assert!(
+        out.truth
+            .motor_activity
+            .iter()
+            .all(|a| *a == MotorActivity::Tracking)
+    );
 
     // Hold 5 s more: feet must stay put.
     let p = RobotParams::cyberdog2().expect("params");
@@ -98,10 +118,10 @@ fn pd_stand_reaches_height_carries_weight_and_feet_do_not_creep() {
         host.step(&mut c, &mut out);
     }
     let mut worst: f64 = 0.0;
-    for leg in 0..4 {
+    for (leg, f0) in feet0.iter().enumerate() {
         let d = [
-            out.truth.foot_pos_world_m[leg][0] - feet0[leg][0],
-            out.truth.foot_pos_world_m[leg][1] - feet0[leg][1],
+            out.truth.foot_pos_world_m[leg][0] - f0[0],
+            out.truth.foot_pos_world_m[leg][1] - f0[1],
         ];
         worst = worst.max((d[0] * d[0] + d[1] * d[1]).sqrt());
     }
@@ -122,18 +142,27 @@ fn motor_without_frames_damps_after_timeout() {
     let silent_ticks = (timeout / TICK_S).round() as usize;
     let mut activity = Vec::new();
     for _ in 0..silent_ticks + 3 {
-        c.step([&[], &host.frames[1], &host.frames[2], &host.frames[3]], &mut out);
+        c.step(
+            [&[], &host.frames[1], &host.frames[2], &host.frames[3]],
+            &mut out,
+        );
         activity.push(out.truth.motor_activity[0]);
         assert_eq!(out.truth.motor_activity[3], MotorActivity::Tracking);
     }
     assert_eq!(activity[0], MotorActivity::Tracking);
     assert_eq!(activity[silent_ticks - 2], MotorActivity::Tracking);
-    assert_eq!(*activity.last().expect("ticks"), MotorActivity::TimedOutDamping);
+    assert_eq!(
+        *activity.last().expect("ticks"),
+        MotorActivity::TimedOutDamping
+    );
     // Damping only: the applied torque opposes the joint velocity with the timeout gain.
     let kd = config("flat").model.motor.timeout_kd_nm_s_rad;
     for j in 0..3 {
         let tau = out.truth.tau_applied_nm[j];
-        assert!(tau.abs() <= kd * out.truth.dq_rad_s[j].abs() * 1.5 + 1e-2, "joint {j} tau {tau}");
+        assert!(
+            tau.abs() <= kd * out.truth.dq_rad_s[j].abs() * 1.5 + 1e-2,
+            "joint {j} tau {tau}"
+        );
     }
     // No replies on the silent bus.
     assert_eq!(out.replies[0].len, 0);
@@ -145,7 +174,9 @@ fn replies_carry_state_and_mode_and_bus_time_is_modelled() {
     let mut c = core("flat");
     let mut host = Host::new(ProtocolKind::CyberGear);
     let mut out = SimTickOutput::default();
-    host.request_all(MotorRequest::Stop { clear_faults: false });
+    host.request_all(MotorRequest::Stop {
+        clear_faults: false,
+    });
     host.step(&mut c, &mut out);
     for bus in 0..4 {
         assert_eq!(out.replies[bus].len, 3);
@@ -158,12 +189,19 @@ fn replies_carry_state_and_mode_and_bus_time_is_modelled() {
         let st = out.bus_stats[bus];
         assert_eq!((st.rx_frames, st.tx_frames, st.rejected_frames), (3, 3, 0));
         // 6 extended frames of ~130-155 bits at 1 Mbit/s.
-        assert!(st.wire_time_s > 6.0 * 130e-6 && st.wire_time_s < 6.0 * 156e-6, "{}", st.wire_time_s);
+        assert!(
+            st.wire_time_s > 6.0 * 130e-6 && st.wire_time_s < 6.0 * 156e-6,
+            "{}",
+            st.wire_time_s
+        );
         assert!(!st.over_budget);
     }
     host.request_all(MotorRequest::Enable);
     host.step(&mut c, &mut out);
-    let (_, fb) = host.proto.decode_feedback(&out.replies[2].frames[0]).expect("decodes");
+    let (_, fb) = host
+        .proto
+        .decode_feedback(&out.replies[2].frames[0])
+        .expect("decodes");
     assert_eq!(fb.mode, MODE_RUN);
     // 16 frames on one bus do not fit a 2 ms tick.
     let many = [host.frames[0][0]; 16];
@@ -171,9 +209,14 @@ fn replies_carry_state_and_mode_and_bus_time_is_modelled() {
     assert!(out.bus_stats[0].over_budget);
     assert_eq!(out.replies[0].len, 16);
     // A frame for motor 9 is answered by nobody.
-    let stray = host.proto.encode_request(common::HOST_ID, 9, &MotorRequest::Enable);
+    let stray = host
+        .proto
+        .encode_request(common::HOST_ID, 9, &MotorRequest::Enable);
     c.step([&[stray], &[], &[], &[]], &mut out);
-    assert_eq!((out.bus_stats[0].rejected_frames, out.replies[0].len), (1, 0));
+    assert_eq!(
+        (out.bus_stats[0].rejected_frames, out.replies[0].len),
+        (1, 0)
+    );
 }
 
 #[test]
@@ -183,7 +226,9 @@ fn drops_and_corruption_follow_their_rates() {
     cfg.model.bus.corrupt_rate = 0.3;
     let mut c = SimCore::new(cfg).expect("core");
     let mut host = Host::new(ProtocolKind::CyberGear);
-    host.request_all(MotorRequest::Stop { clear_faults: false });
+    host.request_all(MotorRequest::Stop {
+        clear_faults: false,
+    });
     let mut out = SimTickOutput::default();
     let (mut rx, mut dropped, mut tx, mut corrupt) = (0u32, 0u32, 0u32, 0u32);
     for _ in 0..1000 {
@@ -237,8 +282,8 @@ fn imu_reads_gravity_at_rest() {
     let n = 200;
     for _ in 0..n {
         c.step([&[], &[], &[], &[]], &mut out);
-        for k in 0..3 {
-            acc[k] += out.imu.accel_body_m_s2[k] / f64::from(n);
+        for (a, v) in acc.iter_mut().zip(out.imu.accel_body_m_s2) {
+            *a += v / f64::from(n);
         }
     }
     // At rest the specific force is R^T (0, 0, g) in the body frame.
@@ -257,4 +302,31 @@ fn imu_reads_gravity_at_rest() {
     let tq = out.truth.base_quat_wxyz;
     let dot: f64 = (0..4).map(|k| q[k] * tq[k]).sum();
     assert!(dot.abs() > 0.9999, "imu quat {q:?} vs truth {tq:?}");
+}
+
+#[test]
+fn mit_protocol_drives_the_same_motors() {
+    let mut cfg = config("flat");
+    cfg.protocol = ProtocolKind::Mit;
+    let mut c = SimCore::new(cfg).expect("core");
+    let mut host = Host::new(ProtocolKind::Mit);
+    let mut out = SimTickOutput::default();
+    host.request_all(MotorRequest::Enable);
+    host.step(&mut c, &mut out);
+    let p = RobotParams::cyberdog2().expect("params");
+    host.pd_all(&common::stand_pose(&p, 0.25), 50.0, 1.5);
+    for _ in 0..50 {
+        host.step(&mut c, &mut out);
+    }
+    assert!(out.truth.motor_activity.iter().all(|a| *a == MotorActivity::Tracking));
+    for bus in 0..4 {
+        assert_eq!(out.replies[bus].len, 3);
+        for f in out.replies[bus].as_slice() {
+            let (id, fb) = host.proto.decode_feedback(f).expect("decodes");
+            let j = 3 * bus + usize::from(id) - 1;
+            assert!((fb.q_rad - out.truth.q_rad[j]).abs() < 1e-3, "q {j}");
+        }
+        // Standard 11-bit frames are shorter than CyberGear's extended ones.
+        assert!(out.bus_stats[bus].wire_time_s < 6.0 * 131e-6);
+    }
 }

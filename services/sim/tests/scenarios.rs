@@ -15,7 +15,9 @@ fn shipped_scenarios_load_and_build() {
         core.step([&[], &[], &[], &[]], &mut out);
         assert!(out.truth.base_pos_world_m[2] > 0.03 && out.truth.base_pos_world_m[2] < 0.2);
         match name {
-            "stairs" => assert!(core.mjcf().contains("stair_up_3") && core.mjcf().contains("stair_down_0")),
+            "stairs" => {
+                assert!(core.mjcf().contains("stair_up_3") && core.mjcf().contains("stair_down_0"))
+            }
             "slope" => assert!(core.mjcf().contains("ramp")),
             _ => assert!(!core.mjcf().contains("stair")),
         }
@@ -36,15 +38,24 @@ fn stairs_rise_jitter_is_seeded() {
 
 #[test]
 fn bad_scenarios_are_rejected_with_the_field_named() {
-    let good = std::fs::read_to_string(common::crate_dir().join("scenarios/stairs.toml")).expect("read");
+    let good =
+        std::fs::read_to_string(common::crate_dir().join("scenarios/stairs.toml")).expect("read");
     let bad = good.replace("rise_m = 0.10", "rise_m = 0.9");
     let err = Scenario::from_toml_str(&bad, "bad").expect_err("rise too high");
     assert!(err.to_string().contains("terrain.rise_m"), "{err}");
     let unknown = good.replace("steps = 4", "steps = 4\nstep = 3");
     assert!(Scenario::from_toml_str(&unknown, "unknown").is_err());
     let s = Scenario::from_toml_str(&good, "good").expect("good");
-    assert!(matches!(s.terrain, Terrain::Stairs { steps: 4, down: true, .. }));
-    let params = std::fs::read_to_string(common::crate_dir().join("config/sim.toml")).expect("read");
+    assert!(matches!(
+        s.terrain,
+        Terrain::Stairs {
+            steps: 4,
+            down: true,
+            ..
+        }
+    ));
+    let params =
+        std::fs::read_to_string(common::crate_dir().join("config/sim.toml")).expect("read");
     let bad = params.replace("drop_rate = 0.0", "drop_rate = 1.5");
     let err = SimModelParams::from_toml_str(&bad, "bad").expect_err("rate");
     assert!(err.to_string().contains("bus.drop_rate"), "{err}");

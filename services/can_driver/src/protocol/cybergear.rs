@@ -187,7 +187,11 @@ impl MotorProtocol for CyberGear {
         put_u16(&mut data, 2, enc(fb.dq_rad_s, R.dq_rad_s));
         put_u16(&mut data, 4, enc(fb.tau_nm, R.tau_nm));
         // Temperature x 10 as uint16: below 0 C or NaN reads 0, above 6553.5 C saturates.
-        put_u16(&mut data, 6, float_to_uint(fb.temperature_c, 0.0, 6553.5, BITS));
+        put_u16(
+            &mut data,
+            6,
+            float_to_uint(fb.temperature_c, 0.0, 6553.5, BITS),
+        );
         let area = (u16::from(fb.mode & 0x3) << 14)
             | (u16::from(fb.fault_bits & 0x3F) << 8)
             | u16::from(motor_id);
@@ -259,9 +263,13 @@ mod tests {
         assert_eq!((f.id, f.data), (0x0300_FD01, [0; 8]));
         let f = P.encode_request(0xFD, 3, &MotorRequest::Stop { clear_faults: true });
         assert_eq!((f.id, f.data), (0x0400_FD03, [1, 0, 0, 0, 0, 0, 0, 0]));
-        let f = P.encode_request(0xFD, 3, &MotorRequest::Stop {
-            clear_faults: false,
-        });
+        let f = P.encode_request(
+            0xFD,
+            3,
+            &MotorRequest::Stop {
+                clear_faults: false,
+            },
+        );
         assert_eq!((f.id, f.data), (0x0400_FD03, [0; 8]));
         let f = P.encode_request(0x00, 2, &MotorRequest::SetZero);
         assert_eq!((f.id, f.data), (0x0600_0002, [1, 0, 0, 0, 0, 0, 0, 0]));
@@ -329,7 +337,10 @@ mod tests {
         let f = P.encode_request(0xFD, 0, &MotorRequest::Enable);
         assert_eq!(P.decode_request(&f), Err(FrameDecodeError::BadMotorId(0)));
         // A feedback frame is not a request.
-        assert_eq!(P.decode_request(&good), Err(FrameDecodeError::UnknownType(2)));
+        assert_eq!(
+            P.decode_request(&good),
+            Err(FrameDecodeError::UnknownType(2))
+        );
     }
 
     #[test]

@@ -247,7 +247,10 @@ mod tests {
     #[test]
     fn golden_special_frames() {
         let f = P.encode_request(0, 2, &MotorRequest::Enable);
-        assert_eq!((f.id, f.data), (2, [0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFC]));
+        assert_eq!(
+            (f.id, f.data),
+            (2, [0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFC])
+        );
         let f = P.encode_request(0, 2, &MotorRequest::Stop { clear_faults: true });
         assert_eq!(f.data, [0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFD]);
         // No fault clearing on this wire.
@@ -285,12 +288,19 @@ mod tests {
         };
         assert!((back.tau_ff_nm - 17.97).abs() < 4.0 * quantum_t());
         // Top torque too.
-        let f = P.encode_request(0, 1, &MotorRequest::Motion(MotorCommand {
-            tau_ff_nm: 18.0,
-            ..cmd
-        }));
+        let f = P.encode_request(
+            0,
+            1,
+            &MotorRequest::Motion(MotorCommand {
+                tau_ff_nm: 18.0,
+                ..cmd
+            }),
+        );
         assert_eq!(f.data[7], 0xFF, "0xFF is not special and stays");
-        assert!(matches!(P.decode_request(&f), Ok((1, MotorRequest::Motion(_)))));
+        assert!(matches!(
+            P.decode_request(&f),
+            Ok((1, MotorRequest::Motion(_)))
+        ));
     }
 
     fn quantum_t() -> f64 {

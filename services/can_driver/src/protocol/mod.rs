@@ -267,3 +267,6 @@ mod tests {
         assert!(toml::from_str::<W>("protocol = \"can\"").is_err());
     }
 }
+
+#[cfg(test)]
+mod props;

@@ -1,0 +1,184 @@
+//! The deployment file: which processes a run starts, with which configs, restart policies and
+//! operator command. Strict: unknown keys, unknown services, missing files are errors naming the
+//! file and the key.
+
+use anyhow::{Context, Result, bail};
+use sd_runtime::ClockMode;
+use serde::Deserialize;
+use shm_types::ServiceId;
+use std::path::{Path, PathBuf};
+
+/// A whole deployment (one `stairdog up`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Deployment {
+    pub run: RunSection,
+    pub operator: OperatorSection,
+    #[serde(rename = "service")]
+    pub services: Vec<ServiceSpec>,
+    /// Directory the file was loaded from (relative paths resolve against it).
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+/// Run-wide settings.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSection {
+    pub clock: ClockMode,
+    /// SIGTERM -> SIGKILL grace period when stopping.
+    pub grace_period_s: f64,
+    /// How long a started service may take to publish its first heartbeat.
+    pub ready_timeout_s: f64,
+    /// A running service silent for longer than this is reported stalled.
+    pub heartbeat_timeout_s: f64,
+    /// Robot parameter file passed to every service.
+    pub robot_config: PathBuf,
+}
+
+/// The operator command published at start.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OperatorSection {
+    pub mode: String,
+    pub vx_m_s: f64,
+    pub vy_m_s: f64,
+    pub wz_rad_s: f64,
+    pub body_height_m: f64,
+    pub step_height_m: f64,
+}
+
+/// Restart policy of one service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RestartPolicy {
+    Never,
+    OnFailure,
+    Always,
+}
+
+/// One process of the deployment.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceSpec {
+    /// Service name = binary name (`can_driver`, `sim`, ...).
+    pub name: String,
+    /// Its config file (relative to the deployment file).
+    pub config: Option<PathBuf>,
+    pub restart: RestartPolicy,
+    /// At most this many restarts within `restart_window_s`; then the run is stopped.
+    pub max_restarts: u32,
+    pub restart_window_s: f64,
+    /// Services that must be ready before this one starts.
+    #[serde(default)]
+    pub depends_on: Vec<String>,
+    /// Extra command-line arguments.
+    #[serde(default)]
+    pub args: Vec<String>,
+}
+
+impl ServiceSpec {
+    /// The service's id (validated at load).
+    pub fn id(&self) -> ServiceId {
+        ServiceId::from_binary_name(&self.name).unwrap_or(ServiceId::Orchestrator)
+    }
+}
+
+impl Deployment {
+    /// Loads and validates a deployment file.
+    pub fn load(path: &Path) -> Result<Deployment> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let mut d: Deployment = toml::from_str(&text).map_err(|e| {
+            anyhow::anyhow!("{}: {}", path.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" "))
+        })?;
+        d.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        d.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        Ok(d)
+    }
+
+    /// Resolves a path of the file against its directory.
+    pub fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() { p.to_path_buf() } else { self.base_dir.join(p) }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let r = &self.run;
+        for (k, v) in [
+            ("run.grace_period_s", r.grace_period_s),
+            ("run.ready_timeout_s", r.ready_timeout_s),
+            ("run.heartbeat_timeout_s", r.heartbeat_timeout_s),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= 600.0) {
+                bail!("{k} = {v}: must be in (0, 600] s");
+            }
+        }
+        if !self.resolve(&r.robot_config).is_file() {
+            bail!("run.robot_config: file {} not found", self.resolve(&r.robot_config).display());
+        }
+        let o = &self.operator;
+        if shm_types::OperatorMode::ALL.iter().all(|m| !m.as_str().eq_ignore_ascii_case(&o.mode)) {
+            bail!("operator.mode = {:?}: expected one of passive, stand, walk, stairsup, stairsdown", o.mode);
+        }
+        if self.services.is_empty() {
+            bail!("no [[service]] entries");
+        }
+        let mut seen: Vec<&str> = Vec::new();
+        for s in &self.services {
+            let id = ServiceId::from_binary_name(&s.name);
+            if id.is_none() || id == Some(ServiceId::Orchestrator) {
+                bail!("service.name = {:?}: unknown service (expected can_driver, estimator, contact_terrain, gait_planner, mpc_solver or sim)", s.name);
+            }
+            if seen.contains(&s.name.as_str()) {
+                bail!("service {:?} listed twice", s.name);
+            }
+            for dep in &s.depends_on {
+                if !seen.contains(&dep.as_str()) {
+                    bail!("service {:?}: depends_on {:?} must be listed (and so started) before it", s.name, dep);
+                }
+            }
+            if let Some(c) = &s.config {
+                if !self.resolve(c).is_file() {
+                    bail!("service {:?}: config file {} not found", s.name, self.resolve(c).display());
+                }
+            }
+            if !(s.restart_window_s.is_finite() && s.restart_window_s > 0.0) {
+                bail!("service {:?}: restart_window_s must be > 0", s.name);
+            }
+            seen.push(&s.name);
+        }
+        Ok(())
+    }
+
+    /// The operator mode as the wire enum.
+    pub fn operator_mode(&self) -> shm_types::OperatorMode {
+        shm_types::OperatorMode::ALL
+            .iter()
+            .copied()
+            .find(|m| m.as_str().eq_ignore_ascii_case(&self.operator.mode))
+            .unwrap_or(shm_types::OperatorMode::Passive)
+    }
+}
+
+/// Finds a service binary: beside the running `stairdog` executable (cargo's target dir, or an
+/// installed bin dir).
+pub fn find_binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate the stairdog executable")?;
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    if let Some(d) = exe.parent() {
+        dirs.push(d.to_path_buf());
+        // Test binaries live in target/<profile>/deps.
+        if let Some(p) = d.parent() {
+            dirs.push(p.to_path_buf());
+        }
+    }
+    for d in &dirs {
+        let p = d.join(name);
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    bail!(
+        "service binary {name:?} not found beside {} (build the workspace: cargo build --release --workspace --bins)",
+        exe.display()
+    )
+}

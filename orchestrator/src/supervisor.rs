@@ -1,0 +1,363 @@
+//! Starts the processes of a deployment in dependency order, forwards their output with a name
+//! prefix, watches exits and heartbeats, restarts per policy, and stops everything cleanly.
+
+use crate::deploy::{Deployment, RestartPolicy, ServiceSpec, find_binary};
+use crate::runfile::RunFile;
+use anyhow::{Context, Result, bail};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
+use sd_runtime::{Ipc, LatestPublisher, LatestSubscriber, clock::now_ns, cleanup_domain, open_node, remove_domain_files};
+use shm_types::{HeartbeatV1, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId, Zeroed, topics};
+use std::collections::VecDeque;
+use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// A supervised child process.
+pub struct Managed {
+    pub spec: ServiceSpec,
+    pub id: ServiceId,
+    child: Option<Child>,
+    pub pid: u32,
+    restarts: VecDeque<Instant>,
+    pub total_restarts: u32,
+    heartbeat: LatestSubscriber<HeartbeatV1>,
+    pub last_heartbeat: Option<(HeartbeatV1, Instant)>,
+    pub last_exit: Option<String>,
+    stalled_reported: bool,
+    extra_args: Vec<String>,
+}
+
+/// Why supervision ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SuperviseEnd {
+    /// SIGINT / SIGTERM to the orchestrator.
+    Interrupted,
+    /// The watched service exited with status 0 (e.g. the simulator finished its run).
+    Finished(String),
+    /// A service failed beyond its restart policy.
+    Failed(String),
+}
+
+/// One running deployment.
+pub struct Supervisor {
+    pub deployment: Deployment,
+    pub prefix: String,
+    node: iceoryx2::node::Node<Ipc>,
+    pub services: Vec<Managed>,
+    operator: LatestPublisher<OperatorCommandV1>,
+    safety: LatestPublisher<SafetyCommandV1>,
+    shutdown: Arc<AtomicBool>,
+    runfile: Option<RunFile>,
+    quiet: bool,
+}
+
+/// A fresh, short, unique iceoryx2 prefix for one run.
+pub fn new_prefix() -> String {
+    let mix = (now_ns() ^ (u64::from(std::process::id()) << 20)) & 0xff_ffff;
+    format!("sd{mix:06x}_")
+}
+
+impl Supervisor {
+    /// Opens the run's domain and the orchestrator's ports. Nothing is started yet.
+    pub fn new(deployment: Deployment, prefix: String, shutdown: Arc<AtomicBool>, quiet: bool) -> Result<Self> {
+        // Clean leftovers of a crashed run with the same prefix first.
+        cleanup_domain(&prefix)?;
+        let node = open_node(&prefix, "orchestrator")?;
+        let operator = LatestPublisher::new(&node, &topics::OPERATOR_COMMAND)?;
+        let safety = LatestPublisher::new(&node, &topics::SAFETY_COMMAND)?;
+        let mut services = Vec::new();
+        for spec in &deployment.services {
+            let id = spec.id();
+            services.push(Managed {
+                spec: spec.clone(),
+                id,
+                child: None,
+                pid: 0,
+                restarts: VecDeque::new(),
+                total_restarts: 0,
+                heartbeat: LatestSubscriber::new(&node, &topics::heartbeat(id))?,
+                last_heartbeat: None,
+                last_exit: None,
+                stalled_reported: false,
+                extra_args: Vec::new(),
+            });
+        }
+        Ok(Supervisor { deployment, prefix, node, services, operator, safety, shutdown, runfile: None, quiet })
+    }
+
+    /// Adds command-line arguments for one service (used by `stairdog sim`).
+    pub fn add_args(&mut self, service: ServiceId, args: &[String]) {
+        for m in &mut self.services {
+            if m.id == service {
+                m.extra_args.extend_from_slice(args);
+            }
+        }
+    }
+
+    /// Publishes the operator command of the deployment.
+    pub fn publish_operator(&mut self) -> Result<()> {
+        let o = &self.deployment.operator;
+        let mut c = OperatorCommandV1::zeroed();
+        c.mode = self.deployment.operator_mode().as_u8();
+        c.vx_m_s = o.vx_m_s;
+        c.vy_m_s = o.vy_m_s;
+        c.wz_rad_s = o.wz_rad_s;
+        c.body_height_m = o.body_height_m;
+        c.step_height_m = o.step_height_m;
+        self.operator.publish(c)?;
+        Ok(())
+    }
+
+    /// Orders the driver into a safe state now.
+    pub fn publish_safety(&mut self, action: SafetyAction) {
+        let mut c = SafetyCommandV1::zeroed();
+        c.action = action.as_u8();
+        let _ = self.safety.publish(c);
+    }
+
+    fn log(&self, msg: &str) {
+        if !self.quiet {
+            eprintln!("[stairdog] {msg}");
+        }
+    }
+
+    fn spawn(&mut self, i: usize) -> Result<()> {
+        let d = &self.deployment;
+        let m = &self.services[i];
+        let bin = find_binary(&m.spec.name)?;
+        let mut cmd = Command::new(&bin);
+        cmd.arg("--prefix").arg(&self.prefix).arg("--clock").arg(d.run.clock.as_str());
+        cmd.arg("--robot-config").arg(d.resolve(&d.run.robot_config));
+        if let Some(c) = &m.spec.config {
+            cmd.arg("--config").arg(d.resolve(c));
+        }
+        cmd.args(&m.spec.args).args(&m.extra_args);
+        cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+        let mut child = cmd.spawn().with_context(|| format!("cannot start {}", bin.display()))?;
+        let name = m.spec.name.clone();
+        for stream in [child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+                       child.stderr.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>)].into_iter().flatten()
+        {
+            let name = name.clone();
+            let quiet = self.quiet;
+            std::thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    if !quiet || line.contains("ERROR") || line.contains("WARN") {
+                        eprintln!("[{name}] {line}");
+                    }
+                }
+            });
+        }
+        let pid = child.id();
+        let m = &mut self.services[i];
+        m.pid = pid;
+        m.child = Some(child);
+        m.last_heartbeat = None;
+        m.stalled_reported = false;
+        self.log(&format!("started {} (pid {pid})", name));
+        Ok(())
+    }
+
+    /// Starts every service in order, each once the previous is ready (first heartbeat).
+    /// On any failure everything started so far is stopped again.
+    pub fn start_all(&mut self) -> Result<()> {
+        self.publish_operator()?;
+        self.runfile = Some(RunFile::write(&self.prefix, &self.services.iter().map(|m| m.spec.name.clone()).collect::<Vec<_>>())?);
+        for i in 0..self.services.len() {
+            if let Err(e) = self.spawn(i).and_then(|()| self.wait_ready(i)) {
+                self.stop_all();
+                return Err(e);
+            }
+        }
+        Ok(())
+    }
+
+    fn wait_ready(&mut self, i: usize) -> Result<()> {
+        let timeout = Duration::from_secs_f64(self.deployment.run.ready_timeout_s);
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if self.shutdown.load(Ordering::SeqCst) {
+                bail!("interrupted while starting {}", self.services[i].spec.name);
+            }
+            self.poll_heartbeats();
+            if self.services[i].last_heartbeat.is_some() {
+                return Ok(());
+            }
+            if let Some(status) = self.try_reap(i) {
+                bail!("{} exited during start-up: {}", self.services[i].spec.name, describe(status));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        bail!("{} sent no heartbeat within {:.1} s", self.services[i].spec.name, timeout.as_secs_f64())
+    }
+
+    fn try_reap(&mut self, i: usize) -> Option<ExitStatus> {
+        let m = &mut self.services[i];
+        let status = m.child.as_mut().and_then(|c| c.try_wait().ok().flatten())?;
+        m.child = None;
+        m.last_exit = Some(describe(status));
+        Some(status)
+    }
+
+    fn poll_heartbeats(&mut self) {
+        for m in &mut self.services {
+            if let sd_runtime::Received::New(hb) = m.heartbeat.receive() {
+                // A heartbeat from a previous incarnation (other pid) does not count.
+                if hb.pid == m.pid {
+                    m.last_heartbeat = Some((hb, Instant::now()));
+                }
+            }
+        }
+    }
+
+    /// Supervises until interrupted, until `finish_on` exits with status 0, or until a service fails
+    /// beyond its restart policy.
+    pub fn supervise(&mut self, finish_on: Option<ServiceId>) -> SuperviseEnd {
+        let hb_timeout = Duration::from_secs_f64(self.deployment.run.heartbeat_timeout_s);
+        loop {
+            if self.shutdown.load(Ordering::SeqCst) {
+                return SuperviseEnd::Interrupted;
+            }
+            self.poll_heartbeats();
+            for i in 0..self.services.len() {
+                if let Some(status) = self.try_reap(i) {
+                    let name = self.services[i].spec.name.clone();
+                    let what = describe(status);
+                    if Some(self.services[i].id) == finish_on && status.success() {
+                        return SuperviseEnd::Finished(name);
+                    }
+                    self.log(&format!("{name} {what}"));
+                    match self.maybe_restart(i, status) {
+                        Ok(true) => {}
+                        Ok(false) => return SuperviseEnd::Failed(format!("{name} {what}")),
+                        Err(e) => return SuperviseEnd::Failed(format!("{name}: restart failed: {e:#}")),
+                    }
+                }
+                let m = &mut self.services[i];
+                if let Some((_, at)) = m.last_heartbeat {
+                    if m.child.is_some() && at.elapsed() > hb_timeout && !m.stalled_reported {
+                        m.stalled_reported = true;
+                        let msg = format!("{} (pid {}) stalled: no heartbeat for {:.1} s", m.spec.name, m.pid, at.elapsed().as_secs_f64());
+                        self.log(&msg);
+                    }
+                }
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn maybe_restart(&mut self, i: usize, status: ExitStatus) -> Result<bool> {
+        let m = &mut self.services[i];
+        let wanted = match m.spec.restart {
+            RestartPolicy::Never => false,
+            RestartPolicy::OnFailure => !status.success(),
+            RestartPolicy::Always => true,
+        };
+        if !wanted {
+            return Ok(false);
+        }
+        let window = Duration::from_secs_f64(m.spec.restart_window_s);
+        while m.restarts.front().is_some_and(|t| t.elapsed() > window) {
+            m.restarts.pop_front();
+        }
+        if m.restarts.len() as u32 >= m.spec.max_restarts {
+            return Ok(false);
+        }
+        m.restarts.push_back(Instant::now());
+        m.total_restarts += 1;
+        let _ = cleanup_domain(&self.prefix);
+        self.spawn(i)?;
+        Ok(true)
+    }
+
+    /// Stops every process: damping request to the driver, SIGTERM (controllers first, then the
+    /// driver, then the simulator), SIGKILL after the grace period; then removes the run's
+    /// shared-memory resources and its run file.
+    pub fn stop_all(&mut self) {
+        self.publish_safety(SafetyAction::Damp);
+        let order = |id: ServiceId| match id {
+            ServiceId::CanDriver => 1,
+            ServiceId::Sim => 2,
+            _ => 0,
+        };
+        let grace = Duration::from_secs_f64(self.deployment.run.grace_period_s);
+        for stage in 0..3 {
+            let idx: Vec<usize> = (0..self.services.len()).filter(|&i| order(self.services[i].id) == stage).collect();
+            for &i in &idx {
+                if let Some(c) = &self.services[i].child {
+                    let _ = kill(Pid::from_raw(c.id() as i32), Signal::SIGTERM);
+                }
+            }
+            let t0 = Instant::now();
+            loop {
+                let mut alive = false;
+                for &i in &idx {
+                    if self.services[i].child.is_some() {
+                        if let Some(st) = self.try_reap(i) {
+                            self.log(&format!("{} {}", self.services[i].spec.name, describe(st)));
+                        } else {
+                            alive = true;
+                        }
+                    }
+                }
+                if !alive {
+                    break;
+                }
+                if t0.elapsed() > grace / 3 + grace / 3 * stage {
+                    for &i in &idx {
+                        if let Some(mut c) = self.services[i].child.take() {
+                            self.log(&format!("{} did not stop on SIGTERM: SIGKILL", self.services[i].spec.name));
+                            let _ = c.kill();
+                            let _ = c.wait();
+                        }
+                    }
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        let _ = cleanup_domain(&self.prefix);
+        if let Some(rf) = self.runfile.take() {
+            rf.remove();
+        }
+    }
+
+    /// Removes the run's remaining shm files; call after every port of this process is dropped.
+    pub fn finish(self) -> usize {
+        let prefix = self.prefix.clone();
+        drop(self);
+        let _ = cleanup_domain(&prefix);
+        remove_domain_files(&prefix).unwrap_or(0)
+    }
+
+    /// The last heartbeat of a service, if any.
+    pub fn heartbeat_of(&self, id: ServiceId) -> Option<&HeartbeatV1> {
+        self.services.iter().find(|m| m.id == id).and_then(|m| m.last_heartbeat.as_ref().map(|(h, _)| h))
+    }
+
+    /// Refreshes heartbeats once (used after a run to read final counters).
+    pub fn refresh(&mut self) {
+        self.poll_heartbeats();
+    }
+
+    /// The run's node (for extra subscribers).
+    pub fn node(&self) -> &iceoryx2::node::Node<Ipc> {
+        &self.node
+    }
+}
+
+/// "exited with code N" / "killed by signal SIGX".
+pub fn describe(status: ExitStatus) -> String {
+    if let Some(code) = status.code() {
+        format!("exited with code {code}")
+    } else if let Some(sig) = status.signal() {
+        let name = Signal::try_from(sig).map(|s| s.as_str().to_string()).unwrap_or_else(|_| sig.to_string());
+        format!("killed by signal {name}")
+    } else {
+        "ended".to_string()
+    }
+}

@@ -1,0 +1,381 @@
+// Joint-indexed tests read several arrays at the same index.
+#![allow(clippy::needless_range_loop)]
+
+use super::*;
+use crate::config::BusKind;
+use crate::protocol::{FAULT_OVER_CURRENT, ProtocolKind, quantum};
+use crate::safety::JointTarget;
+
+fn config_file(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config")
+        .join(name)
+}
+
+fn sim_config() -> DriverConfig {
+    DriverConfig::load(&config_file("sim.toml")).unwrap()
+}
+
+fn stand() -> JointTargets {
+    let leg = [(0.05, 0.3), (-0.8, -0.1), (1.6, 0.2)];
+    std::array::from_fn(|j| JointTarget {
+        q_rad: leg[j % 3].0 + 0.01 * j as f64,
+        dq_rad_s: leg[j % 3].1,
+        kp_nm_rad: 40.0,
+        kd_nm_s_rad: 1.0,
+        tau_ff_nm: if j % 2 == 0 { 1.5 } else { -2.5 },
+    })
+}
+
+/// An ideal motor per id on each bus, built only from the protocol's motor side: it
+/// reaches the commanded angle and velocity at once and reports the PD torque it used.
+struct MotorModel {
+    protocol: &'static dyn MotorProtocol,
+    host_id: u8,
+    ids: [[u8; 3]; 4],
+    last_cmd: [[Option<MotorCommand>; 3]; 4],
+    silent: [[bool; 3]; 4],
+    fault: [[u8; 3]; 4],
+    replies: [Vec<CanFrame>; 4],
+}
+
+impl MotorModel {
+    fn new(cfg: &DriverConfig) -> Self {
+        Self {
+            protocol: cfg.protocol.protocol(),
+            host_id: cfg.host_id,
+            ids: cfg.joints.motor_ids,
+            last_cmd: [[None; 3]; 4],
+            silent: [[false; 3]; 4],
+            fault: [[0; 3]; 4],
+            replies: std::array::from_fn(|_| Vec::new()),
+        }
+    }
+
+    fn handle(&mut self, frames: &BusFrames) {
+        for (bus, leg) in frames.iter().enumerate() {
+            self.replies[bus].clear();
+            for f in leg {
+                let (id, req) = self.protocol.decode_request(f).unwrap();
+                let slot = self.ids[bus].iter().position(|&i| i == id).unwrap();
+                let MotorRequest::Motion(c) = req else {
+                    panic!("step sent {req:?}");
+                };
+                self.last_cmd[bus][slot] = Some(c);
+                if self.silent[bus][slot] {
+                    continue;
+                }
+                let fb = MotorFeedback {
+                    q_rad: c.q_rad,
+                    dq_rad_s: c.dq_rad_s,
+                    tau_nm: c.tau_ff_nm,
+                    temperature_c: 30.0,
+                    fault_bits: self.fault[bus][slot],
+                    mode: 2,
+                };
+                self.replies[bus].push(self.protocol.encode_feedback(self.host_id, id, &fb));
+            }
+        }
+    }
+
+    fn replies(&self) -> [&[CanFrame]; 4] {
+        std::array::from_fn(|b| self.replies[b].as_slice())
+    }
+}
+
+fn run(core: &mut DriverCore, model: &mut MotorModel, t: &JointTargets, ticks: usize) {
+    for _ in 0..ticks {
+        let (_, frames) = core.step(model.replies(), Some(t), 0, SafetyRequest::None);
+        let frames = *frames;
+        model.handle(&frames);
+    }
+}
+
+#[test]
+fn commands_round_trip_through_both_protocols_with_mapping() {
+    for kind in [ProtocolKind::CyberGear, ProtocolKind::Mit] {
+        let mut cfg = sim_config();
+        cfg.protocol = kind;
+        cfg.host_id = 0;
+        // Mirror the left legs and offset the knees, as a real robot may need.
+        cfg.joints.direction[1] = [-1, -1, -1];
+        cfg.joints.direction[3] = [-1, 1, -1];
+        for leg in 0..4 {
+            cfg.joints.zero_offset_rad[leg][2] = 0.4;
+        }
+        let mut core = DriverCore::new(cfg.clone()).unwrap();
+        let mut model = MotorModel::new(&cfg);
+        let t = stand();
+        run(&mut core, &mut model, &t, 3);
+        let r = core.protocol().ranges();
+        let (qq, vq, tq) = (
+            quantum(r.q_rad, 16),
+            quantum(r.dq_rad_s, if kind == ProtocolKind::Mit { 12 } else { 16 }),
+            quantum(r.tau_nm, if kind == ProtocolKind::Mit { 12 } else { 16 }),
+        );
+        let (s, _) = core.step(model.replies(), Some(&t), 0, SafetyRequest::None);
+        for j in 0..NUM_JOINTS {
+            let (leg, m) = (j / 3, j % 3);
+            let d = f64::from(cfg.joints.direction[leg][m]);
+            let off = cfg.joints.zero_offset_rad[leg][m];
+            // What the motor received is in its own convention.
+            let got = model.last_cmd[leg][m].unwrap();
+            assert!(
+                (got.q_rad - d * (t[j].q_rad - off)).abs() <= qq,
+                "{kind:?} j{j}"
+            );
+            assert!((got.tau_ff_nm - d * t[j].tau_ff_nm).abs() <= tq);
+            // Two quantisations (command, reply) separate the report from the target.
+            assert!((s.q_rad[j] - t[j].q_rad).abs() <= 2.0 * qq, "{kind:?} j{j}");
+            assert!((s.dq_rad_s[j] - t[j].dq_rad_s).abs() <= 2.0 * vq);
+            assert!((s.tau_nm[j] - t[j].tau_ff_nm).abs() <= 2.0 * tq);
+            assert_eq!(s.ticks_since_reply[j], 0);
+            assert!(!s.joint_stale[j]);
+            assert_eq!(s.joint_mode[j], JointMode::Command);
+        }
+        assert_eq!(s.leg_healthy, [true; 4]);
+        // Replies arrive from the second step on: 3 steps x 3 motors per bus.
+        assert_eq!(s.counters.frames_ok, [9; 4]);
+        assert_eq!(s.counters.frames_rejected, [0; 4]);
+    }
+}
+
+#[test]
+fn silent_motor_goes_stale_after_timeout_and_only_its_leg_damps() {
+    let cfg = sim_config();
+    let timeout = cfg.motor_timeout_ticks;
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    let t = stand();
+    // Before any reply every leg is unhealthy, so everything damps.
+    let (s, frames) = core.step(model.replies(), Some(&t), 0, SafetyRequest::None);
+    assert_eq!(s.leg_healthy, [false; 4]);
+    assert!(s.joint_mode.iter().all(|m| *m == JointMode::Damp));
+    let frames = *frames;
+    model.handle(&frames);
+    run(&mut core, &mut model, &t, 2);
+    assert_eq!(core.sensor().leg_healthy, [true; 4]);
+
+    model.silent[2][1] = true; // RR hip stops answering
+    let mut first_stale = None;
+    for tick in 1..=timeout + 2 {
+        run(&mut core, &mut model, &t, 1);
+        let s = core.sensor();
+        if s.joint_stale[7] && first_stale.is_none() {
+            first_stale = Some(tick);
+        }
+    }
+    // The last reply arrived in the step before silence took effect on the motor side
+    // (one tick of reply latency), so the joint is stale `timeout` ticks after it.
+    assert_eq!(first_stale, Some(timeout + 1));
+    let s = *core.sensor();
+    assert!(!s.leg_healthy[2]);
+    assert!(s.leg_healthy[0] && s.leg_healthy[1] && s.leg_healthy[3]);
+    for j in 0..NUM_JOINTS {
+        let expect = if j / 3 == 2 {
+            JointMode::Damp
+        } else {
+            JointMode::Command
+        };
+        assert_eq!(s.joint_mode[j], expect, "joint {j}");
+    }
+    // The frames sent to leg 2 are damping frames on the wire.
+    for m in 0..3 {
+        let c = model.last_cmd[2][m].unwrap();
+        assert_eq!(c.kp_nm_rad, 0.0);
+        assert!((c.kd_nm_s_rad - cfg.safety.damping_kd_nm_s_rad).abs() < 1e-3);
+        assert!(c.tau_ff_nm.abs() < 1e-3);
+    }
+    // Recovery: it answers again, the leg follows commands again.
+    model.silent[2][1] = false;
+    run(&mut core, &mut model, &t, 2);
+    assert!(core.sensor().leg_healthy[2]);
+    assert_eq!(core.sensor().joint_mode[7], JointMode::Command);
+}
+
+#[test]
+fn fault_bits_make_the_leg_damp() {
+    let cfg = sim_config();
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    let t = stand();
+    run(&mut core, &mut model, &t, 3);
+    model.fault[0][2] = FAULT_OVER_CURRENT;
+    run(&mut core, &mut model, &t, 2);
+    let s = core.sensor();
+    assert_eq!(s.fault_bits[2], FAULT_OVER_CURRENT);
+    assert_eq!(s.leg_healthy, [false, true, true, true]);
+    assert_eq!(s.joint_mode[0], JointMode::Damp);
+    assert_eq!(s.joint_mode[3], JointMode::Command);
+}
+
+#[test]
+fn bad_frames_are_rejected_and_counted_per_bus() {
+    let cfg = sim_config();
+    let p = cfg.protocol.protocol();
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let good = p.encode_feedback(cfg.host_id, 1, &MotorFeedback::default());
+    let mut short = good;
+    short.len = 4;
+    let mut std_id = good;
+    std_id.extended = false;
+    let unknown = p.encode_feedback(cfg.host_id, 9, &MotorFeedback::default());
+    let echo = p.encode_request(cfg.host_id, 1, &MotorRequest::Enable);
+    let bus1 = [short, std_id, unknown, echo, good];
+    let (s, _) = core.step([&[], &bus1, &[], &[]], None, 0, SafetyRequest::None);
+    assert_eq!(s.counters.frames_rejected, [0, 4, 0, 0]);
+    assert_eq!(s.counters.frames_unknown_motor, [0, 1, 0, 0]);
+    assert_eq!(s.counters.frames_ok, [0, 1, 0, 0]);
+    assert_eq!(s.ticks_since_reply[3], 0, "FL abad answered");
+    assert_eq!(s.ticks_since_reply[4], u32::MAX, "FL hip never answered");
+    assert!(s.counters.last_decode_error[1].is_some());
+}
+
+#[test]
+fn non_finite_commands_never_reach_the_wire() {
+    let cfg = sim_config();
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    let t = stand();
+    run(&mut core, &mut model, &t, 3);
+    let mut bad = t;
+    bad[5].q_rad = f64::NAN;
+    bad[6].tau_ff_nm = f64::INFINITY;
+    bad[8].kp_nm_rad = 1e9;
+    run(&mut core, &mut model, &bad, 2);
+    let s = core.sensor();
+    assert_eq!(s.counters.cmd_joints_rejected, 2 * 2);
+    assert_eq!(s.counters.cmd_joints_clamped, 2);
+    assert_eq!(s.joint_mode[5], JointMode::Hold);
+    let sent = model.last_cmd[1][2].unwrap(); // joint 5 = FL knee
+    assert!(
+        (sent.q_rad - t[5].q_rad).abs() < 1e-3,
+        "held the last good q"
+    );
+    let sent = model.last_cmd[2][2].unwrap(); // joint 8 = RR knee, kp clamped
+    assert!((sent.kp_nm_rad - cfg.safety.kp_max_nm_rad).abs() < 0.01);
+}
+
+#[test]
+fn startup_and_shutdown_sequences_decode_on_the_motor_side() {
+    for set_zero in [false, true] {
+        let mut cfg = sim_config();
+        cfg.set_zero_on_startup = set_zero;
+        let core = DriverCore::new(cfg.clone()).unwrap();
+        let p = core.protocol();
+        let expect: Vec<MotorRequest> = if set_zero {
+            vec![
+                MotorRequest::Stop { clear_faults: true },
+                MotorRequest::SetZero,
+                MotorRequest::Enable,
+            ]
+        } else {
+            vec![
+                MotorRequest::Stop { clear_faults: true },
+                MotorRequest::Enable,
+            ]
+        };
+        let batches = core.startup_frames().batches();
+        assert_eq!(batches.len(), expect.len());
+        for (batch, want) in batches.iter().zip(&expect) {
+            for (bus, leg) in batch.iter().enumerate() {
+                for (m, f) in leg.iter().enumerate() {
+                    assert_eq!(
+                        p.decode_request(f),
+                        Ok((cfg.joints.motor_ids[bus][m], *want))
+                    );
+                }
+            }
+        }
+        let sd = core.shutdown_frames().batches();
+        assert_eq!(sd.len(), 2);
+        let (_, MotorRequest::Motion(c)) = p.decode_request(&sd[0][3][1]).unwrap() else {
+            panic!("first shutdown batch must be motion");
+        };
+        assert_eq!(c.kp_nm_rad, 0.0);
+        // 0 rad/s sits between two codes of a symmetric 16-bit range: half a quantum off.
+        assert!(c.dq_rad_s.abs() <= quantum(p.ranges().dq_rad_s, 16));
+        assert!((c.kd_nm_s_rad - cfg.safety.damping_kd_nm_s_rad).abs() < 1e-3);
+        assert_eq!(
+            p.decode_request(&sd[1][0][0]),
+            Ok((
+                1,
+                MotorRequest::Stop {
+                    clear_faults: false
+                }
+            ))
+        );
+    }
+}
+
+#[test]
+fn shipped_config_files_load_and_fit_the_robot_model() {
+    let robot = robot::RobotParams::cyberdog2().unwrap();
+    let sim = sim_config();
+    assert_eq!(sim.bus.kind, BusKind::Sim);
+    let real = DriverConfig::load(&config_file("robot.toml")).unwrap();
+    assert_eq!(real.bus.kind, BusKind::SocketCan);
+    assert_eq!(real.bus.interfaces, ["can0", "can1", "can2", "can3"]);
+    for cfg in [&sim, &real] {
+        cfg.validate_against_robot(&robot).unwrap();
+        for leg in robot::Leg::ALL {
+            assert_eq!(
+                cfg.safety.joint_limits_rad[leg.index()],
+                robot.joint_limits_rad(leg),
+                "config limits should be the model's"
+            );
+        }
+        assert!(DriverCore::new(cfg.clone()).is_ok());
+    }
+    let mut wide = sim.clone();
+    wide.safety.joint_limits_rad[0][0] = [-1.0, 1.0];
+    let e = wide.validate_against_robot(&robot).unwrap_err().to_string();
+    assert!(e.contains("safety.joint_limits_rad[0][0]"), "{e}");
+}
+
+#[test]
+fn bad_configs_are_rejected_naming_the_field() {
+    let text = std::fs::read_to_string(config_file("sim.toml")).unwrap();
+    let err = |t: &str| {
+        DriverConfig::from_toml_str(t, "test.toml")
+            .unwrap_err()
+            .to_string()
+    };
+
+    let e = err(&text.replace("hold_ticks = 5", "hold_ticks = 5\nhold_tick = 3"));
+    assert!(e.contains("hold_tick"), "{e}");
+    let e = err(&text.replace("damping_kd_nm_s_rad = 5.0", ""));
+    assert!(e.contains("damping_kd_nm_s_rad"), "{e}");
+    let e = err(&text.replace("kd_max_nm_s_rad = 5.0", "kd_max_nm_s_rad = 6.0"));
+    assert!(e.contains("safety.kd_max_nm_s_rad"), "{e}");
+    let e = err(&text.replace("tau_max_nm = 12.0", "tau_max_nm = 15.0"));
+    assert!(e.contains("safety.tau_max_nm"), "{e}");
+    // 15 N m fits the MIT wire (+-18) but not CyberGear's (+-12).
+    let mit = text
+        .replace("tau_max_nm = 12.0", "tau_max_nm = 15.0")
+        .replace("protocol = \"cybergear\"", "protocol = \"mit\"");
+    assert!(DriverConfig::from_toml_str(&mit, "mit.toml").is_ok());
+    let e = err(&text.replace(
+        "[1, 2, 3], [1, 2, 3], [1, 2, 3], [1, 2, 3]]",
+        "[1, 2, 2], [1, 2, 3], [1, 2, 3], [1, 2, 3]]",
+    ));
+    assert!(e.contains("joints.motor_ids[0][2]"), "{e}");
+    let e = err(&text.replace("direction = [[1, 1, 1]", "direction = [[1, 0, 1]"));
+    assert!(e.contains("joints.direction[0][1]"), "{e}");
+    let e = err(&text.replace("motor_timeout_ticks = 5", "motor_timeout_ticks = 0"));
+    assert!(e.contains("motor_timeout_ticks"), "{e}");
+    let e = err(&text.replace("\"sim_can3\"", "\"sim_can0\""));
+    assert!(e.contains("bus.interfaces[3]"), "{e}");
+    let e = err(&text.replace("host_id = 253", "host_id = 2"));
+    assert!(e.contains("joints.motor_ids[0][1]"), "{e}");
+    // A zero offset that pushes a limit off the wire range.
+    let e = err(&text.replace(
+        "zero_offset_rad = [[0.0, 0.0, 0.0]",
+        "zero_offset_rad = [[0.0, 0.0, -12.0]",
+    ));
+    assert!(e.contains("safety.joint_limits_rad[0][2]"), "{e}");
+    let e = DriverConfig::load(&config_file("missing.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing.toml"), "{e}");
+}
