@@ -2,6 +2,7 @@
 
 mod deploy;
 mod runfile;
+mod simcmd;
 mod status;
 mod supervisor;
 
@@ -44,6 +45,9 @@ enum Cmd {
         #[arg(long, default_value_t = 1000)]
         interval_ms: u64,
     },
+    /// Run the whole stack against the MuJoCo robot for a while and print a summary.
+    /// Exit code 0 when the run completed, whatever the robot did.
+    Sim(simcmd::SimArgs),
 }
 
 fn main() {
@@ -62,6 +66,15 @@ fn real_main() -> Result<()> {
         Cmd::Up { config, prefix } => up(&config, prefix, shutdown),
         Cmd::Status { prefix, once, interval_ms } => {
             status::run(prefix, once, Duration::from_millis(interval_ms), &shutdown)
+        }
+        Cmd::Sim(a) => {
+            let j = simcmd::run(&a, shutdown)?;
+            if a.json {
+                println!("{j}");
+            } else {
+                simcmd::print_readable(&j);
+            }
+            Ok(())
         }
     }
 }

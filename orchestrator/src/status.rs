@@ -66,9 +66,9 @@ fn print_table(run: &RunFile, ids: &[ServiceId], last: &[Option<(HeartbeatV1, In
     for (i, id) in ids.iter().enumerate() {
         match &last[i] {
             Some((hb, at)) => {
-                let state = ServiceState::try_from(hb.state).map(|s| s.as_str()).unwrap_or("?");
+                let state = ServiceState::try_from(hb.state).map(|s| s.as_str().to_ascii_lowercase()).unwrap_or("?".into());
                 let age = at.elapsed().as_secs_f64();
-                let state = if age > 1.0 { "silent" } else { state };
+                let state = if age > 1.0 { "silent".to_string() } else { state };
                 println!(
                     "{:<16} {:>8} {:<9} {:>9.1} {:>10.1} {:>10.1} {:>9} {:>9} {:>9} {:>7.2}",
                     id.binary_name(),
@@ -84,6 +84,12 @@ fn print_table(run: &RunFile, ids: &[ServiceId], last: &[Option<(HeartbeatV1, In
                 );
             }
             None => println!("{:<16} {:>8} {:<9}", id.binary_name(), "-", "no-heartbeat"),
+        }
+    }
+    println!("counters (service-specific, see each service's main.rs `mod counter`):");
+    for (i, id) in ids.iter().enumerate() {
+        if let Some((hb, _)) = &last[i] {
+            println!("{:<16} {:?}", id.binary_name(), hb.counters);
         }
     }
     println!();

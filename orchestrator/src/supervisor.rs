@@ -46,13 +46,15 @@ pub enum SuperviseEnd {
 pub struct Supervisor {
     pub deployment: Deployment,
     pub prefix: String,
-    node: iceoryx2::node::Node<Ipc>,
+    /// Kept alive for the ports below (they belong to this node).
+    _node: iceoryx2::node::Node<Ipc>,
     pub services: Vec<Managed>,
     operator: LatestPublisher<OperatorCommandV1>,
     safety: LatestPublisher<SafetyCommandV1>,
     shutdown: Arc<AtomicBool>,
     runfile: Option<RunFile>,
     quiet: bool,
+    last_operator: Option<Instant>,
 }
 
 /// A fresh, short, unique iceoryx2 prefix for one run.
@@ -86,7 +88,7 @@ impl Supervisor {
                 extra_args: Vec::new(),
             });
         }
-        Ok(Supervisor { deployment, prefix, node, services, operator, safety, shutdown, runfile: None, quiet })
+        Ok(Supervisor { deployment, prefix, _node: node, services, operator, safety, shutdown, runfile: None, quiet, last_operator: None })
     }
 
     /// Adds command-line arguments for one service (used by `stairdog sim`).
@@ -98,8 +100,17 @@ impl Supervisor {
         }
     }
 
+    /// Re-publishes the operator command at 10 Hz: iceoryx2 hands a late subscriber the history
+    /// sample only when the publisher next sends, so a one-shot command could go unseen.
+    fn refresh_operator(&mut self) {
+        if self.last_operator.is_none_or(|t| t.elapsed() >= Duration::from_millis(100)) {
+            let _ = self.publish_operator();
+        }
+    }
+
     /// Publishes the operator command of the deployment.
     pub fn publish_operator(&mut self) -> Result<()> {
+        self.last_operator = Some(Instant::now());
         let o = &self.deployment.operator;
         let mut c = OperatorCommandV1::zeroed();
         c.mode = self.deployment.operator_mode().as_u8();
@@ -184,6 +195,7 @@ impl Supervisor {
                 bail!("interrupted while starting {}", self.services[i].spec.name);
             }
             self.poll_heartbeats();
+            self.refresh_operator();
             if self.services[i].last_heartbeat.is_some() {
                 return Ok(());
             }
@@ -214,6 +226,14 @@ impl Supervisor {
         }
     }
 
+    fn poll_heartbeats_any_pid(&mut self) {
+        for m in &mut self.services {
+            if let sd_runtime::Received::New(hb) = m.heartbeat.receive() {
+                m.last_heartbeat = Some((hb, Instant::now()));
+            }
+        }
+    }
+
     /// Supervises until interrupted, until `finish_on` exits with status 0, or until a service fails
     /// beyond its restart policy.
     pub fn supervise(&mut self, finish_on: Option<ServiceId>) -> SuperviseEnd {
@@ -223,6 +243,7 @@ impl Supervisor {
                 return SuperviseEnd::Interrupted;
             }
             self.poll_heartbeats();
+            self.refresh_operator();
             for i in 0..self.services.len() {
                 if let Some(status) = self.try_reap(i) {
                     let name = self.services[i].spec.name.clone();
@@ -320,6 +341,9 @@ impl Supervisor {
                 std::thread::sleep(Duration::from_millis(5));
             }
         }
+        // The final heartbeats (published on the way out) carry the run's final counters.
+        std::thread::sleep(Duration::from_millis(20));
+        self.poll_heartbeats_any_pid();
         let _ = cleanup_domain(&self.prefix);
         if let Some(rf) = self.runfile.take() {
             rf.remove();
@@ -339,15 +363,6 @@ impl Supervisor {
         self.services.iter().find(|m| m.id == id).and_then(|m| m.last_heartbeat.as_ref().map(|(h, _)| h))
     }
 
-    /// Refreshes heartbeats once (used after a run to read final counters).
-    pub fn refresh(&mut self) {
-        self.poll_heartbeats();
-    }
-
-    /// The run's node (for extra subscribers).
-    pub fn node(&self) -> &iceoryx2::node::Node<Ipc> {
-        &self.node
-    }
 }
 
 /// "exited with code N" / "killed by signal SIGX".

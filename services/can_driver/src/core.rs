@@ -171,6 +171,15 @@ impl DriverCore {
         cmd_age_ticks: u32,
         safety: SafetyRequest,
     ) -> (&SensorOut, &BusFrames) {
+        self.decode(replies);
+        self.command(cmd, cmd_age_ticks, safety);
+        (&self.sensor, &self.frames)
+    }
+
+    /// First half of a tick: ingest the replies, update staleness and leg health. The shell
+    /// publishes the sensor frame between [`DriverCore::decode`] and [`DriverCore::command`], so
+    /// the command of the same tick can be waited for.
+    pub fn decode(&mut self, replies: [&[CanFrame]; NUM_LEGS]) -> &SensorOut {
         let s = &mut self.sensor;
         s.counters.ticks += 1;
         for t in &mut s.ticks_since_reply {
@@ -194,7 +203,13 @@ impl DriverCore {
         if s.leg_healthy.iter().any(|h| !h) {
             s.counters.unhealthy_leg_ticks += 1;
         }
+        &self.sensor
+    }
 
+    /// Second half of a tick: the safety layer on the latest command, then one motion frame per
+    /// motor (uses the leg health of the last [`DriverCore::decode`]).
+    pub fn command(&mut self, cmd: Option<&JointTargets>, cmd_age_ticks: u32, safety: SafetyRequest) -> &BusFrames {
+        let s = &mut self.sensor;
         let input = SafetyInput {
             targets: cmd,
             cmd_age_ticks,
@@ -218,7 +233,7 @@ impl DriverCore {
                 );
             }
         }
-        (&self.sensor, &self.frames)
+        &self.frames
     }
 
     fn ingest(

@@ -15,6 +15,7 @@ pub mod config;
 pub mod core;
 pub mod protocol;
 pub mod safety;
+pub mod shm_bus;
 
 pub use crate::config::{ConfigLoadError, ConfigValidateError, DriverConfig};
 pub use crate::core::{BusFrames, DriverCore, SensorOut};

@@ -1,1 +1,320 @@
-fn main() {}
+//! can_driver process: the 500 Hz clock on the robot. Each tick: motor replies -> SensorFrame(k);
+//! JointCommand(k) (waited for until the tick's deadline) -> safety layer -> one motion frame per
+//! motor. The bus is SocketCAN on the robot or the shared-memory link to the simulator; the tick
+//! comes from an absolute-time clock on the robot and from the simulator's reply batches in
+//! simulation. Nothing else differs.
+
+use anyhow::{Context, Result};
+use can_driver::bus::{CanBus, SocketCanBus};
+use can_driver::config::BusKind;
+use can_driver::shm_bus::{ShmCanBus, SimLink};
+use can_driver::{BusFrames, CanFrame, DriverConfig, DriverCore, JointMode, JointTarget, JointTargets, SafetyRequest};
+use clap::Parser;
+use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
+use robot::RobotParams;
+use sd_runtime::clock::{Ticker, now_ns};
+use sd_runtime::{ClockMode, Ipc, LatestSubscriber, ServiceArgs, Shell};
+use shm_types::*;
+use std::cell::RefCell;
+use std::rc::Rc;
+use std::time::{Duration, Instant};
+
+mod counter {
+    pub const MISSED_COMMANDS: usize = 0;
+    pub const REJECTED_FRAMES: usize = 1;
+    pub const DAMPING_JOINTS: usize = 2;
+    pub const UNHEALTHY_LEG_TICKS: usize = 3;
+    pub const BUS_ERRORS: usize = 4;
+    pub const MISSED_TICKS: usize = 5;
+    pub const CMD_JOINTS_REJECTED: usize = 6;
+    pub const CMD_JOINTS_CLAMPED: usize = 7;
+}
+
+/// Realtime: the command of tick k must arrive within this much of the tick start.
+const COMMAND_DEADLINE: Duration = Duration::from_micros(1600);
+/// Lockstep: wall-clock bound on waiting for the command (then it counts as missed).
+const LOCKSTEP_COMMAND_TIMEOUT: Duration = Duration::from_millis(500);
+/// Frames read per bus per tick at most.
+const RX_CAPACITY: usize = 16;
+
+#[derive(Parser, Debug)]
+#[command(about = "stairdog CAN motor driver process")]
+struct Args {
+    #[command(flatten)]
+    shell: ServiceArgs,
+}
+
+fn main() {
+    if let Err(e) = run() {
+        eprintln!("can_driver: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+/// Where ticks come from.
+enum TickSource {
+    /// The simulator's reply batches.
+    Sim(Rc<RefCell<SimLink>>),
+    /// The robot: an absolute-time 500 Hz clock.
+    Clock(Ticker, u64),
+}
+
+fn run() -> Result<()> {
+    let args = Args::parse();
+    let config = args.shell.config.clone().context("--config is required (e.g. services/can_driver/config/sim.toml)")?;
+    let cfg = DriverConfig::load(&config).with_context(|| format!("loading {}", config.display()))?;
+    let robot_path = args.shell.robot_config.clone().unwrap_or_else(robot::default_config_path);
+    let robot = RobotParams::load(&robot_path).with_context(|| format!("loading {}", robot_path.display()))?;
+    cfg.validate_against_robot(&robot).with_context(|| format!("{}: joint limits", config.display()))?;
+    let kind = cfg.bus.kind;
+    let interfaces = cfg.bus.interfaces.clone();
+    let mut core = DriverCore::new(cfg).context("setting up the driver")?;
+    let mut shell = Shell::start(ServiceId::CanDriver, &args.shell, COMMAND_DEADLINE)?;
+
+    let (mut buses, mut source): (Vec<Box<dyn CanBus>>, TickSource) = match kind {
+        BusKind::Sim => {
+            let link = Rc::new(RefCell::new(SimLink::new(
+                shell.publisher(&topics::SIM_CAN_TX)?,
+                shell.subscriber(&topics::SIM_CAN_RX)?,
+            )));
+            let buses = ShmCanBus::four(&link, &interfaces).map(|b| Box::new(b) as Box<dyn CanBus>);
+            (buses.into_iter().collect(), TickSource::Sim(link))
+        }
+        BusKind::SocketCan => {
+            let mut v: Vec<Box<dyn CanBus>> = Vec::new();
+            for iface in &interfaces {
+                v.push(Box::new(SocketCanBus::open(iface).with_context(|| format!("opening CAN bus {iface}"))?));
+            }
+            (v, TickSource::Clock(Ticker::new(Duration::from_nanos(TICK_NS)), 0))
+        }
+    };
+    let mut imu: LatestSubscriber<ImuSampleV1> = shell.subscriber(&topics::SIM_IMU)?;
+    let mut commands: LatestSubscriber<JointCommandV1> = shell.subscriber(&topics::JOINT_COMMAND)?;
+    let mut safety_sub: LatestSubscriber<SafetyCommandV1> = shell.subscriber(&topics::SAFETY_COMMAND)?;
+    let mut sensor_pub = shell.publisher(&topics::SENSOR_FRAME)?;
+    let rx_doorbell = shell.trigger(&topics::SIM_CAN_RX)?;
+    let cmd_doorbell = shell.trigger(&topics::JOINT_COMMAND)?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let rx_guard = waitset.attach_notification(&rx_doorbell).map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let cmd_waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let cmd_guard = cmd_waitset.attach_notification(&cmd_doorbell).map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let lockstep = args.shell.clock == ClockMode::Lockstep;
+
+    let mut replies = [[CanFrame::default(); RX_CAPACITY]; NUM_BUSES];
+    let mut startup_left = core.startup_frames().batches().len();
+    let mut targets: JointTargets = [JointTarget::default(); 12];
+    let mut safety = SafetyRequest::None;
+    let mut missed_commands: u64 = 0;
+    shell.stats.state = ServiceState::Running;
+    shell.heartbeat_if_due(true);
+
+    while !shell.shutdown_requested() {
+        // 1. The tick.
+        let (tick, t_sensor_ns, tick_start) = match &mut source {
+            TickSource::Sim(link) => {
+                let header = loop {
+                    if let Some(h) = link.borrow_mut().receive() {
+                        break Some(h);
+                    }
+                    if shell.shutdown_requested() {
+                        break None;
+                    }
+                    let _ = waitset.wait_and_process_once_with_timeout(
+                        |id| {
+                            let _ = id.has_event_from(&rx_guard);
+                            CallbackProgression::Continue
+                        },
+                        Duration::from_millis(100),
+                    );
+                    let _ = rx_doorbell.try_wait(|_| {});
+                    shell.heartbeat_if_due(false);
+                };
+                let Some(h) = header else { break };
+                (h.tick, h.t_sensor_ns, Instant::now())
+            }
+            TickSource::Clock(ticker, tick) => {
+                ticker.wait();
+                *tick += 1;
+                shell.stats.counters[counter::MISSED_TICKS] = ticker.missed_ticks;
+                (*tick, now_ns(), Instant::now())
+            }
+        };
+        let t0 = now_ns();
+        // 2. Replies -> SensorFrame(k).
+        let mut n = [0usize; NUM_BUSES];
+        for (bus, b) in buses.iter_mut().enumerate() {
+            match b.recv(&mut replies[bus]) {
+                Ok(k) => n[bus] = k,
+                Err(_) => shell.stats.counters[counter::BUS_ERRORS] += 1,
+            }
+        }
+        let sensor = core.decode([
+            &replies[0][..n[0]],
+            &replies[1][..n[1]],
+            &replies[2][..n[2]],
+            &replies[3][..n[3]],
+        ]);
+        let imu_now = match imu.fresh(tick, if lockstep { 0 } else { 2 }, &mut shell.stats) {
+            Some(i) => Some(i),
+            None => None,
+        };
+        let msg = sensor_frame(tick, t_sensor_ns, sensor, imu_now.as_ref(), missed_commands);
+        let rejected: u64 = sensor.counters.frames_rejected.iter().sum();
+        shell.stats.counters[counter::REJECTED_FRAMES] = rejected;
+        shell.stats.counters[counter::UNHEALTHY_LEG_TICKS] = sensor.counters.unhealthy_leg_ticks;
+        sensor_pub.publish(msg)?;
+
+        // 3. Safety requests from the orchestrator (latched until the next one).
+        if let Some(s) = safety_sub.take(&mut shell.stats) {
+            safety = match SafetyAction::try_from(s.action) {
+                Ok(SafetyAction::Damp) => SafetyRequest::Damp,
+                Ok(SafetyAction::Passive) => SafetyRequest::Passive,
+                _ => SafetyRequest::None,
+            };
+        }
+
+        // 4. Wait for JointCommand(k) until the deadline.
+        let deadline = tick_start + if lockstep { LOCKSTEP_COMMAND_TIMEOUT } else { COMMAND_DEADLINE };
+        let mut got_current = false;
+        loop {
+            let _ = commands.take(&mut shell.stats);
+            if commands.latest().is_some_and(|c| c.header.tick == tick) {
+                got_current = true;
+                break;
+            }
+            let now = Instant::now();
+            if now >= deadline || shell.shutdown_requested() {
+                break;
+            }
+            let _ = cmd_waitset.wait_and_process_once_with_timeout(
+                |id| {
+                    let _ = id.has_event_from(&cmd_guard);
+                    CallbackProgression::Continue
+                },
+                deadline - now,
+            );
+            let _ = cmd_doorbell.try_wait(|_| {});
+        }
+        if !got_current && startup_left == 0 {
+            missed_commands += 1;
+            shell.stats.stale_inputs += 1;
+        }
+        shell.stats.counters[counter::MISSED_COMMANDS] = missed_commands;
+        let (cmd, age) = match commands.latest() {
+            // A command "from the future" cannot be trusted: treat it as missing.
+            Some(c) if c.header.tick <= tick => {
+                to_targets(c, &mut targets);
+                (Some(&targets), u32::try_from(tick - c.header.tick).unwrap_or(u32::MAX))
+            }
+            _ => (None, u32::MAX),
+        };
+
+        // 5. Frames: the start-up sequence first (stop + clear faults, enable), then motion.
+        let frames: BusFrames = if startup_left > 0 {
+            let seq = core.startup_frames().batches();
+            let f = seq[seq.len() - startup_left];
+            startup_left -= 1;
+            f
+        } else {
+            *core.command(cmd, age, safety)
+        };
+        let damping = core.sensor().joint_mode.iter().filter(|m| **m >= JointMode::Damp).count();
+        shell.stats.counters[counter::DAMPING_JOINTS] = damping as u64;
+        shell.stats.counters[counter::CMD_JOINTS_REJECTED] = core.sensor().counters.cmd_joints_rejected;
+        shell.stats.counters[counter::CMD_JOINTS_CLAMPED] = core.sensor().counters.cmd_joints_clamped;
+        send_all(&mut buses, &frames, &mut shell.stats.counters[counter::BUS_ERRORS]);
+        if let TickSource::Sim(link) = &source {
+            link.borrow_mut().flush(Header { tick, t_sensor_ns, ..Header::default() })?;
+        }
+        shell.stats.record_step(now_ns().saturating_sub(t0));
+        shell.heartbeat_if_due(false);
+    }
+
+    // Shutdown: damping frames, then stop, as the motors expect.
+    let mut errors = 0;
+    let batches: Vec<BusFrames> = core.shutdown_frames().batches().to_vec();
+    for frames in &batches {
+        send_all(&mut buses, frames, &mut errors);
+    }
+    if let TickSource::Sim(link) = &source {
+        let _ = link.borrow_mut().flush(Header { tick: u64::MAX, ..Header::default() });
+    }
+    shell.stats.state = ServiceState::Stopping;
+    shell.heartbeat_if_due(true);
+    Ok(())
+}
+
+fn send_all(buses: &mut [Box<dyn CanBus>], frames: &BusFrames, errors: &mut u64) {
+    for (bus, b) in buses.iter_mut().enumerate() {
+        for f in &frames[bus] {
+            if b.send(f).is_err() {
+                *errors += 1;
+            }
+        }
+    }
+}
+
+fn to_targets(c: &JointCommandV1, t: &mut JointTargets) {
+    for j in 0..NUM_JOINTS {
+        t[j] = JointTarget {
+            q_rad: c.q_des_rad[j],
+            dq_rad_s: c.dq_des_rad_s[j],
+            kp_nm_rad: c.kp_nm_rad[j],
+            kd_nm_s_rad: c.kd_nm_s_rad[j],
+            tau_ff_nm: c.tau_ff_nm[j],
+        };
+    }
+}
+
+fn sensor_frame(
+    tick: u64,
+    t_sensor_ns: u64,
+    s: &can_driver::SensorOut,
+    imu: Option<&ImuSampleV1>,
+    missed_commands: u64,
+) -> SensorFrameV1 {
+    let mut m = SensorFrameV1::zeroed();
+    m.header = Header { tick, t_sensor_ns, ..Header::default() };
+    for j in 0..NUM_JOINTS {
+        let valid = !s.joint_stale[j] && s.q_rad[j].is_finite() && s.dq_rad_s[j].is_finite() && s.tau_nm[j].is_finite();
+        if valid {
+            m.q_rad[j] = s.q_rad[j];
+            m.dq_rad_s[j] = s.dq_rad_s[j];
+            m.tau_nm[j] = s.tau_nm[j];
+        }
+        m.temperature_c[j] = if s.temperature_c[j].is_finite() { s.temperature_c[j] } else { 0.0 };
+        m.joint_valid[j] = u8::from(valid);
+        m.joint_age_ticks[j] = u16::try_from(s.ticks_since_reply[j]).unwrap_or(u16::MAX);
+        m.motor_fault_bits[j] = s.fault_bits[j];
+        m.motor_mode[j] = s.mode[j];
+    }
+    for leg in 0..NUM_LEGS {
+        m.leg_healthy[leg] = u8::from(s.leg_healthy[leg]);
+    }
+    let worst = s.joint_mode.iter().max().copied().unwrap_or(JointMode::Damp);
+    m.driver_status = match worst {
+        JointMode::Command => DriverStatus::Running,
+        JointMode::Hold => DriverStatus::Holding,
+        JointMode::Damp => DriverStatus::Damping,
+        JointMode::Passive => DriverStatus::Passive,
+    }
+    .as_u8();
+    if let Some(i) = imu {
+        let n2: f64 = i.quat_wxyz.iter().map(|v| v * v).sum();
+        if (n2 - 1.0).abs() <= 1e-3 {
+            m.imu_quat_wxyz = i.quat_wxyz;
+            m.imu_gyro_body_rad_s = i.gyro_body_rad_s;
+            m.imu_accel_body_m_s2 = i.accel_body_m_s2;
+            m.imu_valid = 1;
+        }
+    }
+    m.rejected_frames = s.counters.frames_rejected.iter().sum();
+    m.missed_commands = missed_commands;
+    m
+}

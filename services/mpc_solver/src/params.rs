@@ -117,7 +117,7 @@ impl MpcParams {
             iterative_refinement: false,
             static_regularization_constant: 1e-8,
             equilibrate: true,
-            solver_cache_size: 32,
+            solver_cache_size: 64,
         }
     }
 

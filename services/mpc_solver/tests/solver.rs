@@ -133,7 +133,8 @@ fn bad_inputs_are_rejected_without_a_solve() {
     let mut x0 = [0.0; 12];
     x0[5] = 0.25;
     let good = MpcProblemInput::standing(10, 0.03, 0.4, x0);
-    let cases: Vec<(Box<dyn Fn(&mut MpcProblemInput)>, MpcInputError)> = vec![
+    type Mutation = Box<dyn Fn(&mut MpcProblemInput)>;
+    let cases: Vec<(Mutation, MpcInputError)> = vec![
         (
             Box::new(|i| i.horizon = 0),
             MpcInputError::HorizonOutOfRange { horizon: 0 },

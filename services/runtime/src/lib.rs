@@ -31,3 +31,6 @@ pub use stats::LoopStats;
 
 /// The iceoryx2 service flavour used everywhere (inter-process).
 pub type Ipc = iceoryx2::service::ipc::Service;
+
+/// A doorbell listener (see [`Shell::trigger`]).
+pub type Listener = iceoryx2::port::listener::Listener<Ipc>;

@@ -318,7 +318,12 @@ fn mit_protocol_drives_the_same_motors() {
     for _ in 0..50 {
         host.step(&mut c, &mut out);
     }
-    assert!(out.truth.motor_activity.iter().all(|a| *a == MotorActivity::Tracking));
+    assert!(
+        out.truth
+            .motor_activity
+            .iter()
+            .all(|a| *a == MotorActivity::Tracking)
+    );
     for bus in 0..4 {
         assert_eq!(out.replies[bus].len, 3);
         for f in out.replies[bus].as_slice() {

@@ -1,0 +1,245 @@
+//! Recording of a simulated run: a deterministic per-tick truth log (CSV) and the run summary the
+//! orchestrator prints. Ground truth only; nothing here feeds back into control.
+
+use serde::Serialize;
+use sim::{GroundTruth, SimTickOutput};
+use std::io::Write;
+
+/// Trunk height below which (or tilt above which) the robot counts as fallen.
+const FALL_HEIGHT_M: f64 = 0.12;
+const FALL_TILT_RAD: f64 = 1.0;
+
+/// What a run did, from ground truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    pub seed: u64,
+    pub clock: String,
+    pub ticks: u64,
+    pub sim_time_s: f64,
+    pub final_height_m: f64,
+    pub final_roll_rad: f64,
+    pub final_pitch_rad: f64,
+    pub final_yaw_rad: f64,
+    pub final_x_m: f64,
+    pub final_y_m: f64,
+    /// Sum of the vertical ground forces on the feet, mean over the last 0.5 s.
+    pub foot_force_sum_n: f64,
+    pub weight_n: f64,
+    /// First time the trunk reached 0.25 +- 0.02 m and stayed there for 0.5 s (None: never).
+    pub stand_time_s: Option<f64>,
+    pub fell: bool,
+    /// Largest |roll| / |pitch| after `metrics_after_s`.
+    pub max_abs_roll_rad: f64,
+    pub max_abs_pitch_rad: f64,
+    /// Mean body-frame velocities and yaw rate after `metrics_after_s`.
+    pub mean_vx_m_s: f64,
+    pub mean_vy_m_s: f64,
+    pub mean_wz_rad_s: f64,
+    /// Yaw change after `metrics_after_s` (deg), for straight-line walks.
+    pub heading_drift_deg: f64,
+    /// Horizontal distance travelled after `metrics_after_s`.
+    pub distance_m: f64,
+    /// Fastest downward trunk speed while the trunk was below 0.2 m (a hard landing shows here).
+    pub max_trunk_down_speed_low_m_s: f64,
+    pub metrics_after_s: f64,
+    /// Lockstep ticks that timed out waiting for the driver (a deadline miss).
+    pub lockstep_timeouts: u64,
+    /// Ticks whose bus traffic exceeded the 2 ms wire budget on some bus.
+    pub bus_over_budget_ticks: u64,
+    pub frames_rejected: u64,
+    pub frames_dropped: u64,
+    pub frames_corrupted: u64,
+    /// Ticks where some body other than a foot touched the ground.
+    pub body_contact_ticks: u64,
+}
+
+/// Accumulates the summary and writes the truth log.
+pub struct Recorder {
+    s: RunSummary,
+    log: Option<std::io::BufWriter<std::fs::File>>,
+    stand_candidate_s: Option<f64>,
+    force_window: Vec<f64>,
+    walk_samples: u64,
+    sum_v: [f64; 3],
+    yaw_start: Option<f64>,
+    xy_start: Option<[f64; 2]>,
+    prev_yaw: f64,
+    yaw_unwrapped: f64,
+}
+
+fn rpy(q: &[f64; 4]) -> [f64; 3] {
+    let [w, x, y, z] = *q;
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    [roll, pitch, yaw]
+}
+
+impl Recorder {
+    /// A recorder; `log_path` gets the per-tick CSV when given.
+    pub fn new(
+        scenario: &str,
+        seed: u64,
+        clock: &str,
+        metrics_after_s: f64,
+        log_path: Option<&std::path::Path>,
+    ) -> std::io::Result<Recorder> {
+        let log = match log_path {
+            Some(p) => {
+                let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(p)?);
+                writeln!(w, "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts")?;
+                Some(w)
+            }
+            None => None,
+        };
+        Ok(Recorder {
+            s: RunSummary {
+                scenario: scenario.into(),
+                seed,
+                clock: clock.into(),
+                ticks: 0,
+                sim_time_s: 0.0,
+                final_height_m: 0.0,
+                final_roll_rad: 0.0,
+                final_pitch_rad: 0.0,
+                final_yaw_rad: 0.0,
+                final_x_m: 0.0,
+                final_y_m: 0.0,
+                foot_force_sum_n: 0.0,
+                weight_n: 0.0,
+                stand_time_s: None,
+                fell: false,
+                max_abs_roll_rad: 0.0,
+                max_abs_pitch_rad: 0.0,
+                mean_vx_m_s: 0.0,
+                mean_vy_m_s: 0.0,
+                mean_wz_rad_s: 0.0,
+                heading_drift_deg: 0.0,
+                distance_m: 0.0,
+                max_trunk_down_speed_low_m_s: 0.0,
+                metrics_after_s,
+                lockstep_timeouts: 0,
+                bus_over_budget_ticks: 0,
+                frames_rejected: 0,
+                frames_dropped: 0,
+                frames_corrupted: 0,
+                body_contact_ticks: 0,
+            },
+            log,
+            stand_candidate_s: None,
+            force_window: Vec::with_capacity(256),
+            walk_samples: 0,
+            sum_v: [0.0; 3],
+            yaw_start: None,
+            xy_start: None,
+            prev_yaw: 0.0,
+            yaw_unwrapped: 0.0,
+        })
+    }
+
+    /// Records one tick.
+    pub fn record(&mut self, out: &SimTickOutput, body_contact: bool) -> std::io::Result<()> {
+        let t: &GroundTruth = &out.truth;
+        let s = &mut self.s;
+        s.ticks = out.tick;
+        s.sim_time_s = out.sim_time_s;
+        s.weight_n = t.weight_n;
+        let [roll, pitch, yaw] = rpy(&t.base_quat_wxyz);
+        let z = t.base_pos_world_m[2];
+        s.final_height_m = z;
+        s.final_roll_rad = roll;
+        s.final_pitch_rad = pitch;
+        s.final_yaw_rad = yaw;
+        s.final_x_m = t.base_pos_world_m[0];
+        s.final_y_m = t.base_pos_world_m[1];
+        for b in &out.bus_stats {
+            s.frames_rejected += u64::from(b.rejected_frames);
+            s.frames_dropped += u64::from(b.dropped_frames);
+            s.frames_corrupted += u64::from(b.corrupted_frames);
+        }
+        if out.bus_stats.iter().any(|b| b.over_budget) {
+            s.bus_over_budget_ticks += 1;
+        }
+        s.body_contact_ticks += u64::from(body_contact);
+        let fz: f64 = t.foot_force_world_n.iter().map(|f| f[2]).sum();
+        // Mean foot force over the last 0.5 s (250 ticks), ring-buffer style.
+        if self.force_window.len() == 250 {
+            self.force_window.remove(0);
+        }
+        self.force_window.push(fz);
+        s.foot_force_sum_n = self.force_window.iter().sum::<f64>() / self.force_window.len() as f64;
+        // Stand detection: within 0.25 +- 0.02 m continuously for 0.5 s.
+        if (z - 0.25).abs() <= 0.02 {
+            let since = *self.stand_candidate_s.get_or_insert(out.sim_time_s);
+            if s.stand_time_s.is_none() && out.sim_time_s - since >= 0.5 {
+                s.stand_time_s = Some(since);
+            }
+        } else {
+            self.stand_candidate_s = None;
+        }
+        if z < 0.2 {
+            s.max_trunk_down_speed_low_m_s = s.max_trunk_down_speed_low_m_s.max(-t.base_v_world_m_s[2]);
+        }
+        if out.sim_time_s >= s.metrics_after_s {
+            if z < FALL_HEIGHT_M || roll.abs() > FALL_TILT_RAD || pitch.abs() > FALL_TILT_RAD {
+                s.fell = true;
+            }
+            s.max_abs_roll_rad = s.max_abs_roll_rad.max(roll.abs());
+            s.max_abs_pitch_rad = s.max_abs_pitch_rad.max(pitch.abs());
+            let (c, sn) = (yaw.cos(), yaw.sin());
+            let v = t.base_v_world_m_s;
+            self.sum_v[0] += c * v[0] + sn * v[1];
+            self.sum_v[1] += -sn * v[0] + c * v[1];
+            self.sum_v[2] += t.base_omega_body_rad_s[2];
+            self.walk_samples += 1;
+            let n = self.walk_samples as f64;
+            s.mean_vx_m_s = self.sum_v[0] / n;
+            s.mean_vy_m_s = self.sum_v[1] / n;
+            s.mean_wz_rad_s = self.sum_v[2] / n;
+            match self.yaw_start {
+                None => {
+                    self.yaw_start = Some(yaw);
+                    self.prev_yaw = yaw;
+                    self.yaw_unwrapped = yaw;
+                    self.xy_start = Some([t.base_pos_world_m[0], t.base_pos_world_m[1]]);
+                }
+                Some(y0) => {
+                    let mut d = yaw - self.prev_yaw;
+                    d = (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+                    self.yaw_unwrapped += d;
+                    self.prev_yaw = yaw;
+                    s.heading_drift_deg = (self.yaw_unwrapped - y0).to_degrees();
+                }
+            }
+            if let Some([x0, y0]) = self.xy_start {
+                s.distance_m = (t.base_pos_world_m[0] - x0).hypot(t.base_pos_world_m[1] - y0);
+            }
+        }
+        if let Some(w) = &mut self.log {
+            let v = t.base_v_world_m_s;
+            let f = &t.foot_force_world_n;
+            let contacts: u8 = t.foot_contact.iter().enumerate().map(|(i, &c)| u8::from(c) << i).sum();
+            writeln!(
+                w,
+                "{},{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{:.3},{:.3},{:.3},{:.3},{}",
+                out.tick, out.sim_time_s, t.base_pos_world_m[0], t.base_pos_world_m[1], z, roll, pitch, yaw,
+                v[0], v[1], v[2], f[0][2], f[1][2], f[2][2], f[3][2], contacts
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Sets the lockstep miss count.
+    pub fn set_lockstep_timeouts(&mut self, n: u64) {
+        self.s.lockstep_timeouts = n;
+    }
+
+    /// Flushes the log and returns the summary.
+    pub fn finish(mut self) -> std::io::Result<RunSummary> {
+        if let Some(w) = &mut self.log {
+            w.flush()?;
+        }
+        Ok(self.s)
+    }
+}
