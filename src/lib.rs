@@ -15,10 +15,16 @@ pub fn repo_root() -> PathBuf {
 pub fn target_bin(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("current_exe")?;
     // target/<profile>/deps/<test> -> target/<profile>/<name>
-    let dir = exe.parent().and_then(|d| d.parent()).context("unexpected test binary location")?;
+    let dir = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .context("unexpected test binary location")?;
     let p = dir.join(name);
     if !p.is_file() {
-        bail!("{} not built: run `cargo build --workspace --bins` first (scripts/test.sh does)", p.display());
+        bail!(
+            "{} not built: run `cargo build --workspace --bins` first (scripts/test.sh does)",
+            p.display()
+        );
     }
     Ok(p)
 }
@@ -47,18 +53,25 @@ impl Run {
             .stderr(std::fs::File::create(&log)?)
             .spawn()
             .context("spawning stairdog up")?;
-        Ok(Run { child: Some(child), prefix: prefix.into() })
+        Ok(Run {
+            child: Some(child),
+            prefix: prefix.into(),
+        })
     }
 
     /// The captured stderr so far.
     pub fn log(&self) -> String {
-        std::fs::read_to_string(std::env::temp_dir().join(format!("{}up.log", self.prefix))).unwrap_or_default()
+        std::fs::read_to_string(std::env::temp_dir().join(format!("{}up.log", self.prefix)))
+            .unwrap_or_default()
     }
 
     /// Sends a signal to the orchestrator.
     pub fn signal(&self, sig: i32) {
         if let Some(c) = &self.child {
-            let _ = Command::new("kill").arg(format!("-{sig}")).arg(c.id().to_string()).status();
+            let _ = Command::new("kill")
+                .arg(format!("-{sig}"))
+                .arg(c.id().to_string())
+                .status();
         }
     }
 
@@ -81,7 +94,10 @@ impl Run {
 impl Drop for Run {
     fn drop(&mut self) {
         if let Some(c) = &mut self.child {
-            let _ = Command::new("kill").arg("-TERM").arg(c.id().to_string()).status();
+            let _ = Command::new("kill")
+                .arg("-TERM")
+                .arg(c.id().to_string())
+                .status();
             std::thread::sleep(Duration::from_millis(2500));
             let _ = c.kill();
             let _ = c.wait();
@@ -91,7 +107,9 @@ impl Drop for Run {
 
 /// Runs `stairdog status --prefix P --once` and returns stdout.
 pub fn status_once(prefix: &str) -> Result<String> {
-    let out = Command::new(target_bin("stairdog")?).args(["status", "--once", "--prefix", prefix]).output()?;
+    let out = Command::new(target_bin("stairdog")?)
+        .args(["status", "--once", "--prefix", prefix])
+        .output()?;
     if !out.status.success() {
         bail!("status failed: {}", String::from_utf8_lossy(&out.stderr));
     }
@@ -101,9 +119,13 @@ pub fn status_once(prefix: &str) -> Result<String> {
 /// Pids of live processes whose command line contains `needle`.
 pub fn pids_with_arg(needle: &str) -> Vec<u32> {
     let mut v = Vec::new();
-    let Ok(dir) = std::fs::read_dir("/proc") else { return v };
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return v;
+    };
     for e in dir.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
         if pid == std::process::id() {
             continue;
         }

@@ -4,7 +4,14 @@
 use stairdog::{Run, pids_with_arg, status_once, unique_prefix};
 use std::time::{Duration, Instant};
 
-const SERVICES: [&str; 6] = ["mpc_solver", "gait_planner", "estimator", "contact_terrain", "can_driver", "sim"];
+const SERVICES: [&str; 6] = [
+    "mpc_solver",
+    "gait_planner",
+    "estimator",
+    "contact_terrain",
+    "can_driver",
+    "sim",
+];
 
 /// Waits until `stairdog status` lists every service as running with a non-zero rate.
 fn wait_all_running(prefix: &str, timeout: Duration) -> String {
@@ -15,7 +22,10 @@ fn wait_all_running(prefix: &str, timeout: Duration) -> String {
             let ok = SERVICES.iter().all(|name| {
                 s.lines().any(|l| {
                     let f: Vec<&str> = l.split_whitespace().collect();
-                    f.len() >= 4 && f[0] == *name && f[2] == "running" && f[3].parse::<f64>().is_ok_and(|r| r > 0.0)
+                    f.len() >= 4
+                        && f[0] == *name
+                        && f[2] == "running"
+                        && f[3].parse::<f64>().is_ok_and(|r| r > 0.0)
                 })
             });
             if ok {
@@ -44,21 +54,44 @@ fn up_heartbeats_and_clean_sigterm() {
         .and_then(|l| l.split_whitespace().nth(3))
         .and_then(|r| r.parse().ok())
         .unwrap_or(0.0);
-    assert!(driver_rate > 100.0, "driver rate {driver_rate} Hz:\n{status}");
-    assert_eq!(pids_with_arg(&prefix).len(), 7, "orchestrator + 6 services:\n{status}");
-    assert!(!shm_files(&prefix).is_empty(), "the run must live in its own shm prefix");
+    assert!(
+        driver_rate > 100.0,
+        "driver rate {driver_rate} Hz:\n{status}"
+    );
+    assert_eq!(
+        pids_with_arg(&prefix).len(),
+        7,
+        "orchestrator + 6 services:\n{status}"
+    );
+    assert!(
+        !shm_files(&prefix).is_empty(),
+        "the run must live in its own shm prefix"
+    );
 
     let t0 = Instant::now();
     run.signal(15);
-    let st = run.wait_exit(Duration::from_secs(10)).expect("stairdog did not exit after SIGTERM");
+    let st = run
+        .wait_exit(Duration::from_secs(10))
+        .expect("stairdog did not exit after SIGTERM");
     let took = t0.elapsed();
     assert!(st.success(), "exit status {st:?}\n{}", run.log());
     assert!(took < Duration::from_secs(4), "stop took {took:?}");
-    assert!(pids_with_arg(&prefix).is_empty(), "processes left: {:?}", pids_with_arg(&prefix));
-    assert!(shm_files(&prefix).is_empty(), "shm files left: {:?}", shm_files(&prefix));
+    assert!(
+        pids_with_arg(&prefix).is_empty(),
+        "processes left: {:?}",
+        pids_with_arg(&prefix)
+    );
+    assert!(
+        shm_files(&prefix).is_empty(),
+        "shm files left: {:?}",
+        shm_files(&prefix)
+    );
     let log = run.log();
     for name in SERVICES {
-        assert!(log.contains(&format!("{name} exited with code 0")), "{name} did not exit cleanly:\n{log}");
+        assert!(
+            log.contains(&format!("{name} exited with code 0")),
+            "{name} did not exit cleanly:\n{log}"
+        );
     }
 }
 
@@ -70,18 +103,34 @@ fn two_runs_at_once_do_not_interfere() {
     let sa = wait_all_running(&pa, Duration::from_secs(90));
     let sb = wait_all_running(&pb, Duration::from_secs(90));
     let pids = |s: &str| -> Vec<String> {
-        s.lines().skip(2).filter_map(|l| l.split_whitespace().nth(1).map(str::to_string)).collect()
+        s.lines()
+            .skip(2)
+            .filter_map(|l| l.split_whitespace().nth(1).map(str::to_string))
+            .collect()
     };
     let (ia, ib) = (pids(&sa), pids(&sb));
     assert_eq!(ia.len(), 6);
-    assert!(ia.iter().all(|p| !ib.contains(p)), "runs share processes: {ia:?} vs {ib:?}");
+    assert!(
+        ia.iter().all(|p| !ib.contains(p)),
+        "runs share processes: {ia:?} vs {ib:?}"
+    );
     // Stopping one leaves the other running.
     a.signal(15);
-    assert!(a.wait_exit(Duration::from_secs(10)).is_some_and(|s| s.success()), "{}", a.log());
+    assert!(
+        a.wait_exit(Duration::from_secs(10))
+            .is_some_and(|s| s.success()),
+        "{}",
+        a.log()
+    );
     assert!(shm_files(&pa).is_empty());
     let sb2 = wait_all_running(&pb, Duration::from_secs(10));
     assert_eq!(pids(&sb2), ib, "run b was disturbed by stopping run a");
     b.signal(15);
-    assert!(b.wait_exit(Duration::from_secs(10)).is_some_and(|s| s.success()), "{}", b.log());
+    assert!(
+        b.wait_exit(Duration::from_secs(10))
+            .is_some_and(|s| s.success()),
+        "{}",
+        b.log()
+    );
     assert!(shm_files(&pb).is_empty());
 }

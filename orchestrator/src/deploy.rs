@@ -87,18 +87,31 @@ impl ServiceSpec {
 impl Deployment {
     /// Loads and validates a deployment file.
     pub fn load(path: &Path) -> Result<Deployment> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
         let mut d: Deployment = toml::from_str(&text).map_err(|e| {
-            anyhow::anyhow!("{}: {}", path.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" "))
+            anyhow::anyhow!(
+                "{}: {}",
+                path.display(),
+                e.to_string()
+                    .split_whitespace()
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            )
         })?;
         d.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        d.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        d.validate()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         Ok(d)
     }
 
     /// Resolves a path of the file against its directory.
     pub fn resolve(&self, p: &Path) -> PathBuf {
-        if p.is_absolute() { p.to_path_buf() } else { self.base_dir.join(p) }
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.base_dir.join(p)
+        }
     }
 
     fn validate(&self) -> Result<()> {
@@ -113,11 +126,20 @@ impl Deployment {
             }
         }
         if !self.resolve(&r.robot_config).is_file() {
-            bail!("run.robot_config: file {} not found", self.resolve(&r.robot_config).display());
+            bail!(
+                "run.robot_config: file {} not found",
+                self.resolve(&r.robot_config).display()
+            );
         }
         let o = &self.operator;
-        if shm_types::OperatorMode::ALL.iter().all(|m| !m.as_str().eq_ignore_ascii_case(&o.mode)) {
-            bail!("operator.mode = {:?}: expected one of passive, stand, walk, stairsup, stairsdown", o.mode);
+        if shm_types::OperatorMode::ALL
+            .iter()
+            .all(|m| !m.as_str().eq_ignore_ascii_case(&o.mode))
+        {
+            bail!(
+                "operator.mode = {:?}: expected one of passive, stand, walk, stairsup, stairsdown",
+                o.mode
+            );
         }
         if self.services.is_empty() {
             bail!("no [[service]] entries");
@@ -126,19 +148,30 @@ impl Deployment {
         for s in &self.services {
             let id = ServiceId::from_binary_name(&s.name);
             if id.is_none() || id == Some(ServiceId::Orchestrator) {
-                bail!("service.name = {:?}: unknown service (expected can_driver, estimator, contact_terrain, gait_planner, mpc_solver or sim)", s.name);
+                bail!(
+                    "service.name = {:?}: unknown service (expected can_driver, estimator, contact_terrain, gait_planner, mpc_solver or sim)",
+                    s.name
+                );
             }
             if seen.contains(&s.name.as_str()) {
                 bail!("service {:?} listed twice", s.name);
             }
             for dep in &s.depends_on {
                 if !seen.contains(&dep.as_str()) {
-                    bail!("service {:?}: depends_on {:?} must be listed (and so started) before it", s.name, dep);
+                    bail!(
+                        "service {:?}: depends_on {:?} must be listed (and so started) before it",
+                        s.name,
+                        dep
+                    );
                 }
             }
             if let Some(c) = &s.config {
                 if !self.resolve(c).is_file() {
-                    bail!("service {:?}: config file {} not found", s.name, self.resolve(c).display());
+                    bail!(
+                        "service {:?}: config file {} not found",
+                        s.name,
+                        self.resolve(c).display()
+                    );
                 }
             }
             if !(s.restart_window_s.is_finite() && s.restart_window_s > 0.0) {

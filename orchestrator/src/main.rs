@@ -48,6 +48,25 @@ enum Cmd {
     /// Run the whole stack against the MuJoCo robot for a while and print a summary.
     /// Exit code 0 when the run completed, whatever the robot did.
     Sim(simcmd::SimArgs),
+    /// Benchmark the MPC solver (clarabel) against a reference QP solver on a synthetic trot
+    /// sequence (0.5 m/s, gait changes, a stair-like pitch reference, pushes). Build with --release.
+    BenchMpc {
+        /// Horizon steps (1..=16).
+        #[arg(long, default_value_t = 10)]
+        horizon: usize,
+        /// Solves per solver.
+        #[arg(long, default_value_t = 10_000)]
+        solves: usize,
+        /// Seed of the push generator.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// MPC parameter file.
+        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../services/mpc_solver/config/mpc.toml"))]
+        config: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn main() {
@@ -61,12 +80,22 @@ fn real_main() -> Result<()> {
     let cli = Cli::parse();
     let shutdown = Arc::new(AtomicBool::new(false));
     let flag = shutdown.clone();
-    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst)).context("cannot install the signal handler")?;
+    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+        .context("cannot install the signal handler")?;
     match cli.command {
         Cmd::Up { config, prefix } => up(&config, prefix, shutdown),
-        Cmd::Status { prefix, once, interval_ms } => {
-            status::run(prefix, once, Duration::from_millis(interval_ms), &shutdown)
-        }
+        Cmd::Status {
+            prefix,
+            once,
+            interval_ms,
+        } => status::run(prefix, once, Duration::from_millis(interval_ms), &shutdown),
+        Cmd::BenchMpc {
+            horizon,
+            solves,
+            seed,
+            config,
+            json,
+        } => bench_mpc(horizon, solves, seed, &config, json),
         Cmd::Sim(a) => {
             let j = simcmd::run(&a, shutdown)?;
             if a.json {
@@ -85,7 +114,10 @@ fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool
     sd_runtime::validate_prefix(&prefix)?;
     let mut sup = Supervisor::new(deployment, prefix.clone(), shutdown, false)?;
     sup.start_all()?;
-    eprintln!("[stairdog] run {prefix}: all {} services up; Ctrl-C stops", sup.services.len());
+    eprintln!(
+        "[stairdog] run {prefix}: all {} services up; Ctrl-C stops",
+        sup.services.len()
+    );
     let end = sup.supervise(None);
     sup.stop_all();
     let left = sup.finish();
@@ -94,4 +126,43 @@ fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool
         SuperviseEnd::Failed(why) => anyhow::bail!("run failed: {why}"),
         _ => Ok(()),
     }
+}
+
+fn bench_mpc(
+    horizon: usize,
+    solves: usize,
+    seed: u64,
+    config: &std::path::Path,
+    json: bool,
+) -> Result<()> {
+    if horizon == 0 || horizon > mpc_solver::MAX_HORIZON {
+        anyhow::bail!(
+            "--horizon {horizon}: must be in 1..={}",
+            mpc_solver::MAX_HORIZON
+        );
+    }
+    if solves == 0 {
+        anyhow::bail!("--solves must be > 0");
+    }
+    let params = mpc_solver::MpcParams::load(config)
+        .with_context(|| format!("loading {}", config.display()))?;
+    if !json {
+        eprintln!(
+            "bench-mpc: horizon {horizon}, {solves} solves per solver (clarabel, then the reference)..."
+        );
+    }
+    let report = mpc_solver::run_benchmark(&mpc_solver::BenchConfig {
+        horizon,
+        solves,
+        dt_s: 0.03,
+        seed,
+        params,
+    });
+    let v = serde_json::to_value(&report)?;
+    if json {
+        println!("{v}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    Ok(())
 }

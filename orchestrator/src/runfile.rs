@@ -6,7 +6,9 @@ use std::path::PathBuf;
 
 /// Directory of run files.
 pub fn runs_dir() -> PathBuf {
-    std::env::var_os("STAIRDOG_RUN_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/tmp/stairdog/runs"))
+    std::env::var_os("STAIRDOG_RUN_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/tmp/stairdog/runs"))
 }
 
 /// One registered run.
@@ -22,12 +24,21 @@ impl RunFile {
     /// Registers a run of this process.
     pub fn write(prefix: &str, services: &[String]) -> Result<RunFile> {
         let dir = runs_dir();
-        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
         let path = dir.join(format!("{prefix}.txt"));
         let pid = std::process::id() as i32;
-        let text = format!("prefix={prefix}\npid={pid}\nservices={}\n", services.join(","));
+        let text = format!(
+            "prefix={prefix}\npid={pid}\nservices={}\n",
+            services.join(",")
+        );
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(RunFile { path, prefix: prefix.into(), orchestrator_pid: pid, services: services.to_vec() })
+        Ok(RunFile {
+            path,
+            prefix: prefix.into(),
+            orchestrator_pid: pid,
+            services: services.to_vec(),
+        })
     }
 
     /// Removes the registration.
@@ -37,18 +48,36 @@ impl RunFile {
 
     /// Live runs (whose orchestrator is alive); stale files are removed.
     pub fn list_live() -> Vec<RunFile> {
-        let Ok(dir) = std::fs::read_dir(runs_dir()) else { return Vec::new() };
+        let Ok(dir) = std::fs::read_dir(runs_dir()) else {
+            return Vec::new();
+        };
         let mut runs = Vec::new();
         for e in dir.flatten() {
             let path = e.path();
-            let Ok(text) = std::fs::read_to_string(&path) else { continue };
-            let field = |k: &str| text.lines().find_map(|l| l.strip_prefix(&format!("{k}="))).map(str::to_string);
-            let (Some(prefix), Some(pid)) = (field("prefix"), field("pid").and_then(|p| p.parse::<i32>().ok())) else {
+            let Ok(text) = std::fs::read_to_string(&path) else {
                 continue;
             };
-            let services = field("services").map(|s| s.split(',').map(str::to_string).collect()).unwrap_or_default();
+            let field = |k: &str| {
+                text.lines()
+                    .find_map(|l| l.strip_prefix(&format!("{k}=")))
+                    .map(str::to_string)
+            };
+            let (Some(prefix), Some(pid)) = (
+                field("prefix"),
+                field("pid").and_then(|p| p.parse::<i32>().ok()),
+            ) else {
+                continue;
+            };
+            let services = field("services")
+                .map(|s| s.split(',').map(str::to_string).collect())
+                .unwrap_or_default();
             if nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), None).is_ok() {
-                runs.push(RunFile { path, prefix, orchestrator_pid: pid, services });
+                runs.push(RunFile {
+                    path,
+                    prefix,
+                    orchestrator_pid: pid,
+                    services,
+                });
             } else {
                 let _ = std::fs::remove_file(&path);
             }

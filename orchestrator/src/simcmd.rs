@@ -91,7 +91,10 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         }
     }
     let prefix = new_prefix();
-    let out = a.out.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("stairdog-sim-{prefix}")));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| std::env::temp_dir().join(format!("stairdog-sim-{prefix}")));
     let mut sim_args: Vec<String> = vec!["--world".into(), a.world.clone()];
     let mut push = |k: &str, v: Option<String>| {
         if let Some(v) = v {
@@ -104,7 +107,10 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     push("--steps", a.steps.map(|v| v.to_string()));
     push("--slope-deg", a.slope_deg.map(|v| v.to_string()));
     push("--friction", a.friction.map(|v| v.to_string()));
-    push("--scenario", a.scenario.as_ref().map(|p| p.display().to_string()));
+    push(
+        "--scenario",
+        a.scenario.as_ref().map(|p| p.display().to_string()),
+    );
     push("--duration", Some(a.duration.to_string()));
     push("--seed", Some(a.seed.to_string()));
     push("--out", Some(out.display().to_string()));
@@ -133,14 +139,22 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         SuperviseEnd::Failed(why) => bail!("the stack could not run: {why}"),
     }
     let path = out.join("summary.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let summary: Map<String, Value> = serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let summary: Map<String, Value> =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     let mut j = summary;
-    let lockstep_timeouts = j.get("lockstep_timeouts").and_then(Value::as_u64).unwrap_or(0);
+    let lockstep_timeouts = j
+        .get("lockstep_timeouts")
+        .and_then(Value::as_u64)
+        .unwrap_or(0);
     j.insert("mode".into(), json!(a.mode));
     j.insert("wall_time_s".into(), json!(wall));
     // Driver ticks whose command did not arrive in time, plus simulator ticks that timed out.
-    j.insert("deadline_misses".into(), json!(driver[0] + lockstep_timeouts));
+    j.insert(
+        "deadline_misses".into(),
+        json!(driver[0] + lockstep_timeouts),
+    );
     j.insert("mpc_fallback_ticks".into(), json!(planner[0]));
     j.insert("mpc_lockstep_misses".into(), json!(planner[4]));
     j.insert("mpc_solves".into(), json!(mpc[0]));
@@ -149,7 +163,10 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     j.insert("driver_rejected_frames".into(), json!(driver[1]));
     j.insert("safety_stops".into(), json!(0));
     j.insert("restarts".into(), json!(restarts));
-    j.insert("realtime_factor".into(), json!(j.get("sim_time_s").and_then(Value::as_f64).unwrap_or(0.0) / wall.max(1e-9)));
+    j.insert(
+        "realtime_factor".into(),
+        json!(j.get("sim_time_s").and_then(Value::as_f64).unwrap_or(0.0) / wall.max(1e-9)),
+    );
     Ok(Value::Object(j))
 }
 
@@ -158,14 +175,55 @@ pub fn print_readable(j: &Value) {
     let f = |k: &str| j.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
     let u = |k: &str| j.get(k).and_then(Value::as_u64).unwrap_or(0);
     let stand = j.get("stand_time_s").and_then(Value::as_f64);
-    println!("stairdog sim: {} world, seed {}, {} clock, mode {}", j["scenario"].as_str().unwrap_or("?"), u("seed"), j["clock"].as_str().unwrap_or("?"), j["mode"].as_str().unwrap_or("?"));
-    println!("  ran {:.2} s of sim time ({} ticks) in {:.2} s wall ({:.1}x real time)", f("sim_time_s"), u("ticks"), f("wall_time_s"), f("realtime_factor"));
+    println!(
+        "stairdog sim: {} world, seed {}, {} clock, mode {}",
+        j["scenario"].as_str().unwrap_or("?"),
+        u("seed"),
+        j["clock"].as_str().unwrap_or("?"),
+        j["mode"].as_str().unwrap_or("?")
+    );
+    println!(
+        "  ran {:.2} s of sim time ({} ticks) in {:.2} s wall ({:.1}x real time)",
+        f("sim_time_s"),
+        u("ticks"),
+        f("wall_time_s"),
+        f("realtime_factor")
+    );
     match stand {
         Some(t) => println!("  stood up at t = {t:.2} s (trunk within 0.25 +- 0.02 m for 0.5 s)"),
         None => println!("  never reached a stable 0.25 +- 0.02 m stand"),
     }
-    println!("  final trunk height {:.3} m, roll {:+.3} rad, pitch {:+.3} rad, yaw {:+.3} rad", f("final_height_m"), f("final_roll_rad"), f("final_pitch_rad"), f("final_yaw_rad"));
-    println!("  foot force sum {:.1} N vs weight m g {:.1} N ({:+.1} %)", f("foot_force_sum_n"), f("weight_n"), 100.0 * (f("foot_force_sum_n") / f("weight_n") - 1.0));
-    println!("  after t = {:.1} s: mean vx {:+.3} m/s, vy {:+.3} m/s, wz {:+.3} rad/s; distance {:.2} m; heading drift {:+.1} deg; max |roll| {:.3}, |pitch| {:.3} rad", f("metrics_after_s"), f("mean_vx_m_s"), f("mean_vy_m_s"), f("mean_wz_rad_s"), f("distance_m"), f("heading_drift_deg"), f("max_abs_roll_rad"), f("max_abs_pitch_rad"));
-    println!("  fell: {}; deadline misses {}; MPC solves {} (fallback ticks {}); frames rejected {}; restarts {}", j["fell"].as_bool().unwrap_or(false), u("deadline_misses"), u("mpc_solves"), u("mpc_fallback_ticks"), u("driver_rejected_frames"), u("restarts"));
+    println!(
+        "  final trunk height {:.3} m, roll {:+.3} rad, pitch {:+.3} rad, yaw {:+.3} rad",
+        f("final_height_m"),
+        f("final_roll_rad"),
+        f("final_pitch_rad"),
+        f("final_yaw_rad")
+    );
+    println!(
+        "  foot force sum {:.1} N vs weight m g {:.1} N ({:+.1} %)",
+        f("foot_force_sum_n"),
+        f("weight_n"),
+        100.0 * (f("foot_force_sum_n") / f("weight_n") - 1.0)
+    );
+    println!(
+        "  after t = {:.1} s: mean vx {:+.3} m/s, vy {:+.3} m/s, wz {:+.3} rad/s; distance {:.2} m; heading drift {:+.1} deg; max |roll| {:.3}, |pitch| {:.3} rad",
+        f("metrics_after_s"),
+        f("mean_vx_m_s"),
+        f("mean_vy_m_s"),
+        f("mean_wz_rad_s"),
+        f("distance_m"),
+        f("heading_drift_deg"),
+        f("max_abs_roll_rad"),
+        f("max_abs_pitch_rad")
+    );
+    println!(
+        "  fell: {}; deadline misses {}; MPC solves {} (fallback ticks {}); frames rejected {}; restarts {}",
+        j["fell"].as_bool().unwrap_or(false),
+        u("deadline_misses"),
+        u("mpc_solves"),
+        u("mpc_fallback_ticks"),
+        u("driver_rejected_frames"),
+        u("restarts")
+    );
 }

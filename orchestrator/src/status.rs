@@ -7,15 +7,26 @@ use shm_types::{HeartbeatV1, ServiceId, ServiceState, topics};
 use std::time::{Duration, Instant};
 
 /// Prints the status of one run (or every live run) once or every `interval`.
-pub fn run(prefix: Option<String>, once: bool, interval: Duration, shutdown: &std::sync::atomic::AtomicBool) -> Result<()> {
+pub fn run(
+    prefix: Option<String>,
+    once: bool,
+    interval: Duration,
+    shutdown: &std::sync::atomic::AtomicBool,
+) -> Result<()> {
     let runs: Vec<RunFile> = RunFile::list_live();
     let run = match prefix {
         Some(p) => runs.into_iter().find(|r| r.prefix == p),
         None => runs.into_iter().next_back(),
     };
-    let Some(run) = run else { bail!("no live stairdog run found (start one with `stairdog up --config FILE`)") };
+    let Some(run) = run else {
+        bail!("no live stairdog run found (start one with `stairdog up --config FILE`)")
+    };
     let node = open_node(&run.prefix, "status")?;
-    let ids: Vec<ServiceId> = run.services.iter().filter_map(|s| ServiceId::from_binary_name(s)).collect();
+    let ids: Vec<ServiceId> = run
+        .services
+        .iter()
+        .filter_map(|s| ServiceId::from_binary_name(s))
+        .collect();
     let mut subs = Vec::new();
     for id in &ids {
         subs.push(LatestSubscriber::new(&node, &topics::heartbeat(*id))?);
@@ -57,18 +68,41 @@ pub fn run(prefix: Option<String>, once: bool, interval: Duration, shutdown: &st
     }
 }
 
-fn print_table(run: &RunFile, ids: &[ServiceId], last: &[Option<(HeartbeatV1, Instant)>], rate: &[f64]) {
-    println!("run {} (orchestrator pid {})", run.prefix, run.orchestrator_pid);
+fn print_table(
+    run: &RunFile,
+    ids: &[ServiceId],
+    last: &[Option<(HeartbeatV1, Instant)>],
+    rate: &[f64],
+) {
+    println!(
+        "run {} (orchestrator pid {})",
+        run.prefix, run.orchestrator_pid
+    );
     println!(
         "{:<16} {:>8} {:<9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>9} {:>7}",
-        "service", "pid", "state", "rate_hz", "last_us", "max_us", "overruns", "stale", "rejected", "age_s"
+        "service",
+        "pid",
+        "state",
+        "rate_hz",
+        "last_us",
+        "max_us",
+        "overruns",
+        "stale",
+        "rejected",
+        "age_s"
     );
     for (i, id) in ids.iter().enumerate() {
         match &last[i] {
             Some((hb, at)) => {
-                let state = ServiceState::try_from(hb.state).map(|s| s.as_str().to_ascii_lowercase()).unwrap_or("?".into());
+                let state = ServiceState::try_from(hb.state)
+                    .map(|s| s.as_str().to_ascii_lowercase())
+                    .unwrap_or("?".into());
                 let age = at.elapsed().as_secs_f64();
-                let state = if age > 1.0 { "silent".to_string() } else { state };
+                let state = if age > 1.0 {
+                    "silent".to_string()
+                } else {
+                    state
+                };
                 println!(
                     "{:<16} {:>8} {:<9} {:>9.1} {:>10.1} {:>10.1} {:>9} {:>9} {:>9} {:>7.2}",
                     id.binary_name(),

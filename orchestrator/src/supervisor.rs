@@ -6,8 +6,13 @@ use crate::runfile::RunFile;
 use anyhow::{Context, Result, bail};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use sd_runtime::{Ipc, LatestPublisher, LatestSubscriber, clock::now_ns, cleanup_domain, open_node, remove_domain_files};
-use shm_types::{HeartbeatV1, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId, Zeroed, topics};
+use sd_runtime::{
+    Ipc, LatestPublisher, LatestSubscriber, cleanup_domain, clock::now_ns, open_node,
+    remove_domain_files,
+};
+use shm_types::{
+    HeartbeatV1, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId, Zeroed, topics,
+};
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
@@ -65,7 +70,12 @@ pub fn new_prefix() -> String {
 
 impl Supervisor {
     /// Opens the run's domain and the orchestrator's ports. Nothing is started yet.
-    pub fn new(deployment: Deployment, prefix: String, shutdown: Arc<AtomicBool>, quiet: bool) -> Result<Self> {
+    pub fn new(
+        deployment: Deployment,
+        prefix: String,
+        shutdown: Arc<AtomicBool>,
+        quiet: bool,
+    ) -> Result<Self> {
         // Clean leftovers of a crashed run with the same prefix first.
         cleanup_domain(&prefix)?;
         let node = open_node(&prefix, "orchestrator")?;
@@ -88,7 +98,18 @@ impl Supervisor {
                 extra_args: Vec::new(),
             });
         }
-        Ok(Supervisor { deployment, prefix, _node: node, services, operator, safety, shutdown, runfile: None, quiet, last_operator: None })
+        Ok(Supervisor {
+            deployment,
+            prefix,
+            _node: node,
+            services,
+            operator,
+            safety,
+            shutdown,
+            runfile: None,
+            quiet,
+            last_operator: None,
+        })
     }
 
     /// Adds command-line arguments for one service (used by `stairdog sim`).
@@ -103,7 +124,10 @@ impl Supervisor {
     /// Re-publishes the operator command at 10 Hz: iceoryx2 hands a late subscriber the history
     /// sample only when the publisher next sends, so a one-shot command could go unseen.
     fn refresh_operator(&mut self) {
-        if self.last_operator.is_none_or(|t| t.elapsed() >= Duration::from_millis(100)) {
+        if self
+            .last_operator
+            .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
+        {
             let _ = self.publish_operator();
         }
     }
@@ -141,17 +165,35 @@ impl Supervisor {
         let m = &self.services[i];
         let bin = find_binary(&m.spec.name)?;
         let mut cmd = Command::new(&bin);
-        cmd.arg("--prefix").arg(&self.prefix).arg("--clock").arg(d.run.clock.as_str());
-        cmd.arg("--robot-config").arg(d.resolve(&d.run.robot_config));
+        cmd.arg("--prefix")
+            .arg(&self.prefix)
+            .arg("--clock")
+            .arg(d.run.clock.as_str());
+        cmd.arg("--robot-config")
+            .arg(d.resolve(&d.run.robot_config));
         if let Some(c) = &m.spec.config {
             cmd.arg("--config").arg(d.resolve(c));
         }
         cmd.args(&m.spec.args).args(&m.extra_args);
-        cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
-        let mut child = cmd.spawn().with_context(|| format!("cannot start {}", bin.display()))?;
+        cmd.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("cannot start {}", bin.display()))?;
         let name = m.spec.name.clone();
-        for stream in [child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
-                       child.stderr.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>)].into_iter().flatten()
+        for stream in [
+            child
+                .stdout
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+            child
+                .stderr
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+        ]
+        .into_iter()
+        .flatten()
         {
             let name = name.clone();
             let quiet = self.quiet;
@@ -177,7 +219,14 @@ impl Supervisor {
     /// On any failure everything started so far is stopped again.
     pub fn start_all(&mut self) -> Result<()> {
         self.publish_operator()?;
-        self.runfile = Some(RunFile::write(&self.prefix, &self.services.iter().map(|m| m.spec.name.clone()).collect::<Vec<_>>())?);
+        self.runfile = Some(RunFile::write(
+            &self.prefix,
+            &self
+                .services
+                .iter()
+                .map(|m| m.spec.name.clone())
+                .collect::<Vec<_>>(),
+        )?);
         for i in 0..self.services.len() {
             if let Err(e) = self.spawn(i).and_then(|()| self.wait_ready(i)) {
                 self.stop_all();
@@ -200,11 +249,19 @@ impl Supervisor {
                 return Ok(());
             }
             if let Some(status) = self.try_reap(i) {
-                bail!("{} exited during start-up: {}", self.services[i].spec.name, describe(status));
+                bail!(
+                    "{} exited during start-up: {}",
+                    self.services[i].spec.name,
+                    describe(status)
+                );
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        bail!("{} sent no heartbeat within {:.1} s", self.services[i].spec.name, timeout.as_secs_f64())
+        bail!(
+            "{} sent no heartbeat within {:.1} s",
+            self.services[i].spec.name,
+            timeout.as_secs_f64()
+        )
     }
 
     fn try_reap(&mut self, i: usize) -> Option<ExitStatus> {
@@ -255,14 +312,21 @@ impl Supervisor {
                     match self.maybe_restart(i, status) {
                         Ok(true) => {}
                         Ok(false) => return SuperviseEnd::Failed(format!("{name} {what}")),
-                        Err(e) => return SuperviseEnd::Failed(format!("{name}: restart failed: {e:#}")),
+                        Err(e) => {
+                            return SuperviseEnd::Failed(format!("{name}: restart failed: {e:#}"));
+                        }
                     }
                 }
                 let m = &mut self.services[i];
                 if let Some((_, at)) = m.last_heartbeat {
                     if m.child.is_some() && at.elapsed() > hb_timeout && !m.stalled_reported {
                         m.stalled_reported = true;
-                        let msg = format!("{} (pid {}) stalled: no heartbeat for {:.1} s", m.spec.name, m.pid, at.elapsed().as_secs_f64());
+                        let msg = format!(
+                            "{} (pid {}) stalled: no heartbeat for {:.1} s",
+                            m.spec.name,
+                            m.pid,
+                            at.elapsed().as_secs_f64()
+                        );
                         self.log(&msg);
                     }
                 }
@@ -307,7 +371,9 @@ impl Supervisor {
         };
         let grace = Duration::from_secs_f64(self.deployment.run.grace_period_s);
         for stage in 0..3 {
-            let idx: Vec<usize> = (0..self.services.len()).filter(|&i| order(self.services[i].id) == stage).collect();
+            let idx: Vec<usize> = (0..self.services.len())
+                .filter(|&i| order(self.services[i].id) == stage)
+                .collect();
             for &i in &idx {
                 if let Some(c) = &self.services[i].child {
                     let _ = kill(Pid::from_raw(c.id() as i32), Signal::SIGTERM);
@@ -331,7 +397,10 @@ impl Supervisor {
                 if t0.elapsed() > grace / 3 + grace / 3 * stage {
                     for &i in &idx {
                         if let Some(mut c) = self.services[i].child.take() {
-                            self.log(&format!("{} did not stop on SIGTERM: SIGKILL", self.services[i].spec.name));
+                            self.log(&format!(
+                                "{} did not stop on SIGTERM: SIGKILL",
+                                self.services[i].spec.name
+                            ));
                             let _ = c.kill();
                             let _ = c.wait();
                         }
@@ -360,9 +429,11 @@ impl Supervisor {
 
     /// The last heartbeat of a service, if any.
     pub fn heartbeat_of(&self, id: ServiceId) -> Option<&HeartbeatV1> {
-        self.services.iter().find(|m| m.id == id).and_then(|m| m.last_heartbeat.as_ref().map(|(h, _)| h))
+        self.services
+            .iter()
+            .find(|m| m.id == id)
+            .and_then(|m| m.last_heartbeat.as_ref().map(|(h, _)| h))
     }
-
 }
 
 /// "exited with code N" / "killed by signal SIGX".
@@ -370,7 +441,9 @@ pub fn describe(status: ExitStatus) -> String {
     if let Some(code) = status.code() {
         format!("exited with code {code}")
     } else if let Some(sig) = status.signal() {
-        let name = Signal::try_from(sig).map(|s| s.as_str().to_string()).unwrap_or_else(|_| sig.to_string());
+        let name = Signal::try_from(sig)
+            .map(|s| s.as_str().to_string())
+            .unwrap_or_else(|_| sig.to_string());
         format!("killed by signal {name}")
     } else {
         "ended".to_string()

@@ -86,7 +86,10 @@ impl ServiceId {
 
     /// Looks a service up by its binary name.
     pub fn from_binary_name(name: &str) -> Option<ServiceId> {
-        ServiceId::ALL.iter().copied().find(|s| s.binary_name() == name)
+        ServiceId::ALL
+            .iter()
+            .copied()
+            .find(|s| s.binary_name() == name)
     }
 }
 

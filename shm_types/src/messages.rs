@@ -3,8 +3,9 @@
 
 use crate::validate::{MessageRejectError, Validate, finite, flat, in_range};
 use crate::{
-    DriverStatus, GaitFamily, GaitId, Header, MAX_FRAMES_PER_BUS, MAX_HORIZON, MPC_FORCE_STEPS, MPC_STATES,
-    MpcStatusCode, NUM_BUSES, NUM_JOINTS, NUM_LEGS, OperatorMode, SafetyAction, ServiceId, ServiceState, Validity,
+    DriverStatus, GaitFamily, GaitId, Header, MAX_FRAMES_PER_BUS, MAX_HORIZON, MPC_FORCE_STEPS,
+    MPC_STATES, MpcStatusCode, NUM_BUSES, NUM_JOINTS, NUM_LEGS, OperatorMode, SafetyAction,
+    ServiceId, ServiceState, Validity,
 };
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -50,7 +51,9 @@ impl Validate for SensorFrameV1 {
             if self.joint_valid[j] == 1 {
                 finite("q_rad", &[self.q_rad[j], self.dq_rad_s[j], self.tau_nm[j]])?;
             } else if self.joint_valid[j] != 0 {
-                return Err(MessageRejectError::OutOfRange { field: "joint_valid" });
+                return Err(MessageRejectError::OutOfRange {
+                    field: "joint_valid",
+                });
             }
         }
         if self.imu_valid == 1 {
@@ -59,7 +62,9 @@ impl Validate for SensorFrameV1 {
             finite("imu_accel_body_m_s2", &self.imu_accel_body_m_s2)?;
             let n2: f64 = self.imu_quat_wxyz.iter().map(|v| v * v).sum();
             if (n2 - 1.0).abs() > 1e-3 {
-                return Err(MessageRejectError::OutOfRange { field: "imu_quat_wxyz" });
+                return Err(MessageRejectError::OutOfRange {
+                    field: "imu_quat_wxyz",
+                });
             }
         }
         Ok(())
@@ -158,12 +163,18 @@ impl Validate for TerrainEstimateV1 {
         finite("normal_world", &self.normal_world)?;
         in_range(
             "desired_roll_rad",
-            &[self.desired_roll_rad, self.desired_pitch_rad, self.slope_rad],
+            &[
+                self.desired_roll_rad,
+                self.desired_pitch_rad,
+                self.slope_rad,
+            ],
             -core::f64::consts::FRAC_PI_2,
             core::f64::consts::FRAC_PI_2,
         )?;
         if self.confidence_feet as usize > NUM_LEGS {
-            return Err(MessageRejectError::OutOfRange { field: "confidence_feet" });
+            return Err(MessageRejectError::OutOfRange {
+                field: "confidence_feet",
+            });
         }
         Ok(())
     }
@@ -300,7 +311,10 @@ impl Validate for MpcSolutionV1 {
         if self.horizon as usize > MAX_HORIZON {
             return Err(MessageRejectError::OutOfRange { field: "horizon" });
         }
-        finite("forces_world_n", self.forces_world_n.as_flattened().as_flattened())?;
+        finite(
+            "forces_world_n",
+            self.forces_world_n.as_flattened().as_flattened(),
+        )?;
         finite("predicted_x", flat(&self.predicted_x))?;
         finite("solve_time_us", &[self.solve_time_us])
     }
@@ -480,7 +494,11 @@ impl Validate for GroundTruthV1 {
 }
 
 fn flags(field: &'static str, v: &[u8]) -> Result<(), MessageRejectError> {
-    if v.iter().all(|&b| b <= 1) { Ok(()) } else { Err(MessageRejectError::OutOfRange { field }) }
+    if v.iter().all(|&b| b <= 1) {
+        Ok(())
+    } else {
+        Err(MessageRejectError::OutOfRange { field })
+    }
 }
 
 /// An all-zero value of a message: every type here is valid for every bit pattern, and zero means
@@ -501,8 +519,20 @@ macro_rules! impl_zeroed {
     )+};
 }
 impl_zeroed!(
-    SensorFrameV1, JointCommandV1, ContactStateV1, TerrainEstimateV1, BodyStateV1, GaitStateV1, MpcRequestV1,
-    MpcSolutionV1, OperatorCommandV1, HeartbeatV1, SafetyCommandV1, CanFrameBatchV1, ImuSampleV1, GroundTruthV1
+    SensorFrameV1,
+    JointCommandV1,
+    ContactStateV1,
+    TerrainEstimateV1,
+    BodyStateV1,
+    GaitStateV1,
+    MpcRequestV1,
+    MpcSolutionV1,
+    OperatorCommandV1,
+    HeartbeatV1,
+    SafetyCommandV1,
+    CanFrameBatchV1,
+    ImuSampleV1,
+    GroundTruthV1
 );
 
 /// Compile-time layout checks: exact sizes, and the offset of the last field + its size == size
@@ -517,18 +547,33 @@ macro_rules! layout {
         };
     };
 }
-layout!(SensorFrameV1, 32 + 48 * 8 + 10 * 8 + 16 + 24 + 36 + 4 + 2 + 6, _pad, 6);
+layout!(
+    SensorFrameV1,
+    32 + 48 * 8 + 10 * 8 + 16 + 24 + 36 + 4 + 2 + 6,
+    _pad,
+    6
+);
 layout!(JointCommandV1, 32 + 60 * 8 + 8, _pad, 6);
 layout!(ContactStateV1, 32 + 16 * 8 + 16 + 1 + 7, _pad, 7);
 layout!(TerrainEstimateV1, 32 + 9 * 8 + 8, _pad, 6);
 layout!(BodyStateV1, 32 + 32 * 8 + 8, _pad, 7);
 layout!(GaitStateV1, 32 + 18 * 8 + 8, _pad, 1);
-layout!(MpcRequestV1, 32 + (2 + 12 + 192 + 12) * 8 + 4 + 64 + 4, _pad, 4);
+layout!(
+    MpcRequestV1,
+    32 + (2 + 12 + 192 + 12) * 8 + 4 + 64 + 4,
+    _pad,
+    4
+);
 layout!(MpcSolutionV1, 32 + 8 + (24 + 192 + 1) * 8 + 8 + 8, _pad, 7);
 layout!(OperatorCommandV1, 32 + 5 * 8 + 8, _pad, 7);
 layout!(HeartbeatV1, 32 + 14 * 8 + 8, _pad, 2);
 layout!(SafetyCommandV1, 32 + 8, _pad, 6);
 layout!(CanFrameBatchV1, 32 + 16 * 32 + 16 + 4 + 4, _pad, 4);
 layout!(ImuSampleV1, 32 + 10 * 8, accel_body_m_s2, 24);
-layout!(GroundTruthV1, 32 + (1 + 3 + 4 + 3 + 3 + 12 + 1 + 12 + 3) * 8 + 8, _pad, 3);
+layout!(
+    GroundTruthV1,
+    32 + (1 + 3 + 4 + 3 + 3 + 12 + 1 + 12 + 3) * 8 + 8,
+    _pad,
+    3
+);
 const _: () = assert!(core::mem::size_of::<CanFrameRaw>() == 16);

@@ -38,32 +38,68 @@ pub struct Topic<T> {
 }
 
 impl<T> Topic<T> {
-    const fn new(name: &'static str, producer: ServiceId, consumers: &'static [ServiceId], rate_hz: f64) -> Self {
-        Topic { name, producer, consumers, rate_hz, _payload: PhantomData }
+    const fn new(
+        name: &'static str,
+        producer: ServiceId,
+        consumers: &'static [ServiceId],
+        rate_hz: f64,
+    ) -> Self {
+        Topic {
+            name,
+            producer,
+            consumers,
+            rate_hz,
+            _payload: PhantomData,
+        }
     }
 }
 
 use ServiceId::*;
 
-pub const SENSOR_FRAME: Topic<SensorFrameV1> =
-    Topic::new("stairdog/sensor_frame", CanDriver, &[ContactTerrain, Estimator, GaitPlanner], 500.0);
-pub const CONTACT_STATE: Topic<ContactStateV1> =
-    Topic::new("stairdog/contact_state", ContactTerrain, &[Estimator, GaitPlanner], 500.0);
-pub const TERRAIN: Topic<TerrainEstimateV1> =
-    Topic::new("stairdog/terrain", ContactTerrain, &[Estimator, GaitPlanner], 500.0);
-pub const BODY_STATE: Topic<BodyStateV1> =
-    Topic::new("stairdog/body_state", Estimator, &[GaitPlanner, ContactTerrain], 500.0);
-pub const GAIT_STATE: Topic<GaitStateV1> = Topic::new("stairdog/gait_state", GaitPlanner, &[ContactTerrain], 500.0);
+pub const SENSOR_FRAME: Topic<SensorFrameV1> = Topic::new(
+    "stairdog/sensor_frame",
+    CanDriver,
+    &[ContactTerrain, Estimator, GaitPlanner],
+    500.0,
+);
+pub const CONTACT_STATE: Topic<ContactStateV1> = Topic::new(
+    "stairdog/contact_state",
+    ContactTerrain,
+    &[Estimator, GaitPlanner],
+    500.0,
+);
+pub const TERRAIN: Topic<TerrainEstimateV1> = Topic::new(
+    "stairdog/terrain",
+    ContactTerrain,
+    &[Estimator, GaitPlanner],
+    500.0,
+);
+pub const BODY_STATE: Topic<BodyStateV1> = Topic::new(
+    "stairdog/body_state",
+    Estimator,
+    &[GaitPlanner, ContactTerrain],
+    500.0,
+);
+pub const GAIT_STATE: Topic<GaitStateV1> =
+    Topic::new("stairdog/gait_state", GaitPlanner, &[ContactTerrain], 500.0);
 pub const JOINT_COMMAND: Topic<JointCommandV1> =
     Topic::new("stairdog/joint_command", GaitPlanner, &[CanDriver], 500.0);
-pub const MPC_REQUEST: Topic<MpcRequestV1> = Topic::new("stairdog/mpc_request", GaitPlanner, &[MpcSolver], 33.3);
-pub const MPC_SOLUTION: Topic<MpcSolutionV1> = Topic::new("stairdog/mpc_solution", MpcSolver, &[GaitPlanner], 33.3);
-pub const OPERATOR_COMMAND: Topic<OperatorCommandV1> =
-    Topic::new("stairdog/operator_command", Orchestrator, &[GaitPlanner], 0.0);
+pub const MPC_REQUEST: Topic<MpcRequestV1> =
+    Topic::new("stairdog/mpc_request", GaitPlanner, &[MpcSolver], 33.3);
+pub const MPC_SOLUTION: Topic<MpcSolutionV1> =
+    Topic::new("stairdog/mpc_solution", MpcSolver, &[GaitPlanner], 33.3);
+pub const OPERATOR_COMMAND: Topic<OperatorCommandV1> = Topic::new(
+    "stairdog/operator_command",
+    Orchestrator,
+    &[GaitPlanner],
+    0.0,
+);
 pub const SAFETY_COMMAND: Topic<SafetyCommandV1> =
     Topic::new("stairdog/safety_command", Orchestrator, &[CanDriver], 10.0);
-pub const SIM_CAN_TX: Topic<CanFrameBatchV1> = Topic::new("stairdog/sim/can_tx", CanDriver, &[Sim], 500.0);
-pub const SIM_CAN_RX: Topic<CanFrameBatchV1> = Topic::new("stairdog/sim/can_rx", Sim, &[CanDriver], 500.0);
+pub const SIM_CAN_TX: Topic<CanFrameBatchV1> =
+    Topic::new("stairdog/sim/can_tx", CanDriver, &[Sim], 500.0);
+pub const SIM_CAN_RX: Topic<CanFrameBatchV1> =
+    Topic::new("stairdog/sim/can_rx", Sim, &[CanDriver], 500.0);
 pub const SIM_IMU: Topic<ImuSampleV1> = Topic::new("stairdog/sim/imu", Sim, &[CanDriver], 500.0);
 pub const SIM_GROUND_TRUTH: Topic<GroundTruthV1> =
     Topic::new("stairdog/sim/ground_truth", Sim, &[Orchestrator], 500.0);

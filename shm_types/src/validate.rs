@@ -39,7 +39,12 @@ pub fn finite(field: &'static str, values: &[f64]) -> Result<(), MessageRejectEr
 }
 
 /// Rejects values outside `[lo, hi]` (and non-finite ones).
-pub fn in_range(field: &'static str, values: &[f64], lo: f64, hi: f64) -> Result<(), MessageRejectError> {
+pub fn in_range(
+    field: &'static str,
+    values: &[f64],
+    lo: f64,
+    hi: f64,
+) -> Result<(), MessageRejectError> {
     finite(field, values)?;
     if values.iter().all(|v| (lo..=hi).contains(v)) {
         Ok(())

@@ -23,7 +23,10 @@ fn enums_round_trip_and_reject_unknown_codes() {
     for s in ServiceId::ALL {
         assert_eq!(ServiceId::from_binary_name(s.binary_name()), Some(*s));
     }
-    assert!(matches!(MpcStatusCode::try_from(99), Err(MessageRejectError::BadEnum { .. })));
+    assert!(matches!(
+        MpcStatusCode::try_from(99),
+        Err(MessageRejectError::BadEnum { .. })
+    ));
 }
 
 fn good_command() -> JointCommandV1 {
@@ -40,17 +43,29 @@ fn joint_command_validation_rejects_nan_negative_gains_and_bad_enums() {
     assert_eq!(good_command().validate(), Ok(()));
     let mut c = good_command();
     c.tau_ff_nm[5] = f64::NAN;
-    assert_eq!(c.validate(), Err(MessageRejectError::NonFinite { field: "tau_ff_nm" }));
+    assert_eq!(
+        c.validate(),
+        Err(MessageRejectError::NonFinite { field: "tau_ff_nm" })
+    );
     let mut c = good_command();
     c.kp_nm_rad[0] = -1.0;
-    assert_eq!(c.validate(), Err(MessageRejectError::OutOfRange { field: "kp_nm_rad" }));
+    assert_eq!(
+        c.validate(),
+        Err(MessageRejectError::OutOfRange { field: "kp_nm_rad" })
+    );
     let mut c = good_command();
     c.gait = 77;
-    assert!(matches!(c.validate(), Err(MessageRejectError::BadEnum { .. })));
+    assert!(matches!(
+        c.validate(),
+        Err(MessageRejectError::BadEnum { .. })
+    ));
     let mut c = good_command();
     c.validity = Validity::Invalid.as_u8();
     assert!(c.validate().is_err());
-    assert!(JointCommandV1::zeroed().validate().is_err(), "all-zero command must not be usable");
+    assert!(
+        JointCommandV1::zeroed().validate().is_err(),
+        "all-zero command must not be usable"
+    );
 }
 
 #[test]
@@ -86,8 +101,14 @@ fn freshness() {
     use shm_types::Validate as _;
     let _ = HeartbeatV1::zeroed().validate();
     assert!(shm_types_fresh(10, 10, 0).is_ok());
-    assert!(matches!(shm_types_fresh(11, 10, 5), Err(MessageRejectError::FromTheFuture { .. })));
-    assert!(matches!(shm_types_fresh(3, 10, 5), Err(MessageRejectError::Stale { .. })));
+    assert!(matches!(
+        shm_types_fresh(11, 10, 5),
+        Err(MessageRejectError::FromTheFuture { .. })
+    ));
+    assert!(matches!(
+        shm_types_fresh(3, 10, 5),
+        Err(MessageRejectError::Stale { .. })
+    ));
 }
 
 fn shm_types_fresh(tick: u64, current: u64, max_age: u64) -> Result<(), MessageRejectError> {

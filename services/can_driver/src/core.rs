@@ -208,7 +208,12 @@ impl DriverCore {
 
     /// Second half of a tick: the safety layer on the latest command, then one motion frame per
     /// motor (uses the leg health of the last [`DriverCore::decode`]).
-    pub fn command(&mut self, cmd: Option<&JointTargets>, cmd_age_ticks: u32, safety: SafetyRequest) -> &BusFrames {
+    pub fn command(
+        &mut self,
+        cmd: Option<&JointTargets>,
+        cmd_age_ticks: u32,
+        safety: SafetyRequest,
+    ) -> &BusFrames {
         let s = &mut self.sensor;
         let input = SafetyInput {
             targets: cmd,

@@ -8,7 +8,10 @@ use anyhow::{Context, Result};
 use can_driver::bus::{CanBus, SocketCanBus};
 use can_driver::config::BusKind;
 use can_driver::shm_bus::{ShmCanBus, SimLink};
-use can_driver::{BusFrames, CanFrame, DriverConfig, DriverCore, JointMode, JointTarget, JointTargets, SafetyRequest};
+use can_driver::{
+    BusFrames, CanFrame, DriverConfig, DriverCore, JointMode, JointTarget, JointTargets,
+    SafetyRequest,
+};
 use clap::Parser;
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
 use robot::RobotParams;
@@ -61,11 +64,22 @@ enum TickSource {
 
 fn run() -> Result<()> {
     let args = Args::parse();
-    let config = args.shell.config.clone().context("--config is required (e.g. services/can_driver/config/sim.toml)")?;
-    let cfg = DriverConfig::load(&config).with_context(|| format!("loading {}", config.display()))?;
-    let robot_path = args.shell.robot_config.clone().unwrap_or_else(robot::default_config_path);
-    let robot = RobotParams::load(&robot_path).with_context(|| format!("loading {}", robot_path.display()))?;
-    cfg.validate_against_robot(&robot).with_context(|| format!("{}: joint limits", config.display()))?;
+    let config = args
+        .shell
+        .config
+        .clone()
+        .context("--config is required (e.g. services/can_driver/config/sim.toml)")?;
+    let cfg =
+        DriverConfig::load(&config).with_context(|| format!("loading {}", config.display()))?;
+    let robot_path = args
+        .shell
+        .robot_config
+        .clone()
+        .unwrap_or_else(robot::default_config_path);
+    let robot = RobotParams::load(&robot_path)
+        .with_context(|| format!("loading {}", robot_path.display()))?;
+    cfg.validate_against_robot(&robot)
+        .with_context(|| format!("{}: joint limits", config.display()))?;
     let kind = cfg.bus.kind;
     let interfaces = cfg.bus.interfaces.clone();
     let mut core = DriverCore::new(cfg).context("setting up the driver")?;
@@ -83,14 +97,22 @@ fn run() -> Result<()> {
         BusKind::SocketCan => {
             let mut v: Vec<Box<dyn CanBus>> = Vec::new();
             for iface in &interfaces {
-                v.push(Box::new(SocketCanBus::open(iface).with_context(|| format!("opening CAN bus {iface}"))?));
+                v.push(Box::new(
+                    SocketCanBus::open(iface)
+                        .with_context(|| format!("opening CAN bus {iface}"))?,
+                ));
             }
-            (v, TickSource::Clock(Ticker::new(Duration::from_nanos(TICK_NS)), 0))
+            (
+                v,
+                TickSource::Clock(Ticker::new(Duration::from_nanos(TICK_NS)), 0),
+            )
         }
     };
     let mut imu: LatestSubscriber<ImuSampleV1> = shell.subscriber(&topics::SIM_IMU)?;
-    let mut commands: LatestSubscriber<JointCommandV1> = shell.subscriber(&topics::JOINT_COMMAND)?;
-    let mut safety_sub: LatestSubscriber<SafetyCommandV1> = shell.subscriber(&topics::SAFETY_COMMAND)?;
+    let mut commands: LatestSubscriber<JointCommandV1> =
+        shell.subscriber(&topics::JOINT_COMMAND)?;
+    let mut safety_sub: LatestSubscriber<SafetyCommandV1> =
+        shell.subscriber(&topics::SAFETY_COMMAND)?;
     let mut sensor_pub = shell.publisher(&topics::SENSOR_FRAME)?;
     let rx_doorbell = shell.trigger(&topics::SIM_CAN_RX)?;
     let cmd_doorbell = shell.trigger(&topics::JOINT_COMMAND)?;
@@ -98,12 +120,16 @@ fn run() -> Result<()> {
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
         .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let rx_guard = waitset.attach_notification(&rx_doorbell).map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let rx_guard = waitset
+        .attach_notification(&rx_doorbell)
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
     let cmd_waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
         .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
-    let cmd_guard = cmd_waitset.attach_notification(&cmd_doorbell).map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
+    let cmd_guard = cmd_waitset
+        .attach_notification(&cmd_doorbell)
+        .map_err(|e| anyhow::anyhow!("waitset: {e:?}"))?;
     let lockstep = args.shell.clock == ClockMode::Lockstep;
 
     let mut replies = [[CanFrame::default(); RX_CAPACITY]; NUM_BUSES];
@@ -180,7 +206,12 @@ fn run() -> Result<()> {
         }
 
         // 4. Wait for JointCommand(k) until the deadline.
-        let deadline = tick_start + if lockstep { LOCKSTEP_COMMAND_TIMEOUT } else { COMMAND_DEADLINE };
+        let deadline = tick_start
+            + if lockstep {
+                LOCKSTEP_COMMAND_TIMEOUT
+            } else {
+                COMMAND_DEADLINE
+            };
         let mut got_current = false;
         loop {
             let _ = commands.take(&mut shell.stats);
@@ -210,7 +241,10 @@ fn run() -> Result<()> {
             // A command "from the future" cannot be trusted: treat it as missing.
             Some(c) if c.header.tick <= tick => {
                 to_targets(c, &mut targets);
-                (Some(&targets), u32::try_from(tick - c.header.tick).unwrap_or(u32::MAX))
+                (
+                    Some(&targets),
+                    u32::try_from(tick - c.header.tick).unwrap_or(u32::MAX),
+                )
             }
             _ => (None, u32::MAX),
         };
@@ -224,13 +258,28 @@ fn run() -> Result<()> {
         } else {
             *core.command(cmd, age, safety)
         };
-        let damping = core.sensor().joint_mode.iter().filter(|m| **m >= JointMode::Damp).count();
+        let damping = core
+            .sensor()
+            .joint_mode
+            .iter()
+            .filter(|m| **m >= JointMode::Damp)
+            .count();
         shell.stats.counters[counter::DAMPING_JOINTS] = damping as u64;
-        shell.stats.counters[counter::CMD_JOINTS_REJECTED] = core.sensor().counters.cmd_joints_rejected;
-        shell.stats.counters[counter::CMD_JOINTS_CLAMPED] = core.sensor().counters.cmd_joints_clamped;
-        send_all(&mut buses, &frames, &mut shell.stats.counters[counter::BUS_ERRORS]);
+        shell.stats.counters[counter::CMD_JOINTS_REJECTED] =
+            core.sensor().counters.cmd_joints_rejected;
+        shell.stats.counters[counter::CMD_JOINTS_CLAMPED] =
+            core.sensor().counters.cmd_joints_clamped;
+        send_all(
+            &mut buses,
+            &frames,
+            &mut shell.stats.counters[counter::BUS_ERRORS],
+        );
         if let TickSource::Sim(link) = &source {
-            link.borrow_mut().flush(Header { tick, t_sensor_ns, ..Header::default() })?;
+            link.borrow_mut().flush(Header {
+                tick,
+                t_sensor_ns,
+                ..Header::default()
+            })?;
         }
         shell.stats.record_step(now_ns().saturating_sub(t0));
         shell.heartbeat_if_due(false);
@@ -243,7 +292,10 @@ fn run() -> Result<()> {
         send_all(&mut buses, frames, &mut errors);
     }
     if let TickSource::Sim(link) = &source {
-        let _ = link.borrow_mut().flush(Header { tick: u64::MAX, ..Header::default() });
+        let _ = link.borrow_mut().flush(Header {
+            tick: u64::MAX,
+            ..Header::default()
+        });
     }
     shell.stats.state = ServiceState::Stopping;
     shell.heartbeat_if_due(true);
@@ -280,15 +332,26 @@ fn sensor_frame(
     missed_commands: u64,
 ) -> SensorFrameV1 {
     let mut m = SensorFrameV1::zeroed();
-    m.header = Header { tick, t_sensor_ns, ..Header::default() };
+    m.header = Header {
+        tick,
+        t_sensor_ns,
+        ..Header::default()
+    };
     for j in 0..NUM_JOINTS {
-        let valid = !s.joint_stale[j] && s.q_rad[j].is_finite() && s.dq_rad_s[j].is_finite() && s.tau_nm[j].is_finite();
+        let valid = !s.joint_stale[j]
+            && s.q_rad[j].is_finite()
+            && s.dq_rad_s[j].is_finite()
+            && s.tau_nm[j].is_finite();
         if valid {
             m.q_rad[j] = s.q_rad[j];
             m.dq_rad_s[j] = s.dq_rad_s[j];
             m.tau_nm[j] = s.tau_nm[j];
         }
-        m.temperature_c[j] = if s.temperature_c[j].is_finite() { s.temperature_c[j] } else { 0.0 };
+        m.temperature_c[j] = if s.temperature_c[j].is_finite() {
+            s.temperature_c[j]
+        } else {
+            0.0
+        };
         m.joint_valid[j] = u8::from(valid);
         m.joint_age_ticks[j] = u16::try_from(s.ticks_since_reply[j]).unwrap_or(u16::MAX);
         m.motor_fault_bits[j] = s.fault_bits[j];
@@ -297,7 +360,12 @@ fn sensor_frame(
     for leg in 0..NUM_LEGS {
         m.leg_healthy[leg] = u8::from(s.leg_healthy[leg]);
     }
-    let worst = s.joint_mode.iter().max().copied().unwrap_or(JointMode::Damp);
+    let worst = s
+        .joint_mode
+        .iter()
+        .max()
+        .copied()
+        .unwrap_or(JointMode::Damp);
     m.driver_status = match worst {
         JointMode::Command => DriverStatus::Running,
         JointMode::Hold => DriverStatus::Holding,

@@ -24,7 +24,10 @@ pub struct SimLink {
 
 impl SimLink {
     /// Opens the two topics.
-    pub fn new(tx: LatestPublisher<CanFrameBatchV1>, rx: LatestSubscriber<CanFrameBatchV1>) -> Self {
+    pub fn new(
+        tx: LatestPublisher<CanFrameBatchV1>,
+        rx: LatestSubscriber<CanFrameBatchV1>,
+    ) -> Self {
         SimLink {
             tx,
             rx,
@@ -66,8 +69,13 @@ impl SimLink {
             self.tx_overflow += 1;
             return false;
         }
-        self.out.frames[bus][n] =
-            CanFrameRaw { id: f.id, len: f.len, extended: u8::from(f.extended), _pad: [0; 2], data: f.data };
+        self.out.frames[bus][n] = CanFrameRaw {
+            id: f.id,
+            len: f.len,
+            extended: u8::from(f.extended),
+            _pad: [0; 2],
+            data: f.data,
+        };
         self.out.count[bus] += 1;
         true
     }
@@ -80,7 +88,12 @@ impl SimLink {
         }
         self.read_pos[bus] += 1;
         let f = &self.inbox.frames[bus][i];
-        Some(CanFrame { id: f.id, extended: f.extended == 1, len: f.len, data: f.data })
+        Some(CanFrame {
+            id: f.id,
+            extended: f.extended == 1,
+            len: f.len,
+            data: f.data,
+        })
     }
 }
 
@@ -93,17 +106,31 @@ pub struct ShmCanBus {
 
 impl ShmCanBus {
     /// The four buses of a link, in leg order.
-    pub fn four(link: &Rc<RefCell<SimLink>>, names: &[String; NUM_BUSES]) -> [ShmCanBus; NUM_BUSES] {
-        std::array::from_fn(|bus| ShmCanBus { link: link.clone(), bus, name: names[bus].clone() })
+    pub fn four(
+        link: &Rc<RefCell<SimLink>>,
+        names: &[String; NUM_BUSES],
+    ) -> [ShmCanBus; NUM_BUSES] {
+        std::array::from_fn(|bus| ShmCanBus {
+            link: link.clone(),
+            bus,
+            name: names[bus].clone(),
+        })
     }
 }
 
 impl CanBus for ShmCanBus {
     fn send(&mut self, frame: &CanFrame) -> Result<(), CanBusError> {
         if !frame.is_well_formed() {
-            return Err(CanBusError::InvalidFrame { id: frame.id, len: frame.len });
+            return Err(CanBusError::InvalidFrame {
+                id: frame.id,
+                len: frame.len,
+            });
         }
-        if self.link.borrow_mut().push(self.bus, frame) { Ok(()) } else { Err(CanBusError::TxQueueFull) }
+        if self.link.borrow_mut().push(self.bus, frame) {
+            Ok(())
+        } else {
+            Err(CanBusError::TxQueueFull)
+        }
     }
 
     fn recv(&mut self, out: &mut [CanFrame]) -> Result<usize, CanBusError> {

@@ -3,7 +3,9 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use contact_terrain::{ContactInput, ContactOutput, ContactTerrain, ContactTerrainParams, GaitFamily, LegSchedule};
+use contact_terrain::{
+    ContactInput, ContactOutput, ContactTerrain, ContactTerrainParams, GaitFamily, LegSchedule,
+};
 use robot::RobotParams;
 use sd_runtime::{Flow, ServiceArgs, Shell, Wake};
 use shm_types::*;
@@ -34,12 +36,26 @@ fn main() {
 
 fn run() -> Result<()> {
     let args = Args::parse();
-    let robot_path = args.shell.robot_config.clone().unwrap_or_else(robot::default_config_path);
-    let robot = RobotParams::load(&robot_path).with_context(|| format!("loading {}", robot_path.display()))?;
-    let config = args.shell.config.clone().context("--config is required (contact_terrain.toml)")?;
-    let params = ContactTerrainParams::load(&config).with_context(|| format!("loading {}", config.display()))?;
+    let robot_path = args
+        .shell
+        .robot_config
+        .clone()
+        .unwrap_or_else(robot::default_config_path);
+    let robot = RobotParams::load(&robot_path)
+        .with_context(|| format!("loading {}", robot_path.display()))?;
+    let config = args
+        .shell
+        .config
+        .clone()
+        .context("--config is required (contact_terrain.toml)")?;
+    let params = ContactTerrainParams::load(&config)
+        .with_context(|| format!("loading {}", config.display()))?;
     let mut core = ContactTerrain::new(params, robot).context("setting up contact_terrain")?;
-    let mut shell = Shell::start(ServiceId::ContactTerrain, &args.shell, Duration::from_micros(500))?;
+    let mut shell = Shell::start(
+        ServiceId::ContactTerrain,
+        &args.shell,
+        Duration::from_micros(500),
+    )?;
     let mut sensor = shell.subscriber(&topics::SENSOR_FRAME)?;
     let mut body = shell.subscriber(&topics::BODY_STATE)?;
     let mut gait = shell.subscriber(&topics::GAIT_STATE)?;
@@ -63,7 +79,9 @@ fn run() -> Result<()> {
         if wake != Wake::Input {
             return Flow::Continue;
         }
-        let Some(s) = sensor.take(stats) else { return Flow::Continue };
+        let Some(s) = sensor.take(stats) else {
+            return Flow::Continue;
+        };
         let tick = s.header.tick;
         input.q_rad = s.q_rad;
         input.dq_rad_s = s.dq_rad_s;
@@ -83,9 +101,13 @@ fn run() -> Result<()> {
             Some(g) => {
                 for leg in 0..NUM_LEGS {
                     input.schedule[leg] = if g.scheduled_stance[leg] == 1 {
-                        LegSchedule::Stance { phase: g.phase[leg] }
+                        LegSchedule::Stance {
+                            phase: g.phase[leg],
+                        }
                     } else {
-                        LegSchedule::Swing { phase: g.phase[leg] }
+                        LegSchedule::Swing {
+                            phase: g.phase[leg],
+                        }
                     };
                 }
                 input.gait_family = match shm_types::GaitFamily::try_from(g.family) {
@@ -100,11 +122,15 @@ fn run() -> Result<()> {
         }
         let out = core.step(&input);
         stats.counters[counter::CONTACTS] = out.legs.iter().filter(|l| l.in_contact).count() as u64;
-        stats.counters[counter::EARLY_TOUCHDOWNS] += out.legs.iter().filter(|l| l.early_touchdown).count() as u64;
+        stats.counters[counter::EARLY_TOUCHDOWNS] +=
+            out.legs.iter().filter(|l| l.early_touchdown).count() as u64;
         stats.counters[counter::PLANE_FRESH_FEET] = u64::from(out.plane.fresh_feet);
         let (contact_msg, terrain_msg) = to_messages(out, &s.header);
         // Terrain first: the estimator is triggered by ContactState and reads Terrain of the same tick.
-        if let Err(e) = terrain_pub.publish(terrain_msg).and_then(|()| contact_pub.publish(contact_msg)) {
+        if let Err(e) = terrain_pub
+            .publish(terrain_msg)
+            .and_then(|()| contact_pub.publish(contact_msg))
+        {
             error = Some(e);
             return Flow::Stop;
         }
@@ -117,29 +143,48 @@ fn run() -> Result<()> {
 }
 
 fn to_messages(out: &ContactOutput, from: &Header) -> (ContactStateV1, TerrainEstimateV1) {
-    let header = Header { tick: from.tick, t_sensor_ns: from.t_sensor_ns, ..Header::default() };
+    let header = Header {
+        tick: from.tick,
+        t_sensor_ns: from.t_sensor_ns,
+        ..Header::default()
+    };
     let mut c = ContactStateV1::zeroed();
     c.header = header;
     let mut any_valid = false;
     for (leg, l) in out.legs.iter().enumerate() {
         let finite = l.force_body_n.iter().all(|v| v.is_finite());
         c.force_body_n[leg] = if finite { l.force_body_n } else { [0.0; 3] };
-        c.contact_probability[leg] =
-            if l.touchdown_score.is_finite() { l.touchdown_score.clamp(0.0, 1.0) } else { 0.0 };
+        c.contact_probability[leg] = if l.touchdown_score.is_finite() {
+            l.touchdown_score.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         c.contact[leg] = u8::from(l.in_contact);
         c.early_touchdown[leg] = u8::from(l.early_touchdown);
         c.late[leg] = u8::from(l.late);
         c.force_valid[leg] = u8::from(l.force_valid && finite);
         any_valid |= l.force_valid;
     }
-    c.validity = if any_valid { Validity::Valid } else { Validity::Degraded }.as_u8();
+    c.validity = if any_valid {
+        Validity::Valid
+    } else {
+        Validity::Degraded
+    }
+    .as_u8();
     let p = &out.plane;
     let mut t = TerrainEstimateV1::zeroed();
     t.header = header;
-    let finite = [p.a_m, p.b, p.c, p.desired_roll_rad, p.desired_pitch_rad, p.slope_rad]
-        .iter()
-        .chain(p.normal_world.iter())
-        .all(|v| v.is_finite());
+    let finite = [
+        p.a_m,
+        p.b,
+        p.c,
+        p.desired_roll_rad,
+        p.desired_pitch_rad,
+        p.slope_rad,
+    ]
+    .iter()
+    .chain(p.normal_world.iter())
+    .all(|v| v.is_finite());
     if finite {
         t.plane_abc = [p.a_m, p.b, p.c];
         t.normal_world = p.normal_world;
@@ -150,6 +195,11 @@ fn to_messages(out: &ContactOutput, from: &Header) -> (ContactStateV1, TerrainEs
     } else {
         t.normal_world = [0.0, 0.0, 1.0];
     }
-    t.validity = if p.valid && finite { Validity::Valid } else { Validity::Invalid }.as_u8();
+    t.validity = if p.valid && finite {
+        Validity::Valid
+    } else {
+        Validity::Invalid
+    }
+    .as_u8();
     (c, t)
 }

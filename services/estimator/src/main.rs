@@ -34,12 +34,26 @@ fn main() {
 
 fn run() -> Result<()> {
     let args = Args::parse();
-    let robot_path = args.shell.robot_config.clone().unwrap_or_else(robot::default_config_path);
-    let robot = RobotParams::load(&robot_path).with_context(|| format!("loading {}", robot_path.display()))?;
-    let config = args.shell.config.clone().context("--config is required (estimator.toml)")?;
-    let params = EstimatorParams::load(&config).with_context(|| format!("loading {}", config.display()))?;
+    let robot_path = args
+        .shell
+        .robot_config
+        .clone()
+        .unwrap_or_else(robot::default_config_path);
+    let robot = RobotParams::load(&robot_path)
+        .with_context(|| format!("loading {}", robot_path.display()))?;
+    let config = args
+        .shell
+        .config
+        .clone()
+        .context("--config is required (estimator.toml)")?;
+    let params =
+        EstimatorParams::load(&config).with_context(|| format!("loading {}", config.display()))?;
     let mut core = Estimator::new(params, robot).context("setting up the estimator")?;
-    let mut shell = Shell::start(ServiceId::Estimator, &args.shell, Duration::from_micros(500))?;
+    let mut shell = Shell::start(
+        ServiceId::Estimator,
+        &args.shell,
+        Duration::from_micros(500),
+    )?;
     let mut sensor = shell.subscriber(&topics::SENSOR_FRAME)?;
     let mut contact = shell.subscriber(&topics::CONTACT_STATE)?;
     let mut terrain = shell.subscriber(&topics::TERRAIN)?;
@@ -51,10 +65,14 @@ fn run() -> Result<()> {
         if wake != Wake::Input {
             return Flow::Continue;
         }
-        let Some(c) = contact.take(stats) else { return Flow::Continue };
+        let Some(c) = contact.take(stats) else {
+            return Flow::Continue;
+        };
         let tick = c.header.tick;
         // The sensor frame of the same tick is required: without it there is nothing to estimate from.
-        let Some(s) = sensor.fresh(tick, 0, stats) else { return Flow::Continue };
+        let Some(s) = sensor.fresh(tick, 0, stats) else {
+            return Flow::Continue;
+        };
         let t = terrain.fresh(tick, 0, stats);
         let g = gait.fresh(tick, MAX_GAIT_AGE_TICKS, stats);
         let input = to_input(&s, &c, t.as_ref(), g.as_ref());
@@ -119,7 +137,11 @@ fn to_input(
 
 fn to_message(o: &EstimatorOutput, from: &Header) -> BodyStateV1 {
     let mut b = BodyStateV1::zeroed();
-    b.header = Header { tick: from.tick, t_sensor_ns: from.t_sensor_ns, ..Header::default() };
+    b.header = Header {
+        tick: from.tick,
+        t_sensor_ns: from.t_sensor_ns,
+        ..Header::default()
+    };
     b.p_world_m = o.position_world_m;
     b.v_world_m_s = o.velocity_world_m_s;
     b.v_body_m_s = o.velocity_body_m_s;
@@ -128,12 +150,18 @@ fn to_message(o: &EstimatorOutput, from: &Header) -> BodyStateV1 {
     b.omega_body_rad_s = o.omega_body_rad_s;
     b.rel_height_m = o.relative_height_m;
     b.foot_p_world_m = o.foot_world_m;
-    let finite = [b.p_world_m, b.v_world_m_s, b.v_body_m_s, b.rpy_rad, b.omega_body_rad_s]
-        .iter()
-        .flatten()
-        .chain(b.quat_wxyz.iter())
-        .chain(b.foot_p_world_m.as_flattened().iter())
-        .all(|v| v.is_finite())
+    let finite = [
+        b.p_world_m,
+        b.v_world_m_s,
+        b.v_body_m_s,
+        b.rpy_rad,
+        b.omega_body_rad_s,
+    ]
+    .iter()
+    .flatten()
+    .chain(b.quat_wxyz.iter())
+    .chain(b.foot_p_world_m.as_flattened().iter())
+    .all(|v| v.is_finite())
         && b.rel_height_m.is_finite();
     let st = &o.status;
     b.validity = if !finite || !st.orientation_valid {

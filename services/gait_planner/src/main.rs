@@ -8,8 +8,9 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use gait_planner::{
-    BodyStateInput, CommandStatus, ContactInput, ControlMode, GaitPlanner, JointStateInput, MpcSolutionInput,
-    MpcSolveStatus, OperatorCommand, PlannerInput, PlannerOutput, PlannerParams, TerrainInput,
+    BodyStateInput, CommandStatus, ContactInput, ControlMode, GaitPlanner, JointStateInput,
+    MpcSolutionInput, MpcSolveStatus, OperatorCommand, PlannerInput, PlannerOutput, PlannerParams,
+    TerrainInput,
 };
 use robot::RobotParams;
 use sd_runtime::{ClockMode, Flow, LatestSubscriber, ServiceArgs, Shell, Wake};
@@ -49,7 +50,11 @@ fn run() -> Result<()> {
         None => PlannerParams::load(&PlannerParams::default_config_path())?,
     };
     let mut planner = GaitPlanner::new(params, robot).context("setting up the planner")?;
-    let mut shell = Shell::start(ServiceId::GaitPlanner, &args.shell, Duration::from_micros(1500))?;
+    let mut shell = Shell::start(
+        ServiceId::GaitPlanner,
+        &args.shell,
+        Duration::from_micros(1500),
+    )?;
     let mut sensor = shell.subscriber(&topics::SENSOR_FRAME)?;
     let mut contact = shell.subscriber(&topics::CONTACT_STATE)?;
     let mut terrain = shell.subscriber(&topics::TERRAIN)?;
@@ -71,14 +76,25 @@ fn run() -> Result<()> {
         if wake != Wake::Input {
             return Flow::Continue;
         }
-        let Some(b) = body.take(stats) else { return Flow::Continue };
+        let Some(b) = body.take(stats) else {
+            return Flow::Continue;
+        };
         let tick = b.header.tick;
         input.tick = tick;
         input.body = body_input(&b);
         // Inputs of the same tick only: anything older is stale and treated as missing.
-        input.joints = sensor.fresh(tick, 0, stats).map(|s| joint_input(&s)).unwrap_or_default();
-        input.contact = contact.fresh(tick, 0, stats).map(|c| contact_input(&c)).unwrap_or_default();
-        input.terrain = terrain.fresh(tick, 0, stats).map(|t| terrain_input(&t)).unwrap_or_default();
+        input.joints = sensor
+            .fresh(tick, 0, stats)
+            .map(|s| joint_input(&s))
+            .unwrap_or_default();
+        input.contact = contact
+            .fresh(tick, 0, stats)
+            .map(|c| contact_input(&c))
+            .unwrap_or_default();
+        input.terrain = terrain
+            .fresh(tick, 0, stats)
+            .map(|t| terrain_input(&t))
+            .unwrap_or_default();
         if let Some(op) = operator.update() {
             input.command = operator_input(op);
         }
@@ -141,7 +157,10 @@ fn run() -> Result<()> {
 }
 
 fn load_robot(args: &ServiceArgs) -> Result<RobotParams> {
-    let path = args.robot_config.clone().unwrap_or_else(robot::default_config_path);
+    let path = args
+        .robot_config
+        .clone()
+        .unwrap_or_else(robot::default_config_path);
     RobotParams::load(&path).with_context(|| format!("loading robot parameters {}", path.display()))
 }
 
@@ -156,7 +175,11 @@ fn newest_solution(
     );
     Some(MpcSolutionInput {
         valid: true,
-        status: if ok { MpcSolveStatus::Ok } else { MpcSolveStatus::Failed },
+        status: if ok {
+            MpcSolveStatus::Ok
+        } else {
+            MpcSolveStatus::Failed
+        },
         request_tick: s.header.tick,
         num_steps: MPC_FORCE_STEPS,
         forces_world_n: s.forces_world_n,
@@ -173,7 +196,8 @@ fn joint_input(s: &SensorFrameV1) -> JointStateInput {
 
 fn body_input(b: &BodyStateV1) -> BodyStateInput {
     let [w, x, y, z] = b.quat_wxyz;
-    let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)).to_rotation_matrix();
+    let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+        .to_rotation_matrix();
     let m = rot.matrix();
     BodyStateInput {
         valid: b.validity != Validity::Invalid.as_u8(),
@@ -191,7 +215,10 @@ fn body_input(b: &BodyStateV1) -> BodyStateInput {
 }
 
 fn contact_input(c: &ContactStateV1) -> ContactInput {
-    let mut out = ContactInput { valid: c.validity != Validity::Invalid.as_u8(), ..Default::default() };
+    let mut out = ContactInput {
+        valid: c.validity != Validity::Invalid.as_u8(),
+        ..Default::default()
+    };
     for (leg, l) in out.legs.iter_mut().enumerate() {
         l.contact = c.contact[leg] == 1;
         l.early_touchdown = c.early_touchdown[leg] == 1;
@@ -214,9 +241,11 @@ fn operator_input(o: &OperatorCommandV1) -> OperatorCommand {
     let mode = match shm_types::OperatorMode::try_from(o.mode) {
         Ok(shm_types::OperatorMode::Stand) => M::Stand,
         // Stair modes arrive with the stair gait; until then they walk.
-        Ok(shm_types::OperatorMode::Walk | shm_types::OperatorMode::StairsUp | shm_types::OperatorMode::StairsDown) => {
-            M::Walk
-        }
+        Ok(
+            shm_types::OperatorMode::Walk
+            | shm_types::OperatorMode::StairsUp
+            | shm_types::OperatorMode::StairsDown,
+        ) => M::Walk,
         _ => M::Passive,
     };
     OperatorCommand {
@@ -248,7 +277,11 @@ fn to_messages(
     out: &PlannerOutput,
     from: &Header,
 ) -> (Option<JointCommandV1>, GaitStateV1, Option<MpcRequestV1>) {
-    let header = Header { tick: from.tick, t_sensor_ns: from.t_sensor_ns, ..Header::default() };
+    let header = Header {
+        tick: from.tick,
+        t_sensor_ns: from.t_sensor_ns,
+        ..Header::default()
+    };
     let gait_id = shm_gait(out);
     let mut g = GaitStateV1::zeroed();
     g.header = header;
@@ -305,7 +338,10 @@ fn to_messages(
     });
     let req = out.mpc_request().map(|r| {
         let mut m = MpcRequestV1::zeroed();
-        m.header = Header { tick: r.tick, ..header };
+        m.header = Header {
+            tick: r.tick,
+            ..header
+        };
         m.dt_s = r.dt_s;
         m.mu = r.mu;
         m.x0 = r.x0;

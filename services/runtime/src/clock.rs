@@ -28,7 +28,11 @@ impl Ticker {
     /// Starts a ticker whose first deadline is one period from now.
     pub fn new(period: Duration) -> Self {
         let period_ns = period.as_nanos() as u64;
-        Ticker { period_ns, next_ns: now_ns() + period_ns, missed_ticks: 0 }
+        Ticker {
+            period_ns,
+            next_ns: now_ns() + period_ns,
+            missed_ticks: 0,
+        }
     }
 
     /// Sleeps until the next deadline. If the deadline already passed by more than a period,
@@ -40,9 +44,16 @@ impl Ticker {
             self.missed_ticks += behind;
             self.next_ns += behind * self.period_ns;
         }
-        let ts = TimeSpec::new((self.next_ns / 1_000_000_000) as i64, (self.next_ns % 1_000_000_000) as i64);
+        let ts = TimeSpec::new(
+            (self.next_ns / 1_000_000_000) as i64,
+            (self.next_ns % 1_000_000_000) as i64,
+        );
         // EINTR: return early; the caller's loop checks for shutdown and calls wait again.
-        let _ = clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts);
+        let _ = clock_nanosleep(
+            ClockId::CLOCK_MONOTONIC,
+            ClockNanosleepFlags::TIMER_ABSTIME,
+            &ts,
+        );
         self.next_ns += self.period_ns;
     }
 

@@ -5,16 +5,25 @@
 use crate::Ipc;
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder, NodeState};
-use iceoryx2::prelude::{CallbackProgression, FileName, NodeName, SemanticString, SignalHandlingMode};
+use iceoryx2::prelude::{
+    CallbackProgression, FileName, NodeName, SemanticString, SignalHandlingMode,
+};
 use thiserror::Error;
 
 /// Why the run's domain could not be opened or cleaned.
 #[derive(Debug, Error)]
 pub enum DomainError {
     #[error("invalid run prefix {prefix:?}: {reason}")]
-    BadPrefix { prefix: String, reason: &'static str },
+    BadPrefix {
+        prefix: String,
+        reason: &'static str,
+    },
     #[error("cannot create iceoryx2 node {name:?} in domain {prefix:?}: {detail}")]
-    Node { name: String, prefix: String, detail: String },
+    Node {
+        name: String,
+        prefix: String,
+        detail: String,
+    },
 }
 
 /// Longest accepted prefix: the event socket path must fit in 108 bytes (NOTES.md).
@@ -22,11 +31,19 @@ pub const MAX_PREFIX_LEN: usize = 24;
 
 /// Checks a run prefix: short, `[a-z0-9_]`, ending in `_` so file names stay readable.
 pub fn validate_prefix(prefix: &str) -> Result<(), DomainError> {
-    let bad = |reason| Err(DomainError::BadPrefix { prefix: prefix.into(), reason });
+    let bad = |reason| {
+        Err(DomainError::BadPrefix {
+            prefix: prefix.into(),
+            reason,
+        })
+    };
     if prefix.len() < 3 || prefix.len() > MAX_PREFIX_LEN {
         return bad("length must be 3..=24");
     }
-    if !prefix.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_') {
+    if !prefix
+        .bytes()
+        .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_')
+    {
         return bad("only a-z, 0-9 and _ are allowed");
     }
     if !prefix.ends_with('_') {
@@ -39,8 +56,11 @@ pub fn validate_prefix(prefix: &str) -> Result<(), DomainError> {
 pub fn domain_config(prefix: &str) -> Result<Config, DomainError> {
     validate_prefix(prefix)?;
     let mut config = Config::default();
-    config.global.prefix = FileName::new(prefix.as_bytes())
-        .map_err(|_| DomainError::BadPrefix { prefix: prefix.into(), reason: "not a valid file name" })?;
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|_| DomainError::BadPrefix {
+            prefix: prefix.into(),
+            reason: "not a valid file name",
+        })?;
     Ok(config)
 }
 
@@ -48,7 +68,11 @@ pub fn domain_config(prefix: &str) -> Result<Config, DomainError> {
 /// NOTES.md: otherwise a stuck process ignores SIGTERM).
 pub fn open_node(prefix: &str, name: &str) -> Result<Node<Ipc>, DomainError> {
     let config = domain_config(prefix)?;
-    let err = |detail: String| DomainError::Node { name: name.into(), prefix: prefix.into(), detail };
+    let err = |detail: String| DomainError::Node {
+        name: name.into(),
+        prefix: prefix.into(),
+        detail,
+    };
     let node_name = NodeName::new(name).map_err(|e| err(format!("{e:?}")))?;
     NodeBuilder::new()
         .name(&node_name)
@@ -82,12 +106,23 @@ pub fn remove_domain_files(prefix: &str) -> Result<usize, DomainError> {
     validate_prefix(prefix)?;
     let mut removed = 0;
     let root = std::path::Path::new(iceoryx2_root_dir());
-    for dir in [std::path::PathBuf::from("/dev/shm"), root.join("services"), root.join("nodes"), root.to_path_buf()] {
-        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+    for dir in [
+        std::path::PathBuf::from("/dev/shm"),
+        root.join("services"),
+        root.join("nodes"),
+        root.to_path_buf(),
+    ] {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
         for e in entries.flatten() {
             if e.file_name().to_string_lossy().starts_with(prefix) {
                 let p = e.path();
-                let ok = if p.is_dir() { std::fs::remove_dir_all(&p).is_ok() } else { std::fs::remove_file(&p).is_ok() };
+                let ok = if p.is_dir() {
+                    std::fs::remove_dir_all(&p).is_ok()
+                } else {
+                    std::fs::remove_file(&p).is_ok()
+                };
                 removed += usize::from(ok);
             }
         }
@@ -101,7 +136,9 @@ fn iceoryx2_root_dir() -> &'static str {
 
 /// Shared-memory files of a domain in `/dev/shm` (for leak checks after a run).
 pub fn shm_files_of_prefix(prefix: &str) -> Vec<String> {
-    let Ok(dir) = std::fs::read_dir("/dev/shm") else { return Vec::new() };
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+        return Vec::new();
+    };
     let mut v: Vec<String> = dir
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())

@@ -23,7 +23,8 @@ mod stats;
 
 pub use config::{ConfigLoadError, Validated, load_config, parse_config};
 pub use domain::{
-    DomainError, cleanup_domain, domain_config, open_node, remove_domain_files, shm_files_of_prefix, validate_prefix,
+    DomainError, cleanup_domain, domain_config, open_node, remove_domain_files,
+    shm_files_of_prefix, validate_prefix,
 };
 pub use ports::{HasHeader, LatestPublisher, LatestSubscriber, PortError, Received, doorbell};
 pub use shell::{ClockMode, Flow, ServiceArgs, Shell, ShellError, Wake};

@@ -17,7 +17,11 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum PortError {
     #[error("topic {topic}: {what}: {detail}")]
-    Setup { topic: &'static str, what: &'static str, detail: String },
+    Setup {
+        topic: &'static str,
+        what: &'static str,
+        detail: String,
+    },
     #[error("topic {topic}: send failed: {detail}")]
     Send { topic: &'static str, detail: String },
 }
@@ -38,12 +42,28 @@ macro_rules! has_header {
 }
 use shm_types::*;
 has_header!(
-    SensorFrameV1, JointCommandV1, ContactStateV1, TerrainEstimateV1, BodyStateV1, GaitStateV1, MpcRequestV1,
-    MpcSolutionV1, OperatorCommandV1, HeartbeatV1, SafetyCommandV1, CanFrameBatchV1, ImuSampleV1, GroundTruthV1
+    SensorFrameV1,
+    JointCommandV1,
+    ContactStateV1,
+    TerrainEstimateV1,
+    BodyStateV1,
+    GaitStateV1,
+    MpcRequestV1,
+    MpcSolutionV1,
+    OperatorCommandV1,
+    HeartbeatV1,
+    SafetyCommandV1,
+    CanFrameBatchV1,
+    ImuSampleV1,
+    GroundTruthV1
 );
 
 fn setup(topic: &'static str, what: &'static str) -> impl Fn(String) -> PortError {
-    move |detail| PortError::Setup { topic, what, detail }
+    move |detail| PortError::Setup {
+        topic,
+        what,
+        detail,
+    }
 }
 
 fn service_name(topic: &'static str) -> Result<ServiceName, PortError> {
@@ -61,7 +81,9 @@ pub fn doorbell<T>(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Listener<Ipc>, 
         .max_nodes(16)
         .open_or_create()
         .map_err(|e| setup(t, "event service")(format!("{e:?}")))?;
-    ev.listener_builder().create().map_err(|e| setup(t, "listener")(format!("{e:?}")))
+    ev.listener_builder()
+        .create()
+        .map_err(|e| setup(t, "listener")(format!("{e:?}")))
 }
 
 /// Publishing end of a latest-value topic. Sets `seq` and `t_publish_ns` in the header.
@@ -89,8 +111,10 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static> LatestPublisher<T> {
             .max_nodes(16)
             .open_or_create()
             .map_err(|e| setup(t, "publish-subscribe service")(format!("{e:?}")))?;
-        let publisher =
-            ps.publisher_builder().create().map_err(|e| setup(t, "publisher")(format!("{e:?}")))?;
+        let publisher = ps
+            .publisher_builder()
+            .create()
+            .map_err(|e| setup(t, "publisher")(format!("{e:?}")))?;
         let ev = node
             .service_builder(&name)
             .event()
@@ -99,8 +123,16 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static> LatestPublisher<T> {
             .max_nodes(16)
             .open_or_create()
             .map_err(|e| setup(t, "event service")(format!("{e:?}")))?;
-        let notifier = ev.notifier_builder().create().map_err(|e| setup(t, "notifier")(format!("{e:?}")))?;
-        Ok(LatestPublisher { topic: t, publisher, notifier, seq: 0 })
+        let notifier = ev
+            .notifier_builder()
+            .create()
+            .map_err(|e| setup(t, "notifier")(format!("{e:?}")))?;
+        Ok(LatestPublisher {
+            topic: t,
+            publisher,
+            notifier,
+            seq: 0,
+        })
     }
 
     /// Publishes `msg` (header `seq` and `t_publish_ns` are filled here) and rings the doorbell.
@@ -109,9 +141,18 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static> LatestPublisher<T> {
         let h = msg.header_mut();
         h.seq = self.seq;
         h.t_publish_ns = now_ns();
-        let send = |detail: String| PortError::Send { topic: self.topic, detail };
-        let sample = self.publisher.loan_uninit().map_err(|e| send(format!("{e:?}")))?;
-        sample.write_payload(msg).send().map_err(|e| send(format!("{e:?}")))?;
+        let send = |detail: String| PortError::Send {
+            topic: self.topic,
+            detail,
+        };
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| send(format!("{e:?}")))?;
+        sample
+            .write_payload(msg)
+            .send()
+            .map_err(|e| send(format!("{e:?}")))?;
         self.notifier.notify().map_err(|e| send(format!("{e:?}")))?;
         Ok(())
     }
@@ -159,9 +200,18 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static> LatestSubs
             .max_nodes(16)
             .open_or_create()
             .map_err(|e| setup(t, "publish-subscribe service")(format!("{e:?}")))?;
-        let subscriber =
-            ps.subscriber_builder().buffer_size(1).create().map_err(|e| setup(t, "subscriber")(format!("{e:?}")))?;
-        Ok(LatestSubscriber { topic: t, subscriber, last_valid: None, last_seq: 0, rejected: 0 })
+        let subscriber = ps
+            .subscriber_builder()
+            .buffer_size(1)
+            .create()
+            .map_err(|e| setup(t, "subscriber")(format!("{e:?}")))?;
+        Ok(LatestSubscriber {
+            topic: t,
+            subscriber,
+            last_valid: None,
+            last_seq: 0,
+            rejected: 0,
+        })
     }
 
     /// The newest sample since the last call, validated. Older queued samples are skipped.
@@ -174,7 +224,9 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static> LatestSubs
                 Ok(None) | Err(_) => break,
             }
         }
-        let Some(msg) = newest else { return Received::Nothing };
+        let Some(msg) = newest else {
+            return Received::Nothing;
+        };
         // A restarted publisher begins again at seq 1: accept a lower seq as a new stream.
         if msg.header().seq == self.last_seq && self.last_seq != 0 {
             return Received::Nothing;

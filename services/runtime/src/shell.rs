@@ -36,7 +36,9 @@ pub struct ServiceArgs {
 }
 
 /// How simulated time advances (DESIGN.md section 2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize, serde::Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize, serde::Serialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum ClockMode {
     /// Each stage waits for its input; deterministic, may run faster than real time.
@@ -98,7 +100,11 @@ pub struct Shell {
 
 impl Shell {
     /// Sets up logging, the signal handler, cleans stale resources of the domain, and opens the node.
-    pub fn start(service: ServiceId, args: &ServiceArgs, budget: Duration) -> Result<Shell, ShellError> {
+    pub fn start(
+        service: ServiceId,
+        args: &ServiceArgs,
+        budget: Duration,
+    ) -> Result<Shell, ShellError> {
         init_logging(&args.log);
         let shutdown = Arc::new(AtomicBool::new(false));
         let flag = shutdown.clone();
@@ -106,7 +112,11 @@ impl Shell {
             .map_err(|e| ShellError::Signal(e.to_string()))?;
         let (cleaned, failed) = cleanup_domain(&args.prefix)?;
         if cleaned + failed > 0 {
-            tracing::warn!(cleaned, failed, "removed stale iceoryx2 resources of dead processes");
+            tracing::warn!(
+                cleaned,
+                failed,
+                "removed stale iceoryx2 resources of dead processes"
+            );
         }
         let node = open_node(&args.prefix, service.binary_name())?;
         let heartbeat = LatestPublisher::new(&node, &topics::heartbeat(service))?;
@@ -181,7 +191,12 @@ impl Shell {
 
     /// The trigger loop: waits for `trigger` (or `timeout`), calls `step`, measures it, publishes
     /// heartbeats, and returns on shutdown or when `step` says [`Flow::Stop`].
-    pub fn run<F>(&mut self, trigger: &Listener<Ipc>, timeout: Duration, mut step: F) -> Result<(), ShellError>
+    pub fn run<F>(
+        &mut self,
+        trigger: &Listener<Ipc>,
+        timeout: Duration,
+        mut step: F,
+    ) -> Result<(), ShellError>
     where
         F: FnMut(Wake, &mut LoopStats) -> Flow,
     {
@@ -189,7 +204,9 @@ impl Shell {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| ShellError::WaitSet(format!("{e:?}")))?;
-        let guard = waitset.attach_notification(trigger).map_err(|e| ShellError::WaitSet(format!("{e:?}")))?;
+        let guard = waitset
+            .attach_notification(trigger)
+            .map_err(|e| ShellError::WaitSet(format!("{e:?}")))?;
         self.stats.state = ServiceState::Running;
         self.heartbeat_if_due(true);
         while !self.shutdown_requested() {

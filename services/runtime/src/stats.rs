@@ -71,7 +71,10 @@ mod tests {
         s.record_step(500);
         s.record_step(1500);
         s.record_step(700);
-        assert_eq!((s.cycles, s.overruns, s.max_step_ns, s.last_step_ns), (3, 1, 1500, 700));
+        assert_eq!(
+            (s.cycles, s.overruns, s.max_step_ns, s.last_step_ns),
+            (3, 1, 1500, 700)
+        );
         let hb = s.to_heartbeat(ServiceId::Estimator);
         assert_eq!(hb.service, ServiceId::Estimator.as_u8());
         assert_eq!(hb.pid, std::process::id());

@@ -1,7 +1,10 @@
 //! Real iceoryx2 round trips through the latest-value ports, isolated by prefix.
 
-use sd_runtime::{LatestPublisher, LatestSubscriber, Received, cleanup_domain, open_node, remove_domain_files, shm_files_of_prefix};
-use shm_types::{topics, JointCommandV1, MessageRejectError, Validity, Zeroed, GaitId};
+use sd_runtime::{
+    LatestPublisher, LatestSubscriber, Received, cleanup_domain, open_node, remove_domain_files,
+    shm_files_of_prefix,
+};
+use shm_types::{GaitId, JointCommandV1, MessageRejectError, Validity, Zeroed, topics};
 
 fn prefix(tag: &str) -> String {
     format!("sdt_{}_{}_", tag, std::process::id() % 100_000)
@@ -24,7 +27,8 @@ fn latest_value_semantics_validation_and_isolation() {
         let node_b = open_node(&other, "sub").expect("node b");
         let mut publisher = LatestPublisher::new(&node, &topics::JOINT_COMMAND).expect("publisher");
         let mut sub = LatestSubscriber::new(&node, &topics::JOINT_COMMAND).expect("subscriber");
-        let mut foreign = LatestSubscriber::new(&node_b, &topics::JOINT_COMMAND).expect("foreign subscriber");
+        let mut foreign =
+            LatestSubscriber::new(&node_b, &topics::JOINT_COMMAND).expect("foreign subscriber");
         assert!(matches!(sub.receive(), Received::Nothing));
         publisher.publish(command(0.1)).expect("send");
         publisher.publish(command(0.2)).expect("send");
@@ -36,18 +40,35 @@ fn latest_value_semantics_validation_and_isolation() {
             }
             other => panic!("expected a new sample, got {other:?}"),
         }
-        assert!(matches!(sub.receive(), Received::Nothing), "no duplicate delivery");
+        assert!(
+            matches!(sub.receive(), Received::Nothing),
+            "no duplicate delivery"
+        );
         let mut bad = command(0.3);
         bad.tau_ff_nm[2] = f64::NAN;
         publisher.publish(bad).expect("send");
-        assert!(matches!(sub.receive(), Received::Rejected(MessageRejectError::NonFinite { field: "tau_ff_nm" })));
+        assert!(matches!(
+            sub.receive(),
+            Received::Rejected(MessageRejectError::NonFinite { field: "tau_ff_nm" })
+        ));
         assert_eq!(sub.rejected, 1);
-        assert_eq!(sub.latest().map(|c| c.q_des_rad[0]), Some(0.2), "a rejected sample never replaces a good one");
-        assert!(matches!(foreign.receive(), Received::Nothing), "another prefix must not see this run");
+        assert_eq!(
+            sub.latest().map(|c| c.q_des_rad[0]),
+            Some(0.2),
+            "a rejected sample never replaces a good one"
+        );
+        assert!(
+            matches!(foreign.receive(), Received::Nothing),
+            "another prefix must not see this run"
+        );
     }
     let _ = cleanup_domain(&p);
     let _ = cleanup_domain(&other);
     assert!(remove_domain_files(&p).expect("remove") >= 1);
     let _ = remove_domain_files(&other);
-    assert!(shm_files_of_prefix(&p).is_empty(), "shm files left: {:?}", shm_files_of_prefix(&p));
+    assert!(
+        shm_files_of_prefix(&p).is_empty(),
+        "shm files left: {:?}",
+        shm_files_of_prefix(&p)
+    );
 }

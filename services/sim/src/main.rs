@@ -114,13 +114,22 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
             down: a.down,
             rise_jitter_m: 0.0,
         },
-        World::Slope => Terrain::Slope { start_x_m: 0.8, angle_deg: a.slope_deg, length_m: 3.0, width_m: 2.0 },
+        World::Slope => Terrain::Slope {
+            start_x_m: 0.8,
+            angle_deg: a.slope_deg,
+            length_m: 3.0,
+            width_m: 2.0,
+        },
     };
     let s = Scenario {
         name: format!("{:?}", a.world).to_lowercase(),
         seed: a.seed,
         friction: a.friction,
-        start: StartPose { x_m: 0.0, y_m: 0.0, yaw_rad: 0.0 },
+        start: StartPose {
+            x_m: 0.0,
+            y_m: 0.0,
+            yaw_rad: 0.0,
+        },
         terrain,
     };
     s.validate().context("world flags")?;
@@ -130,10 +139,20 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
 fn run() -> Result<()> {
     let args = Args::parse();
     let scenario = scenario_from_args(&args)?;
-    let robot_path = args.shell.robot_config.clone().unwrap_or_else(robot::default_config_path);
-    let robot = RobotParams::load(&robot_path).with_context(|| format!("loading {}", robot_path.display()))?;
-    let config = args.shell.config.clone().context("--config is required (services/sim/config/sim.toml)")?;
-    let mut model = SimModelParams::load(&config).with_context(|| format!("loading {}", config.display()))?;
+    let robot_path = args
+        .shell
+        .robot_config
+        .clone()
+        .unwrap_or_else(robot::default_config_path);
+    let robot = RobotParams::load(&robot_path)
+        .with_context(|| format!("loading {}", robot_path.display()))?;
+    let config = args
+        .shell
+        .config
+        .clone()
+        .context("--config is required (services/sim/config/sim.toml)")?;
+    let mut model =
+        SimModelParams::load(&config).with_context(|| format!("loading {}", config.display()))?;
     if let Some(r) = args.drop_rate {
         model.bus.drop_rate = r;
     }
@@ -146,7 +165,13 @@ fn run() -> Result<()> {
         other => bail!("--protocol {other:?}: expected cybergear or mit"),
     };
     let (scenario_name, seed) = (scenario.name.clone(), scenario.seed);
-    let mut core = SimCore::new(SimConfig { robot, scenario, model, protocol }).context("building the simulation")?;
+    let mut core = SimCore::new(SimConfig {
+        robot,
+        scenario,
+        model,
+        protocol,
+    })
+    .context("building the simulation")?;
     let mut shell = Shell::start(ServiceId::Sim, &args.shell, Duration::from_millis(2))?;
     let mut rx_pub = shell.publisher(&topics::SIM_CAN_RX)?;
     let mut imu_pub = shell.publisher(&topics::SIM_IMU)?;
@@ -157,23 +182,41 @@ fn run() -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let log_path = args.out.as_ref().map(|d| d.join("truth.csv"));
-    let mut recorder = Recorder::new(&scenario_name, seed, args.shell.clock.as_str(), args.metrics_after, log_path.as_deref())
-        .context("opening the truth log")?;
+    let mut recorder = Recorder::new(
+        &scenario_name,
+        seed,
+        args.shell.clock.as_str(),
+        args.metrics_after,
+        log_path.as_deref(),
+    )
+    .context("opening the truth log")?;
     let lockstep = args.shell.clock == ClockMode::Lockstep;
     let lockstep_timeout = Duration::from_millis(args.lockstep_timeout_ms);
-    let max_ticks = if args.duration > 0.0 { (args.duration / TICK_S).round() as u64 } else { u64::MAX };
+    let max_ticks = if args.duration > 0.0 {
+        (args.duration / TICK_S).round() as u64
+    } else {
+        u64::MAX
+    };
 
     let mut out = SimTickOutput::default();
     let mut tick: u64 = 0;
     let mut ticker = Ticker::new(Duration::from_nanos(TICK_NS));
-    let mut rx_frames: [[CanFrame; MAX_FRAMES_PER_BUS]; NUM_BUSES] = [[CanFrame::default(); MAX_FRAMES_PER_BUS]; NUM_BUSES];
+    let mut rx_frames: [[CanFrame; MAX_FRAMES_PER_BUS]; NUM_BUSES] =
+        [[CanFrame::default(); MAX_FRAMES_PER_BUS]; NUM_BUSES];
     shell.stats.state = ServiceState::Running;
     shell.heartbeat_if_due(true);
     let mut sim_error = None;
     while !shell.shutdown_requested() && tick < max_ticks {
         // 1. Publish tick k: IMU, replies, truth.
         let t_sensor = now_ns();
-        if let Err(e) = publish_tick(tick, t_sensor, &out, &mut imu_pub, &mut rx_pub, &mut truth_pub) {
+        if let Err(e) = publish_tick(
+            tick,
+            t_sensor,
+            &out,
+            &mut imu_pub,
+            &mut rx_pub,
+            &mut truth_pub,
+        ) {
             sim_error = Some(e);
             break;
         }
@@ -181,7 +224,11 @@ fn run() -> Result<()> {
         let mut rx_len = [0usize; NUM_BUSES];
         let got = if lockstep {
             // The first tick waits as long as it takes: the chain must be complete before time starts.
-            let deadline = if tick == 0 { None } else { Some(Instant::now() + lockstep_timeout) };
+            let deadline = if tick == 0 {
+                None
+            } else {
+                Some(Instant::now() + lockstep_timeout)
+            };
             wait_for_batch(&mut tx_sub, &tx_doorbell, tick, deadline, &shell)
         } else {
             ticker.wait();
@@ -196,7 +243,12 @@ fn run() -> Result<()> {
                     let n = usize::from(batch.count[bus]).min(MAX_FRAMES_PER_BUS);
                     for i in 0..n {
                         let f = &batch.frames[bus][i];
-                        rx_frames[bus][i] = CanFrame { id: f.id, extended: f.extended == 1, len: f.len, data: f.data };
+                        rx_frames[bus][i] = CanFrame {
+                            id: f.id,
+                            extended: f.extended == 1,
+                            len: f.len,
+                            data: f.data,
+                        };
                     }
                     rx_len[bus] = n;
                     shell.stats.counters[counter::FRAMES_IN] += n as u64;
@@ -208,12 +260,18 @@ fn run() -> Result<()> {
         // 3. Physics.
         let t0 = now_ns();
         core.step(
-            [&rx_frames[0][..rx_len[0]], &rx_frames[1][..rx_len[1]], &rx_frames[2][..rx_len[2]], &rx_frames[3][..rx_len[3]]],
+            [
+                &rx_frames[0][..rx_len[0]],
+                &rx_frames[1][..rx_len[1]],
+                &rx_frames[2][..rx_len[2]],
+                &rx_frames[3][..rx_len[3]],
+            ],
             &mut out,
         );
         shell.stats.record_step(now_ns().saturating_sub(t0));
         tick = out.tick;
-        shell.stats.counters[counter::FRAMES_OUT] += out.replies.iter().map(|r| r.len as u64).sum::<u64>();
+        shell.stats.counters[counter::FRAMES_OUT] +=
+            out.replies.iter().map(|r| r.len as u64).sum::<u64>();
         shell.stats.counters[counter::SIM_TIME_MS] = (out.sim_time_s * 1e3) as u64;
         if out.bus_stats.iter().any(|b| b.over_budget) {
             shell.stats.counters[counter::BUS_OVER_BUDGET_TICKS] += 1;
@@ -268,10 +326,18 @@ fn publish_tick(
     rx_pub: &mut sd_runtime::LatestPublisher<CanFrameBatchV1>,
     truth_pub: &mut sd_runtime::LatestPublisher<GroundTruthV1>,
 ) -> Result<()> {
-    let header = Header { tick, t_sensor_ns, ..Header::default() };
+    let header = Header {
+        tick,
+        t_sensor_ns,
+        ..Header::default()
+    };
     let mut imu = ImuSampleV1::zeroed();
     imu.header = header;
-    imu.quat_wxyz = if tick == 0 { out.truth.base_quat_wxyz } else { out.imu.quat_wxyz };
+    imu.quat_wxyz = if tick == 0 {
+        out.truth.base_quat_wxyz
+    } else {
+        out.imu.quat_wxyz
+    };
     imu.gyro_body_rad_s = out.imu.gyro_body_rad_s;
     imu.accel_body_m_s2 = out.imu.accel_body_m_s2;
     let mut rx = CanFrameBatchV1::zeroed();
@@ -280,7 +346,13 @@ fn publish_tick(
         let frames = r.as_slice();
         let n = frames.len().min(MAX_FRAMES_PER_BUS);
         for (i, f) in frames.iter().take(n).enumerate() {
-            rx.frames[bus][i] = CanFrameRaw { id: f.id, len: f.len, extended: u8::from(f.extended), _pad: [0; 2], data: f.data };
+            rx.frames[bus][i] = CanFrameRaw {
+                id: f.id,
+                len: f.len,
+                extended: u8::from(f.extended),
+                _pad: [0; 2],
+                data: f.data,
+            };
         }
         rx.count[bus] = n as u8;
         rx.wire_time_ns[bus] = (out.bus_stats[bus].wire_time_s * 1e9) as u32;

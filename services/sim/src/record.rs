@@ -88,7 +88,10 @@ impl Recorder {
         let log = match log_path {
             Some(p) => {
                 let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(p)?);
-                writeln!(w, "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts")?;
+                writeln!(
+                    w,
+                    "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts"
+                )?;
                 Some(w)
             }
             None => None,
@@ -179,7 +182,8 @@ impl Recorder {
             self.stand_candidate_s = None;
         }
         if z < 0.2 {
-            s.max_trunk_down_speed_low_m_s = s.max_trunk_down_speed_low_m_s.max(-t.base_v_world_m_s[2]);
+            s.max_trunk_down_speed_low_m_s =
+                s.max_trunk_down_speed_low_m_s.max(-t.base_v_world_m_s[2]);
         }
         if out.sim_time_s >= s.metrics_after_s {
             if z < FALL_HEIGHT_M || roll.abs() > FALL_TILT_RAD || pitch.abs() > FALL_TILT_RAD {
@@ -206,7 +210,8 @@ impl Recorder {
                 }
                 Some(y0) => {
                     let mut d = yaw - self.prev_yaw;
-                    d = (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+                    d = (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
+                        - std::f64::consts::PI;
                     self.yaw_unwrapped += d;
                     self.prev_yaw = yaw;
                     s.heading_drift_deg = (self.yaw_unwrapped - y0).to_degrees();
@@ -219,12 +224,31 @@ impl Recorder {
         if let Some(w) = &mut self.log {
             let v = t.base_v_world_m_s;
             let f = &t.foot_force_world_n;
-            let contacts: u8 = t.foot_contact.iter().enumerate().map(|(i, &c)| u8::from(c) << i).sum();
+            let contacts: u8 = t
+                .foot_contact
+                .iter()
+                .enumerate()
+                .map(|(i, &c)| u8::from(c) << i)
+                .sum();
             writeln!(
                 w,
                 "{},{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{:.3},{:.3},{:.3},{:.3},{}",
-                out.tick, out.sim_time_s, t.base_pos_world_m[0], t.base_pos_world_m[1], z, roll, pitch, yaw,
-                v[0], v[1], v[2], f[0][2], f[1][2], f[2][2], f[3][2], contacts
+                out.tick,
+                out.sim_time_s,
+                t.base_pos_world_m[0],
+                t.base_pos_world_m[1],
+                z,
+                roll,
+                pitch,
+                yaw,
+                v[0],
+                v[1],
+                v[2],
+                f[0][2],
+                f[1][2],
+                f[2][2],
+                f[3][2],
+                contacts
             )?;
         }
         Ok(())
