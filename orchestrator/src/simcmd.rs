@@ -68,6 +68,9 @@ pub struct SimArgs {
     /// Deployment file to start from.
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml"))]
     pub config: PathBuf,
+    /// iceoryx2 prefix of the run (default: a fresh unique one).
+    #[arg(long)]
+    pub prefix: Option<String>,
     /// Show every service's log lines (default: warnings and errors only).
     #[arg(long)]
     pub verbose: bool,
@@ -90,7 +93,8 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
             s.args.clear();
         }
     }
-    let prefix = new_prefix();
+    let prefix = a.prefix.clone().unwrap_or_else(new_prefix);
+    sd_runtime::validate_prefix(&prefix)?;
     let out = a
         .out
         .clone()
@@ -163,10 +167,6 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     j.insert("driver_rejected_frames".into(), json!(driver[1]));
     j.insert("safety_stops".into(), json!(0));
     j.insert("restarts".into(), json!(restarts));
-    j.insert(
-        "realtime_factor".into(),
-        json!(j.get("sim_time_s").and_then(Value::as_f64).unwrap_or(0.0) / wall.max(1e-9)),
-    );
     Ok(Value::Object(j))
 }
 
@@ -187,7 +187,7 @@ pub fn print_readable(j: &Value) {
         f("sim_time_s"),
         u("ticks"),
         f("wall_time_s"),
-        f("realtime_factor")
+        f("sim_time_s") / f("wall_time_s")
     );
     match stand {
         Some(t) => println!("  stood up at t = {t:.2} s (trunk within 0.25 +- 0.02 m for 0.5 s)"),

@@ -308,7 +308,8 @@ impl Supervisor {
                     if Some(self.services[i].id) == finish_on && status.success() {
                         return SuperviseEnd::Finished(name);
                     }
-                    self.log(&format!("{name} {what}"));
+                    // Unexpected exits are always reported, quiet or not.
+                    eprintln!("[stairdog] {name} (pid {}) {what}", self.services[i].pid);
                     match self.maybe_restart(i, status) {
                         Ok(true) => {}
                         Ok(false) => return SuperviseEnd::Failed(format!("{name} {what}")),
@@ -335,15 +336,18 @@ impl Supervisor {
         }
     }
 
+    /// Applies the restart policy. `Ok(false)` = the restart budget is exhausted: stop the run.
     fn maybe_restart(&mut self, i: usize, status: ExitStatus) -> Result<bool> {
         let m = &mut self.services[i];
         let wanted = match m.spec.restart {
-            RestartPolicy::Never => false,
+            // Not restarted, but the run goes on: the driver's safety layer and the motors'
+            // own timeouts put the robot in a safe state.
+            RestartPolicy::Never => return Ok(true),
             RestartPolicy::OnFailure => !status.success(),
             RestartPolicy::Always => true,
         };
         if !wanted {
-            return Ok(false);
+            return Ok(true);
         }
         let window = Duration::from_secs_f64(m.spec.restart_window_s);
         while m.restarts.front().is_some_and(|t| t.elapsed() > window) {

@@ -10,7 +10,8 @@
 //! vertical load when the body rotation is valid, else the body-frame z (a fallback good to
 //! cos(tilt)).
 //!
-//! Support rows (p_st_end, SPEC 2.2): a foot's row is refreshed with `p_body + R p_foot_body(q)`
+//! Support rows (p_st_end, SPEC 2.2): a foot's row is refreshed with the contact point
+//! `p_body + R p_foot_body(q) - r_foot z`
 //! only when it is scheduled stance with phase inside `plane.refresh_window`, in contact, NOT
 //! late (contact confirmed by force: on stair gaits contact follows the schedule, so a foot
 //! still in the air would otherwise enter the plane), its force map valid, and the body state
@@ -218,7 +219,10 @@ impl ContactTerrain {
                 && (win_lo..=win_hi).contains(&phase)
                 && let Some(r) = rot
             {
-                let foot = body_p + r * robot::foot_position_body_m(&self.robot, leg, &q);
+                // Contact point = sphere centre minus one radius (vertical: the slope error
+                // r (1 / cos - 1) is 0.3 mm at 10 degrees), so the plane is the ground itself.
+                let foot = body_p + r * robot::foot_position_body_m(&self.robot, leg, &q)
+                    - Vector3::new(0.0, 0.0, self.robot.geometry.foot_radius_m);
                 if foot.iter().all(|v| v.is_finite()) {
                     self.support_world_m[i] = foot.into();
                     self.support_valid[i] = true;

@@ -3,11 +3,13 @@
 //!
 //! Pure: `Estimator::new(params, robot)`, then `step(&input) -> &output` every tick; no clocks,
 //! no I/O, no allocation. World = odometry frame: origin under the body at start-up, yaw 0 at
-//! start-up, z chosen so the mean of the start-up feet is at z = 0 (a four-leg-stand reset).
+//! start-up, z chosen so the ground under the start-up feet is at z = 0 (a four-leg-stand reset;
+//! the kinematic feet are sphere centres, one foot radius above the ground).
 //!
 //! Relative height = `z_body - (a + b x_body + c y_body)`: the VERTICAL distance to the support
 //! plane under the trunk (what a world-z height reference for the MPC wants). Without a valid
-//! plane it falls back to `z_body - mean(z of the stance feet)`.
+//! plane (the ground contact plane) it falls back to `z_body - (mean(z of the stance foot
+//! centres) - foot radius)`.
 
 pub mod config;
 pub mod kf;
@@ -177,6 +179,7 @@ impl Estimator {
         }; NUM_LEGS];
         let mut trust = [0.0; NUM_LEGS];
         let plane_ok = input.plane_valid && input.plane_abc.iter().all(|v| v.is_finite());
+        let foot_r = self.robot.geometry.foot_radius_m;
         let (mut valid_legs, mut stance_legs) = (0u8, 0u8);
         for leg in Leg::ALL {
             let i = leg.index();
@@ -193,7 +196,12 @@ impl Estimator {
                     trust: t,
                     foot_rel_world_m: rot * p_rel,
                     foot_rel_vel_world_m_s: rot * v_rel,
-                    plane: (plane_ok && t > 0.0).then_some(input.plane_abc),
+                    // The plane is the ground; the KF feet are sphere centres, one radius up.
+                    plane: (plane_ok && t > 0.0).then_some([
+                        input.plane_abc[0] + foot_r,
+                        input.plane_abc[1],
+                        input.plane_abc[2],
+                    ]),
                 };
             }
         }
@@ -234,8 +242,9 @@ impl Estimator {
             .iter()
             .filter(|m| m.valid)
             .fold(Vec3Sum::default(), |s, m| s.add(m.foot_rel_world_m));
+        // Ground (not the foot centres) at z = 0: the centres are one foot radius above it.
         let z0 = if valid.n > 0 {
-            -valid.sum.z / valid.n as f64
+            self.robot.geometry.foot_radius_m - valid.sum.z / valid.n as f64
         } else {
             self.params.kf.nominal_height_m
         };
@@ -308,7 +317,7 @@ impl Estimator {
                 }
             }
             if n > 0 {
-                (p.z - sum / n as f64, true)
+                (p.z - (sum / n as f64 - self.robot.geometry.foot_radius_m), true)
             } else {
                 (o.relative_height_m, false)
             }

@@ -24,16 +24,18 @@ pub struct FootholdInput {
     pub swing_remaining_s: f64,
     /// Stance duration that follows the landing.
     pub stance_s: f64,
-    /// Support plane z = a + b x + c y.
+    /// Support plane z = a + b x + c y (the ground the feet touch).
     pub plane_abc: [f64; 3],
+    /// Foot sphere radius: the foot centre lands this far above the plane.
+    pub foot_radius_m: f64,
 }
 
 /// Result: the landing point and the hip reference it was built from.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Foothold {
-    /// Landing point on the support plane.
+    /// Landing point of the foot centre (one foot radius above the support plane).
     pub foothold_world_m: Vector3<f64>,
-    /// Nominal foot point under the hip at mid-stance (z on the plane).
+    /// Nominal foot centre under the hip at mid-stance (z one foot radius above the plane).
     pub hip_reference_world_m: Vector3<f64>,
 }
 
@@ -65,11 +67,12 @@ pub fn compute_foothold(params: &FootholdParams, input: &FootholdInput) -> Footh
     let offset_y = (params.raibert_gain * v.y * input.stance_s
         + params.capture_gain_s[1] * v_err.y)
         .clamp(-limit, limit);
-    hip.z = plane_height_m(&input.plane_abc, hip.x, hip.y);
+    let r = input.foot_radius_m;
+    hip.z = plane_height_m(&input.plane_abc, hip.x, hip.y) + r;
     let x = hip.x + offset_x;
     let y = hip.y + offset_y;
     Foothold {
-        foothold_world_m: Vector3::new(x, y, plane_height_m(&input.plane_abc, x, y)),
+        foothold_world_m: Vector3::new(x, y, plane_height_m(&input.plane_abc, x, y) + r),
         hip_reference_world_m: hip,
     }
 }
@@ -97,6 +100,7 @@ mod tests {
             swing_remaining_s: 0.1,
             stance_s: 0.15,
             plane_abc: [0.05, 0.1, -0.2],
+            foot_radius_m: 0.019,
         }
     }
 
@@ -105,7 +109,7 @@ mod tests {
         let f = compute_foothold(&params(), &input());
         let p = f.foothold_world_m;
         assert!((p.x - 1.164).abs() < 1e-12 && (p.y - 1.864).abs() < 1e-12);
-        assert!((p.z - (0.05 + 0.1 * p.x - 0.2 * p.y)).abs() < 1e-12);
+        assert!((p.z - (0.05 + 0.1 * p.x - 0.2 * p.y + 0.019)).abs() < 1e-12);
     }
 
     #[test]

@@ -271,6 +271,7 @@ impl ForceController {
                             swing_remaining_s: ph.remaining_s,
                             stance_s: ph.stance_s,
                             plane_abc,
+                            foot_radius_m: ctx.robot.geometry.foot_radius_m,
                         },
                     );
                     rt.foothold_world_m = fh.foothold_world_m;

@@ -81,7 +81,9 @@ impl GaitPlanner {
                 actuator_nm: robot.actuator.torque_max_nm,
             });
         }
-        let height_m = robot.stance.nominal_height_m;
+        // Body height is the trunk origin above the GROUND; the kinematics end at the foot
+        // sphere's centre, one foot radius above it.
+        let height_m = robot.stance.nominal_height_m - robot.geometry.foot_radius_m;
         let stand_pose = stand_pose_rad(&robot, params.stance.foot_lateral_offset_m, height_m)?;
         let hips_body_m = Leg::ALL.map(|leg| robot.hip_position_body_m(leg));
         let nominal_foot_body_m = Leg::ALL.map(|leg| {

@@ -55,8 +55,9 @@ pub enum StandPoseBuildError {
     OutsideLimits { leg: Leg, joint: usize, q_rad: f64 },
 }
 
-/// Nominal foot point of `leg` in its hip frame: under the thigh (`lateral_offset_m` outward)
-/// at `height_m` below the hip.
+/// Nominal foot (sphere centre) of `leg` in its hip frame: under the thigh
+/// (`lateral_offset_m` outward) at `height_m` below the hip. Callers pass the body height minus
+/// the foot radius.
 pub fn nominal_foot_hip_m(leg: Leg, lateral_offset_m: f64, height_m: f64) -> Vector3<f64> {
     Vector3::new(0.0, leg.side_sign() * lateral_offset_m, -height_m)
 }
