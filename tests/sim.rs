@@ -16,19 +16,30 @@ fn sim(args: &[&str]) -> (Value, String) {
         .expect("run stairdog sim");
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "stairdog sim failed: {stderr}");
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {stderr}"));
+    let v: Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {stderr}"));
     (v, stderr)
 }
 
 fn f(v: &Value, k: &str) -> f64 {
-    v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"))
+    v[k].as_f64()
+        .unwrap_or_else(|| panic!("{k} missing in {v}"))
 }
 
 #[test]
 fn lockstep_stand_up_through_motor_frames_is_deterministic() {
     let dir = std::env::temp_dir().join(unique_prefix("det"));
     let (a_dir, b_dir) = (dir.join("a"), dir.join("b"));
-    let common = ["--world", "flat", "--duration", "5", "--seed", "3", "--mode", "stand"];
+    let common = [
+        "--world",
+        "flat",
+        "--duration",
+        "5",
+        "--seed",
+        "3",
+        "--mode",
+        "stand",
+    ];
     let (a, _) = sim(&[&common[..], &["--out", a_dir.to_str().unwrap_or_default()]].concat());
     let (b, _) = sim(&[&common[..], &["--out", b_dir.to_str().unwrap_or_default()]].concat());
 
@@ -37,7 +48,10 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
     assert!(stand <= 3.0, "stood up at {stand} s: {a}");
     assert!((f(&a, "final_height_m") - 0.25).abs() <= 0.02, "{a}");
     let (force, weight) = (f(&a, "foot_force_sum_n"), f(&a, "weight_n"));
-    assert!((force / weight - 1.0).abs() <= 0.05, "foot forces {force} N vs m g {weight} N");
+    assert!(
+        (force / weight - 1.0).abs() <= 0.05,
+        "foot forces {force} N vs m g {weight} N"
+    );
     assert!((weight - 8.5 * 9.81).abs() < 3.0, "model weight {weight} N");
     assert_eq!(a["fell"], Value::Bool(false));
     assert_eq!(a["deadline_misses"].as_u64(), Some(0), "{a}");
@@ -51,7 +65,11 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
     assert_eq!(strip(a.clone()), strip(b.clone()));
     let la = std::fs::read(a_dir.join("truth.csv")).expect("truth a");
     let lb = std::fs::read(b_dir.join("truth.csv")).expect("truth b");
-    assert!(la.len() > 100_000, "truth log too short: {} bytes", la.len());
+    assert!(
+        la.len() > 100_000,
+        "truth log too short: {} bytes",
+        la.len()
+    );
     assert!(la == lb, "truth logs differ");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -62,7 +80,18 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
     let dir = std::env::temp_dir().join(&prefix);
     let config = repo_root().join("tests/scenarios/driver_no_restart.toml");
     let mut child = Command::new(target_bin("stairdog").expect("stairdog binary"))
-        .args(["sim", "--clock", "realtime", "--duration", "7", "--mode", "stand", "--json", "--prefix", &prefix])
+        .args([
+            "sim",
+            "--clock",
+            "realtime",
+            "--duration",
+            "7",
+            "--mode",
+            "stand",
+            "--json",
+            "--prefix",
+            &prefix,
+        ])
         .arg("--config")
         .arg(&config)
         .arg("--out")
@@ -76,24 +105,42 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
     let driver = loop {
         let pids: Vec<u32> = pids_with_arg(&prefix)
             .into_iter()
-            .filter(|p| std::fs::read(format!("/proc/{p}/cmdline")).is_ok_and(|c| c.starts_with(b"/") && String::from_utf8_lossy(&c).contains("can_driver")))
+            .filter(|p| {
+                std::fs::read(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+                    c.starts_with(b"/") && String::from_utf8_lossy(&c).contains("can_driver")
+                })
+            })
             .collect();
         if let Some(p) = pids.first() {
             break *p;
         }
-        assert!(t0.elapsed() < Duration::from_secs(30), "driver never started");
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "driver never started"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     std::thread::sleep(Duration::from_secs(4));
-    let _ = Command::new("kill").args(["-KILL", &driver.to_string()]).status();
+    let _ = Command::new("kill")
+        .args(["-KILL", &driver.to_string()])
+        .status();
     let out = child.wait_with_output().expect("wait");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
-    assert!(stderr.contains("can_driver (pid") && stderr.contains("killed by signal SIGKILL"), "the death must be reported: {stderr}");
+    assert!(
+        stderr.contains("can_driver (pid") && stderr.contains("killed by signal SIGKILL"),
+        "the death must be reported: {stderr}"
+    );
     let v: Value = serde_json::from_slice(&out.stdout).expect("json");
     // It had stood, then sank to the ground (lying height ~0.09 m) without a hard impact.
-    assert!(v["stand_time_s"].as_f64().is_some(), "never stood before the kill: {v}");
-    assert!(f(&v, "final_height_m") < 0.16, "robot did not settle down: {v}");
+    assert!(
+        v["stand_time_s"].as_f64().is_some(),
+        "never stood before the kill: {v}"
+    );
+    assert!(
+        f(&v, "final_height_m") < 0.16,
+        "robot did not settle down: {v}"
+    );
     let impact = f(&v, "max_trunk_down_speed_low_m_s");
     assert!(impact < 1.0, "trunk came down at {impact} m/s");
     assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
@@ -111,23 +158,41 @@ fn up_with(config_text: &str) -> (bool, String) {
         .output()
         .expect("run");
     let _ = std::fs::remove_dir_all(&dir);
-    (out.status.success(), String::from_utf8_lossy(&out.stderr).into_owned())
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 #[test]
 fn bad_deployment_files_are_one_line_errors_naming_the_problem() {
-    let good = std::fs::read_to_string(repo_root().join("orchestrator/config/sim.toml")).expect("sim.toml");
+    let good = std::fs::read_to_string(repo_root().join("orchestrator/config/sim.toml"))
+        .expect("sim.toml");
     // Paths in the shipped file are relative to it; make them absolute for the temp copy.
     let good = good.replace("../../", &format!("{}/", repo_root().display()));
-    let (ok, err) = up_with(&good.replace("grace_period_s = 1.5", "grace_period_s = 1.5\ncolour = \"red\""));
-    assert!(!ok && err.contains("bad.toml") && err.contains("colour"), "{err}");
+    let (ok, err) = up_with(&good.replace(
+        "grace_period_s = 1.5",
+        "grace_period_s = 1.5\ncolour = \"red\"",
+    ));
+    assert!(
+        !ok && err.contains("bad.toml") && err.contains("colour"),
+        "{err}"
+    );
     let (ok, err) = up_with(&good.replace("name = \"estimator\"", "name = \"estimater\""));
     assert!(!ok && err.contains("estimater"), "{err}");
     let (ok, err) = up_with(&good.replace("grace_period_s = 1.5", "grace_period_s = -1.0"));
     assert!(!ok && err.contains("run.grace_period_s"), "{err}");
     let (ok, err) = up_with(&good.replace("mpc.toml", "missing.toml"));
-    assert!(!ok && err.contains("missing.toml") && err.contains("not found"), "{err}");
+    assert!(
+        !ok && err.contains("missing.toml") && err.contains("not found"),
+        "{err}"
+    );
     assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
-    let out = Command::new(target_bin("stairdog").expect("bin")).args(["up", "--config", "/nonexistent.toml"]).output().expect("run");
-    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("/nonexistent.toml"));
+    let out = Command::new(target_bin("stairdog").expect("bin"))
+        .args(["up", "--config", "/nonexistent.toml"])
+        .output()
+        .expect("run");
+    assert!(
+        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("/nonexistent.toml")
+    );
 }

@@ -22,10 +22,12 @@ fn wait_all_running(prefix: &str, timeout: Duration) -> String {
             let ok = SERVICES.iter().all(|name| {
                 s.lines().any(|l| {
                     let f: Vec<&str> = l.split_whitespace().collect();
+                    // The MPC runs only when the planner asks (force control); the rest tick at 500 Hz.
+                    let min_rate = if *name == "mpc_solver" { 0.0 } else { 100.0 };
                     f.len() >= 4
                         && f[0] == *name
                         && f[2] == "running"
-                        && f[3].parse::<f64>().is_ok_and(|r| r > 0.0)
+                        && f[3].parse::<f64>().is_ok_and(|r| r >= min_rate)
                 })
             });
             if ok {
@@ -105,6 +107,7 @@ fn two_runs_at_once_do_not_interfere() {
     let pids = |s: &str| -> Vec<String> {
         s.lines()
             .skip(2)
+            .take_while(|l| !l.starts_with("counters"))
             .filter_map(|l| l.split_whitespace().nth(1).map(str::to_string))
             .collect()
     };

@@ -317,7 +317,10 @@ impl Estimator {
                 }
             }
             if n > 0 {
-                (p.z - (sum / n as f64 - self.robot.geometry.foot_radius_m), true)
+                (
+                    p.z - (sum / n as f64 - self.robot.geometry.foot_radius_m),
+                    true,
+                )
             } else {
                 (o.relative_height_m, false)
             }
