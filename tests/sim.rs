@@ -1,6 +1,7 @@
 //! Process-level tests of the simulated robot and the driver: the stand-up through real motor
 //! frames, lockstep determinism, the motors' own timeout when the driver dies, and bad input to
 //! the orchestrator.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
 use stairdog::{pids_with_arg, repo_root, target_bin, unique_prefix};
@@ -79,7 +80,7 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
     let prefix = unique_prefix("kill");
     let dir = std::env::temp_dir().join(&prefix);
     let config = repo_root().join("tests/scenarios/driver_no_restart.toml");
-    let mut child = Command::new(target_bin("stairdog").expect("stairdog binary"))
+    let child = Command::new(target_bin("stairdog").expect("stairdog binary"))
         .args([
             "sim",
             "--clock",

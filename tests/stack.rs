@@ -1,5 +1,6 @@
 //! Process-level tests of the foundation: `stairdog up` starts all six processes, every
 //! heartbeat arrives, SIGTERM stops everything cleanly, and two runs do not interfere.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use stairdog::{Run, pids_with_arg, status_once, unique_prefix};
 use std::time::{Duration, Instant};

@@ -1,6 +1,7 @@
 //! Process-level closed-loop walking tests (lockstep, whole stack against MuJoCo): stand-up ->
 //! force control -> trot. Metrics come from the simulator's ground truth (`truth.csv`), over the
 //! steady part of the run, so the stand-up and the gait start do not count.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
 use stairdog::{target_bin, unique_prefix};

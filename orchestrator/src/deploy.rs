@@ -165,14 +165,10 @@ impl Deployment {
                     );
                 }
             }
-            if let Some(c) = &s.config {
-                if !self.resolve(c).is_file() {
-                    bail!(
-                        "service {:?}: config file {} not found",
-                        s.name,
-                        self.resolve(c).display()
-                    );
-                }
+            if let Some(c) = &s.config
+                && !self.resolve(c).is_file()
+            {
+                bail!("service {:?}: config file {} not found", s.name, self.resolve(c).display());
             }
             if !(s.restart_window_s.is_finite() && s.restart_window_s > 0.0) {
                 bail!("service {:?}: restart_window_s must be > 0", s.name);

@@ -5,6 +5,7 @@ mod runfile;
 mod simcmd;
 mod status;
 mod supervisor;
+mod validate;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -47,7 +48,10 @@ enum Cmd {
     },
     /// Run the whole stack against the MuJoCo robot for a while and print a summary.
     /// Exit code 0 when the run completed, whatever the robot did.
-    Sim(simcmd::SimArgs),
+    Sim(Box<simcmd::SimArgs>),
+    /// Run lockstep trot scenarios (flat, 10 deg slope) and score the estimators against ground
+    /// truth: velocity, relative height, touchdown latency, contact precision/recall, slope.
+    ValidateEstimation(validate::ValidateArgs),
     /// Benchmark the MPC solver (clarabel) against a reference QP solver on a synthetic trot
     /// sequence (0.5 m/s, gait changes, a stair-like pitch reference, pushes). Build with --release.
     BenchMpc {
@@ -96,6 +100,7 @@ fn real_main() -> Result<()> {
             config,
             json,
         } => bench_mpc(horizon, solves, seed, &config, json),
+        Cmd::ValidateEstimation(a) => validate::run(&a, shutdown),
         Cmd::Sim(a) => {
             let j = simcmd::run(&a, shutdown)?;
             if a.json {

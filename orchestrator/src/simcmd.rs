@@ -74,6 +74,9 @@ pub struct SimArgs {
     /// Show every service's log lines (default: warnings and errors only).
     #[arg(long)]
     pub verbose: bool,
+    /// Have the simulator also write estimates.csv (the estimators' output per tick) into --out.
+    #[arg(long)]
+    pub record_estimates: bool,
 }
 
 /// Runs one simulation; returns the summary JSON object.
@@ -120,6 +123,9 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     push("--out", Some(out.display().to_string()));
     if a.down {
         sim_args.push("--down".into());
+    }
+    if a.record_estimates {
+        sim_args.push("--record-estimates".into());
     }
     let t0 = Instant::now();
     let mut sup = Supervisor::new(d, prefix, shutdown, !a.verbose)?;

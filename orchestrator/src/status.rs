@@ -31,7 +31,6 @@ pub fn run(
     for id in &ids {
         subs.push(LatestSubscriber::new(&node, &topics::heartbeat(*id))?);
     }
-    let mut prev: Vec<Option<(HeartbeatV1, Instant)>> = vec![None; ids.len()];
     let mut last: Vec<Option<(HeartbeatV1, Instant)>> = vec![None; ids.len()];
     let mut rate: Vec<f64> = vec![f64::NAN; ids.len()];
     // Two heartbeats are needed for a rate: sample for a little over two heartbeat periods first.
@@ -42,15 +41,15 @@ pub fn run(
         for (i, s) in subs.iter_mut().enumerate() {
             if let Received::New(hb) = s.receive() {
                 let now = Instant::now();
-                if let Some((p, at)) = last[i] {
-                    if p.pid == hb.pid && hb.cycles >= p.cycles {
-                        let dt = now.duration_since(at).as_secs_f64();
-                        if dt > 0.0 {
-                            rate[i] = (hb.cycles - p.cycles) as f64 / dt;
-                        }
+                if let Some((p, at)) = last[i]
+                    && p.pid == hb.pid
+                    && hb.cycles >= p.cycles
+                {
+                    let dt = now.duration_since(at).as_secs_f64();
+                    if dt > 0.0 {
+                        rate[i] = (hb.cycles - p.cycles) as f64 / dt;
                     }
                 }
-                prev[i] = last[i];
                 last[i] = Some((hb, now));
             }
         }

@@ -319,17 +319,19 @@ impl Supervisor {
                     }
                 }
                 let m = &mut self.services[i];
-                if let Some((_, at)) = m.last_heartbeat {
-                    if m.child.is_some() && at.elapsed() > hb_timeout && !m.stalled_reported {
-                        m.stalled_reported = true;
-                        let msg = format!(
-                            "{} (pid {}) stalled: no heartbeat for {:.1} s",
-                            m.spec.name,
-                            m.pid,
-                            at.elapsed().as_secs_f64()
-                        );
-                        self.log(&msg);
-                    }
+                if let Some((_, at)) = m.last_heartbeat
+                    && m.child.is_some()
+                    && at.elapsed() > hb_timeout
+                    && !m.stalled_reported
+                {
+                    m.stalled_reported = true;
+                    // A stall (e.g. SIGSTOP) is invisible to iceoryx2; always report it.
+                    eprintln!(
+                        "[stairdog] {} (pid {}) stalled: no heartbeat for {:.1} s",
+                        m.spec.name,
+                        m.pid,
+                        at.elapsed().as_secs_f64()
+                    );
                 }
             }
             std::thread::sleep(Duration::from_millis(20));

@@ -1,4 +1,5 @@
 //! Layout and validation tests of the wire types.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use core::mem::{offset_of, size_of};
 use shm_types::*;

@@ -118,9 +118,13 @@ fn static_stand_forces_sum_to_weight_and_contacts_are_on() {
         assert!(leg.force_body_n[0].abs() < 1e-9 && leg.force_body_n[1].abs() < 1e-9);
     }
     assert!((sum - Vector3::new(0.0, 0.0, m * G)).norm() < 1e-9, "{sum}");
-    // Flat ground under the feet.
+    // Flat ground under the feet: the foot centres are at z = 0, so the ground (the plane of
+    // the contact points) is one foot radius below.
     assert!(out.plane.valid && out.plane.fresh_feet == 4);
-    assert!(out.plane.a_m.abs() < 1e-12 && out.plane.b.abs() < 1e-12 && out.plane.c.abs() < 1e-12);
+    let r = robot.geometry.foot_radius_m;
+    assert!(
+        (out.plane.a_m + r).abs() < 1e-12 && out.plane.b.abs() < 1e-12 && out.plane.c.abs() < 1e-12
+    );
 
     // Same stand on a stair gait: contact from the schedule. At ~20 N per foot the seed's
     // 40 N threshold is not reached, so the feet are reported late (documented behaviour).
@@ -148,8 +152,10 @@ fn tilted_ground_plane_and_desired_attitude_converge() {
         ct.step(&inp);
     }
     let pl = ct.output().plane;
+    // Foot centres on `truth`; contact points one foot radius (vertically) below.
+    let r = robot.geometry.foot_radius_m;
     assert!(
-        (pl.a_m - truth[0]).abs() < 1e-9
+        (pl.a_m - (truth[0] - r)).abs() < 1e-9
             && (pl.b - truth[1]).abs() < 1e-9
             && (pl.c - truth[2]).abs() < 1e-9,
         "{pl:?}"

@@ -126,11 +126,11 @@ fn to_input(
             None => 0.5,
         };
     }
-    if let Some(t) = t {
-        if t.validity == Validity::Valid.as_u8() {
-            input.plane_abc = t.plane_abc;
-            input.plane_valid = true;
-        }
+    if let Some(t) = t
+        && t.validity == Validity::Valid.as_u8()
+    {
+        input.plane_abc = t.plane_abc;
+        input.plane_valid = true;
     }
     input
 }

@@ -251,7 +251,9 @@ fn tilted_support_plane_gives_the_vertical_relative_height() {
         let foot_w = Vector3::new(
             hip_w.x,
             hip_w.y,
-            plane[0] + plane[1] * hip_w.x + plane[2] * hip_w.y,
+            // Foot sphere resting on the ground: centre one radius above the plane, so
+            // `clearance` is the trunk height above the GROUND.
+            plane[0] + plane[1] * hip_w.x + plane[2] * hip_w.y + robot.geometry.foot_radius_m,
         );
         let p_hip = rot.inverse() * (foot_w - p_body) - robot.hip_position_body_m(leg);
         let ql = robot::inverse_kinematics(&robot.geometry, leg, &p_hip).unwrap();

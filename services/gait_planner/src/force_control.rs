@@ -449,6 +449,8 @@ impl ForceController {
             let dt = req.dt_s;
             let z0 = com_world.z + (cmd.body_height_m - body.relative_height_m);
             let mut xy = com_world;
+            // Unwrapped next to the measured yaw in x0 (no 2 pi jump between x0 and x_ref).
+            let yaw_des = yaw + wrap_angle(self.desired_yaw_rad - yaw);
             for k in 0..MAX_HORIZON {
                 if k >= req.horizon {
                     req.x_ref[k] = [0.0; MPC_STATE_DIM];
@@ -456,10 +458,13 @@ impl ForceController {
                     continue;
                 }
                 let kf = k as f64;
-                xy += yaw_rotation(yaw + cmd.yaw_rate_rad_s * (kf + 0.5) * dt)
+                xy += yaw_rotation(yaw_des + cmd.yaw_rate_rad_s * (kf + 0.5) * dt)
                     * cmd.v_yaw_frame_m_s
                     * dt;
-                let yaw_k = yaw + cmd.yaw_rate_rad_s * (kf + 1.0) * dt;
+                // From the integrated desired yaw, not the measured one: a reference that
+                // restarts at the measured yaw every solve only asks for a yaw RATE, so any
+                // lag (turning ~10 % short) or heading drift is never corrected.
+                let yaw_k = yaw_des + cmd.yaw_rate_rad_s * (kf + 1.0) * dt;
                 let v_k = yaw_rotation(yaw_k) * cmd.v_yaw_frame_m_s;
                 let z_k =
                     z0 + plane_abc[1] * (xy.x - com_world.x) + plane_abc[2] * (xy.y - com_world.y);

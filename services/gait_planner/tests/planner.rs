@@ -1,4 +1,5 @@
 //! Planner scenarios driven through the public API with a kinematic stand-in for the robot.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use gait_planner::*;
 use nalgebra::{Matrix3, Vector3};

@@ -1,4 +1,5 @@
 //! Real iceoryx2 round trips through the latest-value ports, isolated by prefix.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use sd_runtime::{
     LatestPublisher, LatestSubscriber, Received, cleanup_domain, open_node, remove_domain_files,

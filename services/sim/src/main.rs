@@ -12,7 +12,7 @@ mod record;
 use anyhow::{Context, Result, bail};
 use can_driver::protocol::{CanFrame, ProtocolKind};
 use clap::Parser;
-use record::Recorder;
+use record::{EstimateRecorder, Recorder, TickEstimates};
 use robot::RobotParams;
 use sd_runtime::clock::{Ticker, now_ns};
 use sd_runtime::{ClockMode, LatestSubscriber, ServiceArgs, Shell};
@@ -89,6 +89,42 @@ struct Args {
     /// Fault injection: probability that a frame has a flipped bit.
     #[arg(long)]
     corrupt_rate: Option<f64>,
+    /// Also write --out DIR/estimates.csv: the estimators' BodyState, ContactState, Terrain and
+    /// GaitState of every tick (lockstep guarantees they exist once the tick's CAN frames arrived).
+    #[arg(long, requires = "out")]
+    record_estimates: bool,
+}
+
+/// Observation-only taps on the estimators' topics, for `estimates.csv`.
+struct EstimateTap {
+    body: LatestSubscriber<BodyStateV1>,
+    contact: LatestSubscriber<ContactStateV1>,
+    terrain: LatestSubscriber<TerrainEstimateV1>,
+    gait: LatestSubscriber<GaitStateV1>,
+    rec: EstimateRecorder,
+}
+
+impl EstimateTap {
+    fn open(shell: &Shell, path: &std::path::Path) -> Result<EstimateTap> {
+        Ok(EstimateTap {
+            body: shell.subscriber(&topics::BODY_STATE)?,
+            contact: shell.subscriber(&topics::CONTACT_STATE)?,
+            terrain: shell.subscriber(&topics::TERRAIN)?,
+            gait: shell.subscriber(&topics::GAIT_STATE)?,
+            rec: EstimateRecorder::new(path).with_context(|| format!("creating {}", path.display()))?,
+        })
+    }
+
+    /// Records the messages stamped exactly `tick` (older or missing ones are written as absent).
+    fn record(&mut self, tick: u64, stats: &mut sd_runtime::LoopStats) -> std::io::Result<()> {
+        let e = TickEstimates {
+            body: self.body.fresh(tick, 0, stats),
+            contact: self.contact.fresh(tick, 0, stats),
+            terrain: self.terrain.fresh(tick, 0, stats),
+            gait: self.gait.fresh(tick, 0, stats),
+        };
+        self.rec.record(tick, &e)
+    }
 }
 
 fn main() {
@@ -190,6 +226,10 @@ fn run() -> Result<()> {
         log_path.as_deref(),
     )
     .context("opening the truth log")?;
+    let mut tap = match &args.out {
+        Some(dir) if args.record_estimates => Some(EstimateTap::open(&shell, &dir.join("estimates.csv"))?),
+        _ => None,
+    };
     let lockstep = args.shell.clock == ClockMode::Lockstep;
     let lockstep_timeout = Duration::from_millis(args.lockstep_timeout_ms);
     let max_ticks = if args.duration > 0.0 {
@@ -257,6 +297,13 @@ fn run() -> Result<()> {
             None if lockstep && tick > 0 => shell.stats.counters[counter::LOCKSTEP_TIMEOUTS] += 1,
             None => {}
         }
+        // The chain published tick k's estimates before the driver's frames of tick k.
+        if let Some(tap) = &mut tap {
+            if let Err(e) = tap.record(tick, &mut shell.stats) {
+                sim_error = Some(anyhow::Error::from(e).context("writing the estimates log"));
+                break;
+            }
+        }
         // 3. Physics.
         let t0 = now_ns();
         core.step(
@@ -284,6 +331,9 @@ fn run() -> Result<()> {
     }
     recorder.set_lockstep_timeouts(shell.stats.counters[counter::LOCKSTEP_TIMEOUTS]);
     let summary = recorder.finish().context("flushing the truth log")?;
+    if let Some(tap) = tap {
+        tap.rec.finish().context("flushing the estimates log")?;
+    }
     shell.stats.state = ServiceState::Stopping;
     shell.heartbeat_if_due(true);
     if let Some(e) = sim_error {

@@ -2,6 +2,7 @@
 //! orchestrator prints. Ground truth only; nothing here feeds back into control.
 
 use serde::Serialize;
+use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1, Zeroed};
 use sim::{GroundTruth, SimTickOutput};
 use std::io::Write;
 
@@ -68,6 +69,20 @@ pub struct Recorder {
     yaw_unwrapped: f64,
 }
 
+/// Leg names in shm_types leg order, for column names.
+const LEGS: [&str; 4] = ["fr", "fl", "rr", "rl"];
+
+/// `foot_x_fr_m,foot_y_fr_m,foot_z_fr_m,...` for the four legs.
+fn foot_columns() -> String {
+    let mut cols = Vec::with_capacity(12);
+    for leg in LEGS {
+        for axis in ["x", "y", "z"] {
+            cols.push(format!("foot_{axis}_{leg}_m"));
+        }
+    }
+    cols.join(",")
+}
+
 fn rpy(q: &[f64; 4]) -> [f64; 3] {
     let [w, x, y, z] = *q;
     let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
@@ -90,7 +105,8 @@ impl Recorder {
                 let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(p)?);
                 writeln!(
                     w,
-                    "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts"
+                    "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts,{}",
+                    foot_columns()
                 )?;
                 Some(w)
             }
@@ -230,7 +246,7 @@ impl Recorder {
                 .enumerate()
                 .map(|(i, &c)| u8::from(c) << i)
                 .sum();
-            writeln!(
+            write!(
                 w,
                 "{},{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{:.3},{:.3},{:.3},{:.3},{}",
                 out.tick,
@@ -250,6 +266,11 @@ impl Recorder {
                 f[3][2],
                 contacts
             )?;
+            // Foot-sphere centres: the points the contact/terrain estimator fits its plane through.
+            for p in &t.foot_pos_world_m {
+                write!(w, ",{:.6},{:.6},{:.6}", p[0], p[1], p[2])?;
+            }
+            writeln!(w)?;
         }
         Ok(())
     }
@@ -265,5 +286,87 @@ impl Recorder {
             w.flush()?;
         }
         Ok(self.s)
+    }
+}
+
+/// The controllers' estimates of one tick, as the sim read them (None = not published for it).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TickEstimates {
+    pub body: Option<BodyStateV1>,
+    pub contact: Option<ContactStateV1>,
+    pub terrain: Option<TerrainEstimateV1>,
+    pub gait: Option<GaitStateV1>,
+}
+
+/// Writes `estimates.csv`: one row per tick with what the estimators published for that tick,
+/// to be joined with `truth.csv` on `tick` by `stairdog validate-estimation`. Observation only.
+pub struct EstimateRecorder {
+    w: std::io::BufWriter<std::fs::File>,
+}
+
+impl EstimateRecorder {
+    /// Creates the file and writes the header.
+    pub fn new(path: &std::path::Path) -> std::io::Result<EstimateRecorder> {
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(path)?);
+        let mut cols: Vec<String> = [
+            "tick", "body_ok", "body_validity", "px_m", "py_m", "pz_m", "vx_m_s", "vy_m_s", "vz_m_s",
+            "roll_rad", "pitch_rad", "yaw_rad", "rel_height_m", "contact_ok", "contact_validity",
+        ]
+        .iter()
+        .map(|c| (*c).to_owned())
+        .collect();
+        for prefix in ["contact", "prob", "early", "late", "fz_body_n"] {
+            cols.extend(LEGS.iter().map(|l| format!("{prefix}_{l}")));
+        }
+        cols.extend(
+            ["terrain_ok", "terrain_validity", "plane_a_m", "plane_b", "plane_c", "slope_rad", "confidence_feet"]
+                .iter()
+                .map(|c| (*c).to_owned()),
+        );
+        cols.extend(["gait_ok", "gait", "mode"].iter().map(|c| (*c).to_owned()));
+        cols.extend(LEGS.iter().map(|l| format!("sched_stance_{l}")));
+        writeln!(w, "{}", cols.join(","))?;
+        Ok(EstimateRecorder { w })
+    }
+
+    /// Appends the row of `tick`; missing messages are written as zeros with their `_ok` flag 0.
+    pub fn record(&mut self, tick: u64, e: &TickEstimates) -> std::io::Result<()> {
+        let w = &mut self.w;
+        let b = e.body.unwrap_or_else(BodyStateV1::zeroed);
+        write!(w, "{tick},{},{}", u8::from(e.body.is_some()), b.validity)?;
+        for v in b.p_world_m.iter().chain(&b.v_world_m_s).chain(&b.rpy_rad).chain([&b.rel_height_m]) {
+            write!(w, ",{v:.6}")?;
+        }
+        let c = e.contact.unwrap_or_else(ContactStateV1::zeroed);
+        write!(w, ",{},{}", u8::from(e.contact.is_some()), c.validity)?;
+        for v in c.contact {
+            write!(w, ",{v}")?;
+        }
+        for v in c.contact_probability {
+            write!(w, ",{v:.4}")?;
+        }
+        for v in c.early_touchdown.iter().chain(&c.late) {
+            write!(w, ",{v}")?;
+        }
+        for f in &c.force_body_n {
+            write!(w, ",{:.3}", f[2])?;
+        }
+        let t = e.terrain.unwrap_or_else(TerrainEstimateV1::zeroed);
+        write!(w, ",{},{}", u8::from(e.terrain.is_some()), t.validity)?;
+        for v in t.plane_abc.iter().chain([&t.slope_rad]) {
+            write!(w, ",{v:.6}")?;
+        }
+        write!(w, ",{}", t.confidence_feet)?;
+        let g = e.gait.unwrap_or_else(GaitStateV1::zeroed);
+        write!(w, ",{},{},{}", u8::from(e.gait.is_some()), g.gait, g.mode)?;
+        for v in g.scheduled_stance {
+            write!(w, ",{v}")?;
+        }
+        writeln!(w)
+    }
+
+    /// Flushes the file.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.w.flush()
     }
 }

@@ -1,0 +1,719 @@
+//! `stairdog validate-estimation`: runs lockstep trot scenarios (flat, 10 deg slope) with the
+//! simulator recording the estimators' output per tick (`estimates.csv`) next to ground truth
+//! (`truth.csv`), joins the two on `tick` and scores the estimates against the targets.
+//!
+//! Tick alignment: truth row `k` is the state the sim published as sensor tick `k`, and the
+//! estimates row `k` holds the messages stamped `k` (computed from that sensor tick), so the two
+//! are compared on the same tick with no shift.
+//!
+//! Conventions (all from ground truth, never from a controller):
+//! - a foot is *loaded* when its vertical contact force exceeds [`LOADED_N`] (the sim's own
+//!   contact bit uses 1 N, too sensitive for a touchdown reference);
+//! - the true support plane is the least-squares plane through the four feet's last loaded
+//!   positions (foot-sphere centres, the same points the terrain estimator fits; SPEC 2.2), and
+//!   the true relative height is the trunk's vertical distance above it;
+//! - "trotting" = ticks whose GaitState says trot, from [`TROT_SETTLE_S`] after the trot began
+//!   until it ends or the robot falls.
+
+use crate::simcmd::{self, SimArgs};
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use serde_json::{Value, json};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Vertical force above which a foot counts as truly loaded (N).
+pub const LOADED_N: f64 = 10.0;
+/// Trotting ticks skipped after the trot begins (the stand -> trot transition), s.
+pub const TROT_SETTLE_S: f64 = 0.5;
+/// A truth touchdown needs at least this many unloaded ticks before it (filters impact bounce).
+pub const MIN_SWING_TICKS: usize = 10;
+/// An estimated touchdown is matched to a true one within this many ticks either side.
+pub const MATCH_WINDOW_TICKS: usize = 40;
+/// Slope error is scored this long after all four feet first stood on the ramp, s.
+pub const SLOPE_SETTLE_S: f64 = 1.0;
+const TICK_S: f64 = 0.002;
+/// Where the simulator's slope world puts the ramp (services/sim/src/main.rs, `--world slope`).
+const RAMP_START_X_M: f64 = 0.8;
+const RAMP_LENGTH_M: f64 = 3.0;
+/// Feet this close to either end of the ramp do not count as on it.
+const RAMP_MARGIN_M: f64 = 0.03;
+const SLOPE_DEG: f64 = 10.0;
+const TROT_VX_M_S: f64 = 0.5;
+/// GaitId codes (shm_types::GaitId) that count as trotting.
+const TROT_GAITS: [u8; 2] = [shm_types::GaitId::Trot as u8, shm_types::GaitId::SlowTrot as u8];
+
+/// Targets: (metric, limit, true = value must be <= limit, false = >= limit).
+const TARGETS: [(&str, f64, bool); 8] = [
+    ("velocity_rms_m_s", 0.05, true),
+    ("rel_height_rms_flat_m", 0.01, true),
+    ("rel_height_rms_slope_m", 0.01, true),
+    ("touchdown_latency_p50_ticks", 2.0, true),
+    ("touchdown_latency_p99_ticks", 5.0, true),
+    ("contact_precision", 0.98, false),
+    ("contact_recall", 0.98, false),
+    ("slope_error_deg", 1.5, true),
+];
+
+/// Flags of `stairdog validate-estimation`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ValidateArgs {
+    /// Seed of the simulator's noise and geometry.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Sim time of each scenario (s); the trot starts after the stand-up.
+    #[arg(long, default_value_t = 12.0)]
+    pub duration: f64,
+    /// Keep the runs' CSVs here (default: a fresh folder under the temp dir).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Show every service's log lines.
+    #[arg(long)]
+    pub verbose: bool,
+}
+
+/// One tick of ground truth (the columns of truth.csv used here).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TruthRow {
+    pub tick: u64,
+    pub p_m: [f64; 3],
+    pub rpy_rad: [f64; 3],
+    pub v_world_m_s: [f64; 3],
+    pub fz_n: [f64; 4],
+    pub foot_world_m: [[f64; 3]; 4],
+}
+
+/// One tick of estimates (the columns of estimates.csv used here); `None` = not published.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EstRow {
+    pub tick: u64,
+    pub body: Option<EstBody>,
+    pub contact: Option<EstContact>,
+    pub slope_rad: Option<f64>,
+    pub gait: Option<u8>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EstBody {
+    pub v_world_m_s: [f64; 3],
+    pub yaw_rad: f64,
+    pub rel_height_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EstContact {
+    pub contact: [bool; 4],
+    pub early: [bool; 4],
+}
+
+// ---------------------------------------------------------------- pure metric math
+
+/// Root mean square; None for no samples.
+pub fn rms(e: &[f64]) -> Option<f64> {
+    (!e.is_empty()).then(|| (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt())
+}
+
+/// Nearest-rank percentile (p in [0, 100]) of unsorted values.
+pub fn percentile(values: &[i64], p: f64) -> Option<i64> {
+    let mut v = values.to_vec();
+    v.sort_unstable();
+    let n = v.len();
+    if n == 0 {
+        return None;
+    }
+    let rank = ((p / 100.0) * n as f64).ceil().max(1.0) as usize;
+    v.get(rank.min(n) - 1).copied()
+}
+
+/// Least-squares plane z = a + b x + c y through >= 3 non-collinear points.
+pub fn fit_plane(points: &[[f64; 3]]) -> Option<[f64; 3]> {
+    // Normal equations M [a b c]^T = r, solved by Cramer's rule (3x3, well-conditioned for feet).
+    let (mut m, mut r) = ([[0.0f64; 3]; 3], [0.0f64; 3]);
+    for p in points {
+        let row = [1.0, p[0], p[1]];
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += row[i] * row[j];
+            }
+            r[i] += row[i] * p[2];
+        }
+    }
+    let det = |a: &[[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(&m);
+    if points.len() < 3 || d.abs() < 1e-12 {
+        return None;
+    }
+    let mut abc = [0.0; 3];
+    for (k, out) in abc.iter_mut().enumerate() {
+        let mut mk = m;
+        for i in 0..3 {
+            mk[i][k] = r[i];
+        }
+        *out = det(&mk) / d;
+    }
+    Some(abc)
+}
+
+/// Slope of z = a + b x + c y (rad), as the terrain estimator defines it.
+pub fn plane_slope_rad(abc: [f64; 3]) -> f64 {
+    abc[1].hypot(abc[2]).atan()
+}
+
+/// Tracks each foot's last loaded position; the true support plane once every foot was loaded.
+#[derive(Debug, Clone, Default)]
+pub struct TrueSupportPlane {
+    last_loaded: [Option<[f64; 3]>; 4],
+}
+
+impl TrueSupportPlane {
+    /// Feeds one tick of truth; returns the plane through the four last loaded feet.
+    pub fn update(&mut self, fz_n: &[f64; 4], foot_world_m: &[[f64; 3]; 4]) -> Option<[f64; 3]> {
+        for leg in 0..4 {
+            if fz_n[leg] > LOADED_N {
+                self.last_loaded[leg] = Some(foot_world_m[leg]);
+            }
+        }
+        let mut pts = [[0.0; 3]; 4];
+        for (leg, p) in pts.iter_mut().enumerate() {
+            *p = self.last_loaded[leg]?;
+        }
+        fit_plane(&pts)
+    }
+
+    /// The last loaded positions (None until that foot was loaded once).
+    pub fn feet(&self) -> &[Option<[f64; 3]>; 4] {
+        &self.last_loaded
+    }
+}
+
+/// Touchdown matching of one leg: signed latencies (estimated minus true rising edge, ticks) of
+/// the matched true touchdowns, and how many true touchdowns had no estimated one near them.
+pub fn touchdown_latencies(truth_loaded: &[bool], est_contact: &[bool]) -> (Vec<i64>, usize) {
+    let rising = |s: &[bool]| -> Vec<usize> { (1..s.len()).filter(|&t| s[t] && !s[t - 1]).collect() };
+    let est_edges = rising(est_contact);
+    let (mut lat, mut missed) = (Vec::new(), 0usize);
+    let mut unloaded_run = 0usize;
+    for t in 0..truth_loaded.len() {
+        if !truth_loaded[t] {
+            unloaded_run += 1;
+            continue;
+        }
+        let is_touchdown = t > 0 && !truth_loaded[t - 1] && unloaded_run >= MIN_SWING_TICKS;
+        unloaded_run = 0;
+        if !is_touchdown {
+            continue;
+        }
+        let nearest = est_edges
+            .iter()
+            .filter(|&&e| e.abs_diff(t) <= MATCH_WINDOW_TICKS)
+            .min_by_key(|&&e| (e.abs_diff(t), e))
+            .map(|&e| e as i64 - t as i64);
+        match nearest {
+            Some(l) => lat.push(l),
+            None => missed += 1,
+        }
+    }
+    (lat, missed)
+}
+
+/// Per-tick confusion counts of contact flags against truth: (true pos, false pos, false neg).
+pub fn confusion(truth_loaded: &[bool], est_contact: &[bool]) -> (u64, u64, u64) {
+    let (mut tp, mut fp, mut fneg) = (0, 0, 0);
+    for (&t, &e) in truth_loaded.iter().zip(est_contact) {
+        match (t, e) {
+            (true, true) => tp += 1,
+            (false, true) => fp += 1,
+            (true, false) => fneg += 1,
+            (false, false) => {}
+        }
+    }
+    (tp, fp, fneg)
+}
+
+/// Early-touchdown flags raised (rising edges) while the true foot was not loaded.
+pub fn false_early_events(truth_loaded: &[bool], early: &[bool]) -> u64 {
+    (0..early.len().min(truth_loaded.len()))
+        .filter(|&t| early[t] && (t == 0 || !early[t - 1]) && !truth_loaded[t])
+        .count() as u64
+}
+
+/// Rotates a world vector about z by `yaw` (aligns the estimator's odometry frame with truth).
+fn rot_z(v: [f64; 3], yaw: f64) -> [f64; 3] {
+    let (s, c) = yaw.sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
+}
+
+// ---------------------------------------------------------------- CSV input
+
+fn read_table(path: &Path) -> Result<(HashMap<String, usize>, Vec<Vec<f64>>)> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header = lines.next().with_context(|| format!("{} is empty", path.display()))?;
+    let cols = header.split(',').enumerate().map(|(i, c)| (c.to_owned(), i)).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+    Ok((cols, rows))
+}
+
+/// Column accessor that names the missing column.
+fn col(cols: &HashMap<String, usize>, name: &str, path: &Path) -> Result<usize> {
+    cols.get(name).copied().with_context(|| format!("{}: no column {name}", path.display()))
+}
+
+const LEGS: [&str; 4] = ["fr", "fl", "rr", "rl"];
+
+/// Reads truth.csv.
+pub fn read_truth(path: &Path) -> Result<Vec<TruthRow>> {
+    let (cols, rows) = read_table(path)?;
+    let c = |n: &str| col(&cols, n, path);
+    let base = [c("tick")?, c("x_m")?, c("y_m")?, c("z_m")?, c("roll_rad")?, c("pitch_rad")?, c("yaw_rad")?];
+    let v = [c("vx_m_s")?, c("vy_m_s")?, c("vz_m_s")?];
+    let mut fz = [0usize; 4];
+    let mut foot = [[0usize; 3]; 4];
+    for (leg, name) in LEGS.iter().enumerate() {
+        fz[leg] = c(&format!("fz_{name}_n"))?;
+        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+            foot[leg][k] = c(&format!("foot_{axis}_{name}_m"))?;
+        }
+    }
+    let g = |r: &Vec<f64>, i: usize| r.get(i).copied().unwrap_or(f64::NAN);
+    Ok(rows
+        .iter()
+        .map(|r| TruthRow {
+            tick: g(r, base[0]) as u64,
+            p_m: [g(r, base[1]), g(r, base[2]), g(r, base[3])],
+            rpy_rad: [g(r, base[4]), g(r, base[5]), g(r, base[6])],
+            v_world_m_s: v.map(|i| g(r, i)),
+            fz_n: fz.map(|i| g(r, i)),
+            foot_world_m: foot.map(|f| f.map(|i| g(r, i))),
+        })
+        .collect())
+}
+
+/// Reads estimates.csv.
+pub fn read_estimates(path: &Path) -> Result<Vec<EstRow>> {
+    let (cols, rows) = read_table(path)?;
+    let c = |n: &str| col(&cols, n, path);
+    let (tick, body_ok, contact_ok, terrain_ok, gait_ok) =
+        (c("tick")?, c("body_ok")?, c("contact_ok")?, c("terrain_ok")?, c("gait_ok")?);
+    let v = [c("vx_m_s")?, c("vy_m_s")?, c("vz_m_s")?];
+    let (yaw, rel_h, slope, gait) = (c("yaw_rad")?, c("rel_height_m")?, c("slope_rad")?, c("gait")?);
+    let mut flag = [0usize; 4];
+    let mut early = [0usize; 4];
+    for (leg, name) in LEGS.iter().enumerate() {
+        flag[leg] = c(&format!("contact_{name}"))?;
+        early[leg] = c(&format!("early_{name}"))?;
+    }
+    let g = |r: &Vec<f64>, i: usize| r.get(i).copied().unwrap_or(f64::NAN);
+    let on = |r: &Vec<f64>, i: usize| g(r, i) == 1.0;
+    Ok(rows
+        .iter()
+        .map(|r| EstRow {
+            tick: g(r, tick) as u64,
+            body: on(r, body_ok).then(|| EstBody {
+                v_world_m_s: v.map(|i| g(r, i)),
+                yaw_rad: g(r, yaw),
+                rel_height_m: g(r, rel_h),
+            }),
+            contact: on(r, contact_ok)
+                .then(|| EstContact { contact: flag.map(|i| on(r, i)), early: early.map(|i| on(r, i)) }),
+            slope_rad: on(r, terrain_ok).then(|| g(r, slope)),
+            gait: on(r, gait_ok).then(|| g(r, gait) as u8),
+        })
+        .collect())
+}
+
+// ---------------------------------------------------------------- scoring one run
+
+/// Raw material of the metrics from one run, poolable across runs.
+#[derive(Debug, Clone, Default)]
+pub struct RunScore {
+    pub trot_ticks: u64,
+    pub missing_estimate_ticks: u64,
+    pub vel_err_m_s: Vec<f64>,
+    pub rel_height_err_m: Vec<f64>,
+    pub latencies_ticks: Vec<i64>,
+    pub missed_touchdowns: usize,
+    pub confusion: (u64, u64, u64),
+    pub false_early: u64,
+    /// Estimated minus true slope (deg), after `SLOPE_SETTLE_S` on the ramp.
+    pub slope_err_deg: Vec<f64>,
+    /// Slope of the truth feet plane over the same ticks (deg): checks the reference itself.
+    pub truth_plane_slope_deg: Vec<f64>,
+}
+
+/// Scores one run: `truth` and `est` joined on tick; `true_slope_deg` = Some on the slope world.
+pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>) -> RunScore {
+    let by_tick: HashMap<u64, &EstRow> = est.iter().map(|e| (e.tick, e)).collect();
+    let joined: Vec<(&TruthRow, Option<&EstRow>)> = truth.iter().map(|t| (t, by_tick.get(&t.tick).copied())).collect();
+    let mut s = RunScore::default();
+    // Trot window: the first continuous trot, after the settle time, until a fall.
+    let is_trot = |e: Option<&EstRow>| e.and_then(|e| e.gait).is_some_and(|g| TROT_GAITS.contains(&g));
+    let Some(start) = joined.iter().position(|(_, e)| is_trot(*e)) else { return s };
+    let settle = (TROT_SETTLE_S / TICK_S).round() as usize;
+    let end = joined[start..]
+        .iter()
+        .position(|(t, e)| {
+            !is_trot(*e) || t.p_m[2] < 0.12 || t.rpy_rad[0].abs() > 1.0 || t.rpy_rad[1].abs() > 1.0
+        })
+        .map_or(joined.len(), |n| start + n);
+    let first = start + settle;
+    if first >= end {
+        return s;
+    }
+    // Support-plane truth is tracked from the start of the run, so it is warm in the window.
+    let mut plane = TrueSupportPlane::default();
+    let mut planes = Vec::with_capacity(joined.len());
+    for (t, _) in &joined {
+        planes.push(plane.update(&t.fz_n, &t.foot_world_m).map(|p| (p, *plane.feet())));
+    }
+    // Align the odometry frame's yaw with truth at the first estimate.
+    let yaw0 = joined.iter().find_map(|(t, e)| e.and_then(|e| e.body).map(|b| t.rpy_rad[2] - b.yaw_rad)).unwrap_or(0.0);
+    let window = &joined[first..end];
+    s.trot_ticks = window.len() as u64;
+    let mut loaded: [Vec<bool>; 4] = Default::default();
+    let mut flag: [Vec<bool>; 4] = Default::default();
+    let mut early: [Vec<bool>; 4] = Default::default();
+    let ramp_end_x = RAMP_START_X_M + RAMP_LENGTH_M * true_slope_deg.unwrap_or(0.0).to_radians().cos();
+    let mut on_ramp_since: Option<usize> = None;
+    for (i, (t, e)) in window.iter().enumerate() {
+        let (body, contact) = (e.and_then(|e| e.body), e.and_then(|e| e.contact));
+        if body.is_none() || contact.is_none() {
+            s.missing_estimate_ticks += 1;
+        }
+        if let Some(b) = body {
+            let v = rot_z(b.v_world_m_s, yaw0);
+            s.vel_err_m_s.push((0..3).map(|k| (v[k] - t.v_world_m_s[k]).powi(2)).sum::<f64>().sqrt());
+            if let Some((abc, _)) = planes[first + i] {
+                let h_true = t.p_m[2] - (abc[0] + abc[1] * t.p_m[0] + abc[2] * t.p_m[1]);
+                s.rel_height_err_m.push(b.rel_height_m - h_true);
+            }
+        }
+        let c = contact.unwrap_or_default();
+        for leg in 0..4 {
+            loaded[leg].push(t.fz_n[leg] > LOADED_N);
+            flag[leg].push(c.contact[leg]);
+            early[leg].push(c.early[leg]);
+        }
+        if let (Some(slope_deg), Some((abc, feet))) = (true_slope_deg, planes[first + i]) {
+            let on_ramp = feet.iter().flatten().all(|p| {
+                p[0] > RAMP_START_X_M + RAMP_MARGIN_M && p[0] < ramp_end_x - RAMP_MARGIN_M
+            });
+            on_ramp_since = if on_ramp { on_ramp_since.or(Some(i)) } else { None };
+            let settled = on_ramp_since.is_some_and(|i0| (i - i0) as f64 * TICK_S >= SLOPE_SETTLE_S);
+            if let (true, Some(est_slope)) = (settled, e.and_then(|e| e.slope_rad)) {
+                s.slope_err_deg.push(est_slope.to_degrees() - slope_deg);
+                s.truth_plane_slope_deg.push(plane_slope_rad(abc).to_degrees());
+            }
+        }
+    }
+    for leg in 0..4 {
+        let (lat, missed) = touchdown_latencies(&loaded[leg], &flag[leg]);
+        s.latencies_ticks.extend(lat);
+        s.missed_touchdowns += missed;
+        let (tp, fp, fneg) = confusion(&loaded[leg], &flag[leg]);
+        s.confusion = (s.confusion.0 + tp, s.confusion.1 + fp, s.confusion.2 + fneg);
+        s.false_early += false_early_events(&loaded[leg], &early[leg]);
+    }
+    s
+}
+
+/// The metrics object (without run details) from the flat and slope scores.
+pub fn metrics(flat: &RunScore, slope: &RunScore) -> Value {
+    let both = [flat, slope];
+    let cat = |f: fn(&RunScore) -> &Vec<f64>| both.iter().flat_map(|s| f(s).iter().copied()).collect::<Vec<f64>>();
+    let vel = cat(|s| &s.vel_err_m_s);
+    let lat: Vec<i64> = both.iter().flat_map(|s| s.latencies_ticks.iter().copied()).collect();
+    let (tp, fp, fneg) = both.iter().fold((0, 0, 0), |a, s| (a.0 + s.confusion.0, a.1 + s.confusion.1, a.2 + s.confusion.2));
+    let ratio = |n: u64, d: u64| (d > 0).then(|| n as f64 / d as f64);
+    let minutes = both.iter().map(|s| s.trot_ticks).sum::<u64>() as f64 * TICK_S / 60.0;
+    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let mut m = json!({
+        "velocity_rms_m_s": rms(&vel),
+        "rel_height_rms_flat_m": rms(&flat.rel_height_err_m),
+        "rel_height_rms_slope_m": rms(&slope.rel_height_err_m),
+        "touchdown_latency_p50_ticks": percentile(&lat, 50.0),
+        "touchdown_latency_p99_ticks": percentile(&lat, 99.0),
+        "contact_precision": ratio(tp, tp + fp),
+        "contact_recall": ratio(tp, tp + fneg),
+        "false_early_touchdowns_per_min": (minutes > 0.0).then(|| (flat.false_early + slope.false_early) as f64 / minutes),
+        "slope_error_deg": rms(&slope.slope_err_deg),
+    });
+    let mut targets = serde_json::Map::new();
+    let mut pass = serde_json::Map::new();
+    for (name, limit, at_most) in TARGETS {
+        let mut t = serde_json::Map::new();
+        t.insert(if at_most { "max" } else { "min" }.into(), json!(limit));
+        targets.insert(name.into(), Value::Object(t));
+        let ok = m[name].as_f64().is_some_and(|v| if at_most { v <= limit } else { v >= limit });
+        pass.insert(name.into(), json!(ok));
+    }
+    // No target was set for false early touchdowns: reported, not judged.
+    targets.insert("false_early_touchdowns_per_min".into(), Value::Null);
+    pass.insert("false_early_touchdowns_per_min".into(), Value::Null);
+    let all = pass.values().all(|v| v.as_bool() != Some(false));
+    m["targets"] = Value::Object(targets);
+    m["pass"] = Value::Object(pass);
+    m["all_pass"] = json!(all);
+    m["details"] = json!({
+        "velocity_rms_flat_m_s": rms(&flat.vel_err_m_s),
+        "velocity_rms_slope_m_s": rms(&slope.vel_err_m_s),
+        "rel_height_bias_flat_m": mean(&flat.rel_height_err_m),
+        "rel_height_bias_slope_m": mean(&slope.rel_height_err_m),
+        "touchdowns_matched": lat.len(),
+        "touchdowns_missed": flat.missed_touchdowns + slope.missed_touchdowns,
+        "touchdown_latency_min_ticks": lat.iter().min(),
+        "touchdown_latency_max_ticks": lat.iter().max(),
+        "contact_confusion_tp_fp_fn": [tp, fp, fneg],
+        "false_early_touchdowns": flat.false_early + slope.false_early,
+        "trot_minutes": minutes,
+        "slope_error_max_abs_deg": slope.slope_err_deg.iter().map(|e| e.abs()).reduce(f64::max),
+        "slope_scored_ticks": slope.slope_err_deg.len(),
+        "truth_feet_plane_slope_deg": mean(&slope.truth_plane_slope_deg),
+    });
+    m
+}
+
+// ---------------------------------------------------------------- the command
+
+/// Parses `stairdog sim` flags, so that fields added to SimArgs later keep their defaults.
+#[derive(Parser)]
+struct SimFlags {
+    #[command(flatten)]
+    a: SimArgs,
+}
+
+/// Runs one scenario; returns the sim summary and the score.
+fn run_scenario(world: &str, a: &ValidateArgs, dir: &Path, shutdown: &Arc<AtomicBool>) -> Result<(Value, RunScore)> {
+    let mut flags: Vec<String> = ["stairdog-sim", "--world", world, "--mode", "walk", "--record-estimates", "--json"]
+        .iter()
+        .map(|s| (*s).to_owned())
+        .collect();
+    flags.extend(["--vx".into(), TROT_VX_M_S.to_string(), "--duration".into(), a.duration.to_string()]);
+    flags.extend(["--seed".into(), a.seed.to_string(), "--out".into(), dir.display().to_string()]);
+    let slope = (world == "slope").then_some(SLOPE_DEG);
+    if let Some(d) = slope {
+        flags.extend(["--slope-deg".into(), d.to_string()]);
+    }
+    if a.verbose {
+        flags.push("--verbose".into());
+    }
+    let sim = SimFlags::try_parse_from(&flags).context("building the sim flags")?.a;
+    let summary = simcmd::run(&sim, shutdown.clone()).with_context(|| format!("{world} run"))?;
+    let truth = read_truth(&dir.join("truth.csv"))?;
+    let est = read_estimates(&dir.join("estimates.csv"))?;
+    Ok((summary, score_run(&truth, &est, slope)))
+}
+
+/// `stairdog validate-estimation`.
+pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
+    if !(a.duration.is_finite() && a.duration > 0.0) {
+        bail!("--duration {}: must be > 0 s", a.duration);
+    }
+    let root = a.out.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("stairdog-validate-{}-seed{}", std::process::id(), a.seed))
+    });
+    let mut runs = Vec::new();
+    for world in ["flat", "slope"] {
+        let dir = root.join(world);
+        if !a.json {
+            eprintln!("validate-estimation: {world} trot at {TROT_VX_M_S} m/s for {} s -> {}", a.duration, dir.display());
+        }
+        let (summary, score) = run_scenario(world, a, &dir, &shutdown)?;
+        runs.push((world, dir, summary, score));
+    }
+    let mut m = metrics(&runs[0].3, &runs[1].3);
+    m["seed"] = json!(a.seed);
+    m["duration_s"] = json!(a.duration);
+    m["scenarios"] = Value::Array(
+        runs.iter()
+            .map(|(world, dir, sum, s)| {
+                json!({
+                    "world": world, "dir": dir.display().to_string(), "trot_ticks": s.trot_ticks,
+                    "missing_estimate_ticks": s.missing_estimate_ticks, "fell": sum["fell"],
+                    "mean_vx_m_s": sum["mean_vx_m_s"], "final_x_m": sum["final_x_m"],
+                    "deadline_misses": sum["deadline_misses"],
+                })
+            })
+            .collect(),
+    );
+    if a.json {
+        println!("{m}");
+    } else {
+        print_table(&m);
+    }
+    Ok(())
+}
+
+fn print_table(m: &Value) {
+    println!("stairdog validate-estimation: seed {}, {} s per scenario", m["seed"], m["duration_s"]);
+    for s in m["scenarios"].as_array().into_iter().flatten() {
+        println!(
+            "  {:<5} trot ticks {:>5}, missing estimates {}, fell {}, mean vx {:.3} m/s, final x {:.2} m, deadline misses {}  ({})",
+            s["world"].as_str().unwrap_or("?"),
+            s["trot_ticks"],
+            s["missing_estimate_ticks"],
+            s["fell"],
+            s["mean_vx_m_s"].as_f64().unwrap_or(f64::NAN),
+            s["final_x_m"].as_f64().unwrap_or(f64::NAN),
+            s["deadline_misses"],
+            s["dir"].as_str().unwrap_or("?")
+        );
+    }
+    println!("  {:<32} {:>12} {:>10}  result", "metric", "value", "target");
+    let names = TARGETS.iter().map(|t| t.0).chain(["false_early_touchdowns_per_min"]);
+    for name in names {
+        let v = m[name].as_f64().map_or("n/a".to_owned(), |v| format!("{v:.4}"));
+        let t = match m["targets"][name].as_object().and_then(|o| o.iter().next()) {
+            Some((k, l)) => format!("{} {}", if k == "max" { "<=" } else { ">=" }, l),
+            None => "-".to_owned(),
+        };
+        let r = match m["pass"][name].as_bool() {
+            Some(true) => "PASS",
+            Some(false) => "FAIL",
+            None => "-",
+        };
+        println!("  {name:<32} {v:>12} {t:>10}  {r}");
+    }
+    println!("  details: {}", m["details"]);
+    println!("  all targets met: {}", m["all_pass"]);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rms_and_percentile_of_known_values() {
+        assert!((rms(&[3.0, -4.0]).unwrap_or(0.0) - (12.5f64).sqrt()).abs() < 1e-12);
+        assert_eq!(rms(&[]), None);
+        let v: Vec<i64> = (1..=100).rev().collect();
+        assert_eq!(percentile(&v, 50.0), Some(50));
+        assert_eq!(percentile(&v, 99.0), Some(99));
+        assert_eq!(percentile(&v, 100.0), Some(100));
+        assert_eq!(percentile(&[7], 1.0), Some(7));
+    }
+
+    #[test]
+    fn plane_fit_recovers_a_known_plane_and_its_slope() {
+        let abc = [0.02, 10f64.to_radians().tan(), -0.05];
+        let pts: Vec<[f64; 3]> = [[0.3, 0.15], [0.3, -0.15], [-0.2, 0.14], [-0.2, -0.13]]
+            .iter()
+            .map(|&[x, y]| [x, y, abc[0] + abc[1] * x + abc[2] * y])
+            .collect();
+        let fit = fit_plane(&pts).unwrap_or([f64::NAN; 3]);
+        for k in 0..3 {
+            assert!((fit[k] - abc[k]).abs() < 1e-12, "{fit:?}");
+        }
+        let expected = abc[1].hypot(abc[2]).atan();
+        assert!((plane_slope_rad(fit) - expected).abs() < 1e-12);
+        // Collinear feet define no plane.
+        assert_eq!(fit_plane(&[[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 1.0]]), None);
+    }
+
+    #[test]
+    fn support_plane_uses_last_loaded_feet_and_gives_rel_height() {
+        let mut p = TrueSupportPlane::default();
+        let z = |x: f64| 0.019 + 0.1 * x;
+        let feet = [[0.2, -0.1, z(0.2)], [0.2, 0.1, z(0.2)], [-0.2, -0.1, z(-0.2)], [-0.2, 0.1, z(-0.2)]];
+        assert_eq!(p.update(&[5.0, 20.0, 20.0, 20.0], &feet), None, "a foot never loaded");
+        assert!(p.update(&[20.0; 4], &feet).is_some());
+        // Two swing feet lifted 5 cm: unloaded, so the plane keeps their touchdown points.
+        let mut lifted = feet;
+        lifted[0][2] += 0.05;
+        lifted[3][2] += 0.05;
+        let abc = p.update(&[0.0, 40.0, 40.0, 0.0], &lifted).unwrap_or([f64::NAN; 3]);
+        let (x, y, zt) = (0.05, 0.0, 0.30);
+        assert!(((zt - (abc[0] + abc[1] * x + abc[2] * y)) - (zt - z(x))).abs() < 1e-12);
+    }
+
+    #[test]
+    fn latency_of_a_known_shifted_signal() {
+        // Truth: 30 ticks swing / 30 ticks stance; estimate: same, shifted by 3 ticks.
+        let truth: Vec<bool> = (0..600).map(|t| (t / 30) % 2 == 1).collect();
+        let est: Vec<bool> = (0..600).map(|t| t >= 3 && truth[t - 3]).collect();
+        let (lat, missed) = touchdown_latencies(&truth, &est);
+        assert_eq!(missed, 0);
+        assert_eq!(lat.len(), 10);
+        assert!(lat.iter().all(|&l| l == 3), "{lat:?}");
+        // An estimate that leads by 2 ticks gives negative latencies.
+        let early: Vec<bool> = (0..600).map(|t| t + 2 < 600 && truth[t + 2]).collect();
+        assert!(touchdown_latencies(&truth, &early).0.iter().all(|&l| l == -2));
+        // A flag that never rises misses every touchdown.
+        assert_eq!(touchdown_latencies(&truth, &[false; 600]), (vec![], 10));
+    }
+
+    #[test]
+    fn impact_bounce_is_not_a_new_touchdown() {
+        let mut truth = vec![false; 50];
+        truth.extend([true, true, false, false, true]);
+        truth.extend(vec![true; 45]);
+        let mut est = vec![false; 51];
+        est.extend(vec![true; 49]);
+        let (lat, missed) = touchdown_latencies(&truth, &est);
+        assert_eq!((lat, missed), (vec![1], 0));
+    }
+
+    #[test]
+    fn precision_recall_and_false_early_of_known_sequences() {
+        let truth = [true, true, true, false, false, true, false, false];
+        let est = [true, true, false, true, false, true, false, true];
+        assert_eq!(confusion(&truth, &est), (3, 2, 1));
+        // Early flags: rises at 2 (loaded: fine), 4 (unloaded: false), a held flag counts once.
+        let early = [false, false, true, false, true, true, false, false];
+        assert_eq!(false_early_events(&truth, &early), 1);
+    }
+
+    fn row(tick: u64, loaded: bool, x: f64) -> (TruthRow, EstRow) {
+        let fz = if loaded { 30.0 } else { 0.0 };
+        let foot = [[x + 0.2, -0.1, 0.019], [x + 0.2, 0.1, 0.019], [x - 0.2, -0.1, 0.019], [x - 0.2, 0.1, 0.019]];
+        let t = TruthRow {
+            tick,
+            p_m: [x, 0.0, 0.25],
+            rpy_rad: [0.0; 3],
+            v_world_m_s: [0.5, 0.0, 0.0],
+            fz_n: [fz, 30.0, 30.0, fz],
+            foot_world_m: foot,
+        };
+        let e = EstRow {
+            tick,
+            body: Some(EstBody { v_world_m_s: [0.53, 0.04, 0.0], yaw_rad: 0.0, rel_height_m: 0.236 }),
+            contact: Some(EstContact { contact: [loaded, true, true, loaded], early: [false; 4] }),
+            slope_rad: Some(0.0),
+            gait: Some(shm_types::GaitId::Trot as u8),
+        };
+        (t, e)
+    }
+
+    #[test]
+    fn score_run_on_synthetic_trot_gives_the_built_in_errors() {
+        let (mut truth, mut est) = (Vec::new(), Vec::new());
+        for k in 0..2000u64 {
+            let (t, mut e) = row(k, (k / 50) % 2 == 0, 0.5 * k as f64 * TICK_S);
+            if k < 300 {
+                e.gait = Some(shm_types::GaitId::Stand as u8);
+            }
+            truth.push(t);
+            est.push(e);
+        }
+        let s = score_run(&truth, &est, None);
+        assert_eq!(s.trot_ticks, 2000 - 300 - 250);
+        assert!((rms(&s.vel_err_m_s).unwrap_or(0.0) - 0.05).abs() < 1e-9);
+        // Truth height above the foot-centre plane is 0.231 m; the estimate says 0.236 m.
+        assert!((rms(&s.rel_height_err_m).unwrap_or(0.0) - 0.005).abs() < 1e-9);
+        assert!(s.latencies_ticks.iter().all(|&l| l == 0) && !s.latencies_ticks.is_empty());
+        assert_eq!((s.confusion.1, s.confusion.2, s.missed_touchdowns), (0, 0, 0));
+        let m = metrics(&s, &RunScore::default());
+        assert_eq!(m["pass"]["velocity_rms_m_s"], json!(true));
+        assert_eq!(m["pass"]["contact_precision"], json!(true));
+        assert_eq!(m["pass"]["slope_error_deg"], json!(false), "no slope data is a fail");
+        assert_eq!(m["all_pass"], json!(false));
+    }
+}
