@@ -10,8 +10,9 @@
 //! - a foot is *loaded* when its vertical contact force exceeds [`LOADED_N`] (the sim's own
 //!   contact bit uses 1 N, too sensitive for a touchdown reference);
 //! - the true support plane is the least-squares plane through the four feet's last loaded
-//!   positions (foot-sphere centres, the same points the terrain estimator fits; SPEC 2.2), and
-//!   the true relative height is the trunk's vertical distance above it;
+//!   positions (SPEC 2.2), moved from the foot-sphere centres down to the ground by the foot
+//!   radius along its normal; the true relative height is the trunk's vertical distance above it
+//!   (BodyState.rel_height_m is height above the ground: 0.25 m nominal);
 //! - "trotting" = ticks whose GaitState says trot, from [`TROT_SETTLE_S`] after the trot began
 //!   until it ends or the robot falls.
 
@@ -170,11 +171,17 @@ pub fn plane_slope_rad(abc: [f64; 3]) -> f64 {
 /// Tracks each foot's last loaded position; the true support plane once every foot was loaded.
 #[derive(Debug, Clone, Default)]
 pub struct TrueSupportPlane {
+    foot_radius_m: f64,
     last_loaded: [Option<[f64; 3]>; 4],
 }
 
 impl TrueSupportPlane {
-    /// Feeds one tick of truth; returns the plane through the four last loaded feet.
+    /// Feet are spheres of `foot_radius_m`; their centres are what truth.csv records.
+    pub fn new(foot_radius_m: f64) -> Self {
+        TrueSupportPlane { foot_radius_m, last_loaded: [None; 4] }
+    }
+
+    /// Feeds one tick of truth; returns the ground plane under the four last loaded feet.
     pub fn update(&mut self, fz_n: &[f64; 4], foot_world_m: &[[f64; 3]; 4]) -> Option<[f64; 3]> {
         for leg in 0..4 {
             if fz_n[leg] > LOADED_N {
@@ -185,7 +192,9 @@ impl TrueSupportPlane {
         for (leg, p) in pts.iter_mut().enumerate() {
             *p = self.last_loaded[leg]?;
         }
-        fit_plane(&pts)
+        let [a, b, c] = fit_plane(&pts)?;
+        // The centres' plane, shifted by r along its unit normal: r * sqrt(1 + b^2 + c^2) vertically.
+        Some([a - self.foot_radius_m * (1.0 + b * b + c * c).sqrt(), b, c])
     }
 
     /// The last loaded positions (None until that foot was loaded once).
@@ -350,7 +359,7 @@ pub struct RunScore {
 }
 
 /// Scores one run: `truth` and `est` joined on tick; `true_slope_deg` = Some on the slope world.
-pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>) -> RunScore {
+pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>, foot_radius_m: f64) -> RunScore {
     let by_tick: HashMap<u64, &EstRow> = est.iter().map(|e| (e.tick, e)).collect();
     let joined: Vec<(&TruthRow, Option<&EstRow>)> = truth.iter().map(|t| (t, by_tick.get(&t.tick).copied())).collect();
     let mut s = RunScore::default();
@@ -369,7 +378,7 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>
         return s;
     }
     // Support-plane truth is tracked from the start of the run, so it is warm in the window.
-    let mut plane = TrueSupportPlane::default();
+    let mut plane = TrueSupportPlane::new(foot_radius_m);
     let mut planes = Vec::with_capacity(joined.len());
     for (t, _) in &joined {
         planes.push(plane.update(&t.fz_n, &t.foot_world_m).map(|p| (p, *plane.feet())));
@@ -491,7 +500,13 @@ struct SimFlags {
 }
 
 /// Runs one scenario; returns the sim summary and the score.
-fn run_scenario(world: &str, a: &ValidateArgs, dir: &Path, shutdown: &Arc<AtomicBool>) -> Result<(Value, RunScore)> {
+fn run_scenario(
+    world: &str,
+    a: &ValidateArgs,
+    foot_radius_m: f64,
+    dir: &Path,
+    shutdown: &Arc<AtomicBool>,
+) -> Result<(Value, RunScore)> {
     let mut flags: Vec<String> = ["stairdog-sim", "--world", world, "--mode", "walk", "--record-estimates", "--json"]
         .iter()
         .map(|s| (*s).to_owned())
@@ -509,7 +524,7 @@ fn run_scenario(world: &str, a: &ValidateArgs, dir: &Path, shutdown: &Arc<Atomic
     let summary = simcmd::run(&sim, shutdown.clone()).with_context(|| format!("{world} run"))?;
     let truth = read_truth(&dir.join("truth.csv"))?;
     let est = read_estimates(&dir.join("estimates.csv"))?;
-    Ok((summary, score_run(&truth, &est, slope)))
+    Ok((summary, score_run(&truth, &est, slope, foot_radius_m)))
 }
 
 /// `stairdog validate-estimation`.
@@ -520,13 +535,16 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
     let root = a.out.clone().unwrap_or_else(|| {
         std::env::temp_dir().join(format!("stairdog-validate-{}-seed{}", std::process::id(), a.seed))
     });
+    // The simulator builds its feet from the default robot file too.
+    let robot_path = robot::default_config_path();
+    let robot = robot::RobotParams::load(&robot_path).with_context(|| format!("loading {}", robot_path.display()))?;
     let mut runs = Vec::new();
     for world in ["flat", "slope"] {
         let dir = root.join(world);
         if !a.json {
             eprintln!("validate-estimation: {world} trot at {TROT_VX_M_S} m/s for {} s -> {}", a.duration, dir.display());
         }
-        let (summary, score) = run_scenario(world, a, &dir, &shutdown)?;
+        let (summary, score) = run_scenario(world, a, robot.geometry.foot_radius_m, &dir, &shutdown)?;
         runs.push((world, dir, summary, score));
     }
     let mut m = metrics(&runs[0].3, &runs[1].3);
@@ -619,10 +637,13 @@ mod tests {
     }
 
     #[test]
-    fn support_plane_uses_last_loaded_feet_and_gives_rel_height() {
-        let mut p = TrueSupportPlane::default();
-        let z = |x: f64| 0.019 + 0.1 * x;
-        let feet = [[0.2, -0.1, z(0.2)], [0.2, 0.1, z(0.2)], [-0.2, -0.1, z(-0.2)], [-0.2, 0.1, z(-0.2)]];
+    fn support_plane_is_the_ground_under_the_last_loaded_feet() {
+        // Ground z = 0.03 + 0.2 x (11.3 deg); spheres of r = 0.019 touch it, centres along the normal.
+        let (r, b) = (0.019, 0.2);
+        let n = [-b / (1.0 + b * b).sqrt(), 0.0, 1.0 / (1.0 + b * b).sqrt()];
+        let centre = |x: f64, y: f64| [x + r * n[0], y, 0.03 + b * x + r * n[2]];
+        let feet = [centre(0.2, -0.1), centre(0.2, 0.1), centre(-0.2, -0.1), centre(-0.2, 0.1)];
+        let mut p = TrueSupportPlane::new(r);
         assert_eq!(p.update(&[5.0, 20.0, 20.0, 20.0], &feet), None, "a foot never loaded");
         assert!(p.update(&[20.0; 4], &feet).is_some());
         // Two swing feet lifted 5 cm: unloaded, so the plane keeps their touchdown points.
@@ -630,8 +651,9 @@ mod tests {
         lifted[0][2] += 0.05;
         lifted[3][2] += 0.05;
         let abc = p.update(&[0.0, 40.0, 40.0, 0.0], &lifted).unwrap_or([f64::NAN; 3]);
-        let (x, y, zt) = (0.05, 0.0, 0.30);
-        assert!(((zt - (abc[0] + abc[1] * x + abc[2] * y)) - (zt - z(x))).abs() < 1e-12);
+        for (got, want) in abc.iter().zip([0.03, b, 0.0]) {
+            assert!((got - want).abs() < 1e-12, "{abc:?}");
+        }
     }
 
     #[test]
@@ -684,7 +706,7 @@ mod tests {
         };
         let e = EstRow {
             tick,
-            body: Some(EstBody { v_world_m_s: [0.53, 0.04, 0.0], yaw_rad: 0.0, rel_height_m: 0.236 }),
+            body: Some(EstBody { v_world_m_s: [0.53, 0.04, 0.0], yaw_rad: 0.0, rel_height_m: 0.255 }),
             contact: Some(EstContact { contact: [loaded, true, true, loaded], early: [false; 4] }),
             slope_rad: Some(0.0),
             gait: Some(shm_types::GaitId::Trot as u8),
@@ -703,10 +725,10 @@ mod tests {
             truth.push(t);
             est.push(e);
         }
-        let s = score_run(&truth, &est, None);
+        let s = score_run(&truth, &est, None, 0.019);
         assert_eq!(s.trot_ticks, 2000 - 300 - 250);
         assert!((rms(&s.vel_err_m_s).unwrap_or(0.0) - 0.05).abs() < 1e-9);
-        // Truth height above the foot-centre plane is 0.231 m; the estimate says 0.236 m.
+        // Foot centres at 0.019 m (r = 0.019): true height above the ground 0.25 m; estimate 0.255 m.
         assert!((rms(&s.rel_height_err_m).unwrap_or(0.0) - 0.005).abs() < 1e-9);
         assert!(s.latencies_ticks.iter().all(|&l| l == 0) && !s.latencies_ticks.is_empty());
         assert_eq!((s.confusion.1, s.confusion.2, s.missed_touchdowns), (0, 0, 0));

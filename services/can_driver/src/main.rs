@@ -48,10 +48,7 @@ struct Args {
 }
 
 fn main() {
-    if let Err(e) = run() {
-        eprintln!("can_driver: error: {e:#}");
-        std::process::exit(1);
-    }
+    sd_runtime::service_main("can_driver", run);
 }
 
 /// Where ticks come from.
@@ -71,13 +68,8 @@ fn run() -> Result<()> {
         .context("--config is required (e.g. services/can_driver/config/sim.toml)")?;
     let cfg =
         DriverConfig::load(&config).with_context(|| format!("loading {}", config.display()))?;
-    let robot_path = args
-        .shell
-        .robot_config
-        .clone()
-        .unwrap_or_else(robot::default_config_path);
-    let robot = RobotParams::load(&robot_path)
-        .with_context(|| format!("loading {}", robot_path.display()))?;
+    let robot = RobotParams::load_or_shipped(args.shell.robot_config.as_deref())
+        .context("loading the robot parameters")?;
     cfg.validate_against_robot(&robot)
         .with_context(|| format!("{}: joint limits", config.display()))?;
     let kind = cfg.bus.kind;

@@ -28,21 +28,13 @@ struct Args {
 }
 
 fn main() {
-    if let Err(e) = run() {
-        eprintln!("contact_terrain: error: {e:#}");
-        std::process::exit(1);
-    }
+    sd_runtime::service_main("contact_terrain", run);
 }
 
 fn run() -> Result<()> {
     let args = Args::parse();
-    let robot_path = args
-        .shell
-        .robot_config
-        .clone()
-        .unwrap_or_else(robot::default_config_path);
-    let robot = RobotParams::load(&robot_path)
-        .with_context(|| format!("loading {}", robot_path.display()))?;
+    let robot = RobotParams::load_or_shipped(args.shell.robot_config.as_deref())
+        .context("loading the robot parameters")?;
     let config = args
         .shell
         .config

@@ -24,10 +24,7 @@ struct Args {
 }
 
 fn main() {
-    if let Err(e) = run() {
-        eprintln!("mpc_solver: error: {e:#}");
-        std::process::exit(1);
-    }
+    sd_runtime::service_main("mpc_solver", run);
 }
 
 fn run() -> Result<()> {

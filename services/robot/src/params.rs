@@ -259,6 +259,14 @@ impl RobotParams {
     }
 
     /// Read, parse and validate a parameter file; every error names the file.
+    /// Loads `path`, or the shipped CyberDog 2 file when no path is given (services' `--robot-config`).
+    pub fn load_or_shipped(path: Option<&Path>) -> Result<Self, RobotParamsLoadError> {
+        match path {
+            Some(p) => Self::load(p),
+            None => Self::load(&crate::default_config_path()),
+        }
+    }
+
     pub fn load(path: &Path) -> Result<Self, RobotParamsLoadError> {
         let text = std::fs::read_to_string(path).map_err(|source| RobotParamsLoadError::Read {
             path: path.to_path_buf(),

@@ -35,3 +35,12 @@ pub type Ipc = iceoryx2::service::ipc::Service;
 
 /// A doorbell listener (see [`Shell::trigger`]).
 pub type Listener = iceoryx2::port::listener::Listener<Ipc>;
+
+/// Runs a service's `run` function and turns an error into one line on stderr and exit code 1,
+/// so every binary reports failures the same way (`<service>: error: <cause chain>`).
+pub fn service_main(name: &str, run: impl FnOnce() -> anyhow::Result<()>) {
+    if let Err(e) = run() {
+        eprintln!("{name}: error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -70,17 +70,43 @@ fn service_name(topic: &'static str) -> Result<ServiceName, PortError> {
     ServiceName::new(topic).map_err(|e| setup(topic, "service name")(format!("{e:?}")))
 }
 
-/// Opens a doorbell listener for a topic (the trigger a service loop waits on).
-pub fn doorbell<T>(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Listener<Ipc>, PortError> {
-    let t = topic.name;
-    let ev = node
-        .service_builder(&service_name(t)?)
+/// The publish-subscribe half of a latest-value topic. Every port opens it with the same
+/// settings, so whichever process comes first creates it compatibly.
+fn latest_service<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    t: &'static str,
+) -> Result<PsFactory<T>, PortError> {
+    node.service_builder(&service_name(t)?)
+        .publish_subscribe::<T>()
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        // 2, not 1: a restarted publisher may overlap a hung predecessor until it is killed.
+        .max_publishers(2)
+        .max_subscribers(8)
+        .max_nodes(16)
+        .open_or_create()
+        .map_err(|e| setup(t, "publish-subscribe service")(format!("{e:?}")))
+}
+
+/// The doorbell half of a latest-value topic (an event service of the same name).
+fn event_service(node: &Node<Ipc>, t: &'static str) -> Result<EventFactory, PortError> {
+    node.service_builder(&service_name(t)?)
         .event()
         .max_notifiers(4)
         .max_listeners(8)
         .max_nodes(16)
         .open_or_create()
-        .map_err(|e| setup(t, "event service")(format!("{e:?}")))?;
+        .map_err(|e| setup(t, "event service")(format!("{e:?}")))
+}
+
+type PsFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
+type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
+
+/// Opens a doorbell listener for a topic (the trigger a service loop waits on).
+pub fn doorbell<T>(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Listener<Ipc>, PortError> {
+    let t = topic.name;
+    let ev = event_service(node, t)?;
     ev.listener_builder()
         .create()
         .map_err(|e| setup(t, "listener")(format!("{e:?}")))
@@ -98,31 +124,12 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static> LatestPublisher<T> {
     /// Opens (or creates) the topic's services and a publisher + notifier.
     pub fn new(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, PortError> {
         let t = topic.name;
-        let name = service_name(t)?;
-        let ps = node
-            .service_builder(&name)
-            .publish_subscribe::<T>()
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .enable_safe_overflow(true)
-            // 2, not 1: a restarted publisher may overlap a hung predecessor until it is killed.
-            .max_publishers(2)
-            .max_subscribers(8)
-            .max_nodes(16)
-            .open_or_create()
-            .map_err(|e| setup(t, "publish-subscribe service")(format!("{e:?}")))?;
+        let ps = latest_service::<T>(node, t)?;
         let publisher = ps
             .publisher_builder()
             .create()
             .map_err(|e| setup(t, "publisher")(format!("{e:?}")))?;
-        let ev = node
-            .service_builder(&name)
-            .event()
-            .max_notifiers(4)
-            .max_listeners(8)
-            .max_nodes(16)
-            .open_or_create()
-            .map_err(|e| setup(t, "event service")(format!("{e:?}")))?;
+        let ev = event_service(node, t)?;
         let notifier = ev
             .notifier_builder()
             .create()
@@ -188,18 +195,7 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static> LatestSubs
     /// Opens (or creates) the topic's services and a subscriber + listener.
     pub fn new(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, PortError> {
         let t = topic.name;
-        let name = service_name(t)?;
-        let ps = node
-            .service_builder(&name)
-            .publish_subscribe::<T>()
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .enable_safe_overflow(true)
-            .max_publishers(2)
-            .max_subscribers(8)
-            .max_nodes(16)
-            .open_or_create()
-            .map_err(|e| setup(t, "publish-subscribe service")(format!("{e:?}")))?;
+        let ps = latest_service::<T>(node, t)?;
         let subscriber = ps
             .subscriber_builder()
             .buffer_size(1)

@@ -128,10 +128,7 @@ impl EstimateTap {
 }
 
 fn main() {
-    if let Err(e) = run() {
-        eprintln!("sim: error: {e:#}");
-        std::process::exit(1);
-    }
+    sd_runtime::service_main("sim", run);
 }
 
 fn scenario_from_args(a: &Args) -> Result<Scenario> {
@@ -175,13 +172,8 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
 fn run() -> Result<()> {
     let args = Args::parse();
     let scenario = scenario_from_args(&args)?;
-    let robot_path = args
-        .shell
-        .robot_config
-        .clone()
-        .unwrap_or_else(robot::default_config_path);
-    let robot = RobotParams::load(&robot_path)
-        .with_context(|| format!("loading {}", robot_path.display()))?;
+    let robot = RobotParams::load_or_shipped(args.shell.robot_config.as_deref())
+        .context("loading the robot parameters")?;
     let config = args
         .shell
         .config
