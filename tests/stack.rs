@@ -145,13 +145,20 @@ fn services_stop_by_themselves_when_the_orchestrator_is_killed() {
     let mut run = Run::up("orchestrator/config/sim.toml", &prefix).expect("start");
     wait_all_running(&prefix, Duration::from_secs(60));
     run.signal(9);
-    assert!(run.wait_exit(Duration::from_secs(5)).is_some(), "orchestrator did not die");
+    assert!(
+        run.wait_exit(Duration::from_secs(5)).is_some(),
+        "orchestrator did not die"
+    );
     // Each service notices it was re-parented at its next heartbeat (10 Hz) and exits cleanly.
     let t0 = Instant::now();
     while !pids_with_arg(&prefix).is_empty() && t0.elapsed() < Duration::from_secs(10) {
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert!(pids_with_arg(&prefix).is_empty(), "orphans left: {:?}", pids_with_arg(&prefix));
+    assert!(
+        pids_with_arg(&prefix).is_empty(),
+        "orphans left: {:?}",
+        pids_with_arg(&prefix)
+    );
     let _ = sd_runtime::cleanup_domain(&prefix);
     let _ = sd_runtime::remove_domain_files(&prefix);
 }

@@ -46,6 +46,8 @@ pub struct OperatorSection {
     pub wz_rad_s: f64,
     pub body_height_m: f64,
     pub step_height_m: f64,
+    /// Walking gait: `trot` (0.3 s, duty 0.5) or `slow_trot` (0.6 s, duty 0.6).
+    pub gait: String,
 }
 
 /// Restart policy of one service.
@@ -141,6 +143,9 @@ impl Deployment {
                 o.mode
             );
         }
+        if self.walk_gait().is_none() {
+            bail!("operator.gait = {:?}: expected trot or slow_trot", o.gait);
+        }
         if self.services.is_empty() {
             bail!("no [[service]] entries");
         }
@@ -168,7 +173,11 @@ impl Deployment {
             if let Some(c) = &s.config
                 && !self.resolve(c).is_file()
             {
-                bail!("service {:?}: config file {} not found", s.name, self.resolve(c).display());
+                bail!(
+                    "service {:?}: config file {} not found",
+                    s.name,
+                    self.resolve(c).display()
+                );
             }
             if !(s.restart_window_s.is_finite() && s.restart_window_s > 0.0) {
                 bail!("service {:?}: restart_window_s must be > 0", s.name);
@@ -176,6 +185,15 @@ impl Deployment {
             seen.push(&s.name);
         }
         Ok(())
+    }
+
+    /// The walking gait as the wire enum.
+    pub fn walk_gait(&self) -> Option<shm_types::GaitId> {
+        match self.operator.gait.as_str() {
+            "trot" => Some(shm_types::GaitId::Trot),
+            "slow_trot" => Some(shm_types::GaitId::SlowTrot),
+            _ => None,
+        }
     }
 
     /// The operator mode as the wire enum.

@@ -26,7 +26,7 @@ pub struct SimArgs {
     /// Number of stairs.
     #[arg(long)]
     pub steps: Option<u32>,
-    /// Add a flight back down after the landing.
+    /// Stairs: add a flight back down after the landing. Slope: start on the plateau, facing down.
     #[arg(long)]
     pub down: bool,
     /// Slope angle (deg).
@@ -50,6 +50,9 @@ pub struct SimArgs {
     /// Operator mode: stand or walk (walk starts once standing).
     #[arg(long, default_value = "stand", value_parser = ["passive", "stand", "walk"])]
     pub mode: String,
+    /// Walking gait.
+    #[arg(long, default_value = "trot", value_parser = ["trot", "slow_trot"])]
+    pub gait: String,
     /// Forward speed (m/s, body frame).
     #[arg(long, default_value_t = 0.0)]
     pub vx: f64,
@@ -87,6 +90,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let mut d = Deployment::load(&a.config)?;
     d.run.clock = a.clock;
     d.operator.mode = a.mode.clone();
+    d.operator.gait = a.gait.clone();
     d.operator.vx_m_s = a.vx;
     d.operator.vy_m_s = a.vy;
     d.operator.wz_rad_s = a.wz;

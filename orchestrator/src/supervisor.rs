@@ -143,6 +143,11 @@ impl Supervisor {
         c.wz_rad_s = o.wz_rad_s;
         c.body_height_m = o.body_height_m;
         c.step_height_m = o.step_height_m;
+        c.walk_gait = self
+            .deployment
+            .walk_gait()
+            .unwrap_or(shm_types::GaitId::Trot)
+            .as_u8();
         self.operator.publish(c)?;
         Ok(())
     }

@@ -44,7 +44,10 @@ const RAMP_MARGIN_M: f64 = 0.03;
 const SLOPE_DEG: f64 = 10.0;
 const TROT_VX_M_S: f64 = 0.5;
 /// GaitId codes (shm_types::GaitId) that count as trotting.
-const TROT_GAITS: [u8; 2] = [shm_types::GaitId::Trot as u8, shm_types::GaitId::SlowTrot as u8];
+const TROT_GAITS: [u8; 2] = [
+    shm_types::GaitId::Trot as u8,
+    shm_types::GaitId::SlowTrot as u8,
+];
 
 /// Targets: (metric, limit, true = value must be <= limit, false = >= limit).
 const TARGETS: [(&str, f64, bool); 8] = [
@@ -145,7 +148,8 @@ pub fn fit_plane(points: &[[f64; 3]]) -> Option<[f64; 3]> {
         }
     }
     let det = |a: &[[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
             + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
     };
     let d = det(&m);
@@ -178,7 +182,10 @@ pub struct TrueSupportPlane {
 impl TrueSupportPlane {
     /// Feet are spheres of `foot_radius_m`; their centres are what truth.csv records.
     pub fn new(foot_radius_m: f64) -> Self {
-        TrueSupportPlane { foot_radius_m, last_loaded: [None; 4] }
+        TrueSupportPlane {
+            foot_radius_m,
+            last_loaded: [None; 4],
+        }
     }
 
     /// Feeds one tick of truth; returns the ground plane under the four last loaded feet.
@@ -206,7 +213,8 @@ impl TrueSupportPlane {
 /// Touchdown matching of one leg: signed latencies (estimated minus true rising edge, ticks) of
 /// the matched true touchdowns, and how many true touchdowns had no estimated one near them.
 pub fn touchdown_latencies(truth_loaded: &[bool], est_contact: &[bool]) -> (Vec<i64>, usize) {
-    let rising = |s: &[bool]| -> Vec<usize> { (1..s.len()).filter(|&t| s[t] && !s[t - 1]).collect() };
+    let rising =
+        |s: &[bool]| -> Vec<usize> { (1..s.len()).filter(|&t| s[t] && !s[t - 1]).collect() };
     let est_edges = rising(est_contact);
     let (mut lat, mut missed) = (Vec::new(), 0usize);
     let mut unloaded_run = 0usize;
@@ -263,17 +271,32 @@ fn rot_z(v: [f64; 3], yaw: f64) -> [f64; 3] {
 // ---------------------------------------------------------------- CSV input
 
 fn read_table(path: &Path) -> Result<(HashMap<String, usize>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines();
-    let header = lines.next().with_context(|| format!("{} is empty", path.display()))?;
-    let cols = header.split(',').enumerate().map(|(i, c)| (c.to_owned(), i)).collect();
-    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+    let header = lines
+        .next()
+        .with_context(|| format!("{} is empty", path.display()))?;
+    let cols = header
+        .split(',')
+        .enumerate()
+        .map(|(i, c)| (c.to_owned(), i))
+        .collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
     Ok((cols, rows))
 }
 
 /// Column accessor that names the missing column.
 fn col(cols: &HashMap<String, usize>, name: &str, path: &Path) -> Result<usize> {
-    cols.get(name).copied().with_context(|| format!("{}: no column {name}", path.display()))
+    cols.get(name)
+        .copied()
+        .with_context(|| format!("{}: no column {name}", path.display()))
 }
 
 const LEGS: [&str; 4] = ["fr", "fl", "rr", "rl"];
@@ -282,7 +305,15 @@ const LEGS: [&str; 4] = ["fr", "fl", "rr", "rl"];
 pub fn read_truth(path: &Path) -> Result<Vec<TruthRow>> {
     let (cols, rows) = read_table(path)?;
     let c = |n: &str| col(&cols, n, path);
-    let base = [c("tick")?, c("x_m")?, c("y_m")?, c("z_m")?, c("roll_rad")?, c("pitch_rad")?, c("yaw_rad")?];
+    let base = [
+        c("tick")?,
+        c("x_m")?,
+        c("y_m")?,
+        c("z_m")?,
+        c("roll_rad")?,
+        c("pitch_rad")?,
+        c("yaw_rad")?,
+    ];
     let v = [c("vx_m_s")?, c("vy_m_s")?, c("vz_m_s")?];
     let mut fz = [0usize; 4];
     let mut foot = [[0usize; 3]; 4];
@@ -310,10 +341,20 @@ pub fn read_truth(path: &Path) -> Result<Vec<TruthRow>> {
 pub fn read_estimates(path: &Path) -> Result<Vec<EstRow>> {
     let (cols, rows) = read_table(path)?;
     let c = |n: &str| col(&cols, n, path);
-    let (tick, body_ok, contact_ok, terrain_ok, gait_ok) =
-        (c("tick")?, c("body_ok")?, c("contact_ok")?, c("terrain_ok")?, c("gait_ok")?);
+    let (tick, body_ok, contact_ok, terrain_ok, gait_ok) = (
+        c("tick")?,
+        c("body_ok")?,
+        c("contact_ok")?,
+        c("terrain_ok")?,
+        c("gait_ok")?,
+    );
     let v = [c("vx_m_s")?, c("vy_m_s")?, c("vz_m_s")?];
-    let (yaw, rel_h, slope, gait) = (c("yaw_rad")?, c("rel_height_m")?, c("slope_rad")?, c("gait")?);
+    let (yaw, rel_h, slope, gait) = (
+        c("yaw_rad")?,
+        c("rel_height_m")?,
+        c("slope_rad")?,
+        c("gait")?,
+    );
     let mut flag = [0usize; 4];
     let mut early = [0usize; 4];
     for (leg, name) in LEGS.iter().enumerate() {
@@ -331,8 +372,10 @@ pub fn read_estimates(path: &Path) -> Result<Vec<EstRow>> {
                 yaw_rad: g(r, yaw),
                 rel_height_m: g(r, rel_h),
             }),
-            contact: on(r, contact_ok)
-                .then(|| EstContact { contact: flag.map(|i| on(r, i)), early: early.map(|i| on(r, i)) }),
+            contact: on(r, contact_ok).then(|| EstContact {
+                contact: flag.map(|i| on(r, i)),
+                early: early.map(|i| on(r, i)),
+            }),
             slope_rad: on(r, terrain_ok).then(|| g(r, slope)),
             gait: on(r, gait_ok).then(|| g(r, gait) as u8),
         })
@@ -359,13 +402,26 @@ pub struct RunScore {
 }
 
 /// Scores one run: `truth` and `est` joined on tick; `true_slope_deg` = Some on the slope world.
-pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>, foot_radius_m: f64) -> RunScore {
+pub fn score_run(
+    truth: &[TruthRow],
+    est: &[EstRow],
+    true_slope_deg: Option<f64>,
+    foot_radius_m: f64,
+) -> RunScore {
     let by_tick: HashMap<u64, &EstRow> = est.iter().map(|e| (e.tick, e)).collect();
-    let joined: Vec<(&TruthRow, Option<&EstRow>)> = truth.iter().map(|t| (t, by_tick.get(&t.tick).copied())).collect();
+    let joined: Vec<(&TruthRow, Option<&EstRow>)> = truth
+        .iter()
+        .map(|t| (t, by_tick.get(&t.tick).copied()))
+        .collect();
     let mut s = RunScore::default();
     // Trot window: the first continuous trot, after the settle time, until a fall.
-    let is_trot = |e: Option<&EstRow>| e.and_then(|e| e.gait).is_some_and(|g| TROT_GAITS.contains(&g));
-    let Some(start) = joined.iter().position(|(_, e)| is_trot(*e)) else { return s };
+    let is_trot = |e: Option<&EstRow>| {
+        e.and_then(|e| e.gait)
+            .is_some_and(|g| TROT_GAITS.contains(&g))
+    };
+    let Some(start) = joined.iter().position(|(_, e)| is_trot(*e)) else {
+        return s;
+    };
     let settle = (TROT_SETTLE_S / TICK_S).round() as usize;
     let end = joined[start..]
         .iter()
@@ -381,16 +437,24 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>
     let mut plane = TrueSupportPlane::new(foot_radius_m);
     let mut planes = Vec::with_capacity(joined.len());
     for (t, _) in &joined {
-        planes.push(plane.update(&t.fz_n, &t.foot_world_m).map(|p| (p, *plane.feet())));
+        planes.push(
+            plane
+                .update(&t.fz_n, &t.foot_world_m)
+                .map(|p| (p, *plane.feet())),
+        );
     }
     // Align the odometry frame's yaw with truth at the first estimate.
-    let yaw0 = joined.iter().find_map(|(t, e)| e.and_then(|e| e.body).map(|b| t.rpy_rad[2] - b.yaw_rad)).unwrap_or(0.0);
+    let yaw0 = joined
+        .iter()
+        .find_map(|(t, e)| e.and_then(|e| e.body).map(|b| t.rpy_rad[2] - b.yaw_rad))
+        .unwrap_or(0.0);
     let window = &joined[first..end];
     s.trot_ticks = window.len() as u64;
     let mut loaded: [Vec<bool>; 4] = Default::default();
     let mut flag: [Vec<bool>; 4] = Default::default();
     let mut early: [Vec<bool>; 4] = Default::default();
-    let ramp_end_x = RAMP_START_X_M + RAMP_LENGTH_M * true_slope_deg.unwrap_or(0.0).to_radians().cos();
+    let ramp_end_x =
+        RAMP_START_X_M + RAMP_LENGTH_M * true_slope_deg.unwrap_or(0.0).to_radians().cos();
     let mut on_ramp_since: Option<usize> = None;
     for (i, (t, e)) in window.iter().enumerate() {
         let (body, contact) = (e.and_then(|e| e.body), e.and_then(|e| e.contact));
@@ -399,7 +463,12 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>
         }
         if let Some(b) = body {
             let v = rot_z(b.v_world_m_s, yaw0);
-            s.vel_err_m_s.push((0..3).map(|k| (v[k] - t.v_world_m_s[k]).powi(2)).sum::<f64>().sqrt());
+            s.vel_err_m_s.push(
+                (0..3)
+                    .map(|k| (v[k] - t.v_world_m_s[k]).powi(2))
+                    .sum::<f64>()
+                    .sqrt(),
+            );
             if let Some((abc, _)) = planes[first + i] {
                 let h_true = t.p_m[2] - (abc[0] + abc[1] * t.p_m[0] + abc[2] * t.p_m[1]);
                 s.rel_height_err_m.push(b.rel_height_m - h_true);
@@ -415,11 +484,17 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>
             let on_ramp = feet.iter().flatten().all(|p| {
                 p[0] > RAMP_START_X_M + RAMP_MARGIN_M && p[0] < ramp_end_x - RAMP_MARGIN_M
             });
-            on_ramp_since = if on_ramp { on_ramp_since.or(Some(i)) } else { None };
-            let settled = on_ramp_since.is_some_and(|i0| (i - i0) as f64 * TICK_S >= SLOPE_SETTLE_S);
+            on_ramp_since = if on_ramp {
+                on_ramp_since.or(Some(i))
+            } else {
+                None
+            };
+            let settled =
+                on_ramp_since.is_some_and(|i0| (i - i0) as f64 * TICK_S >= SLOPE_SETTLE_S);
             if let (true, Some(est_slope)) = (settled, e.and_then(|e| e.slope_rad)) {
                 s.slope_err_deg.push(est_slope.to_degrees() - slope_deg);
-                s.truth_plane_slope_deg.push(plane_slope_rad(abc).to_degrees());
+                s.truth_plane_slope_deg
+                    .push(plane_slope_rad(abc).to_degrees());
             }
         }
     }
@@ -437,10 +512,23 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], true_slope_deg: Option<f64>
 /// The metrics object (without run details) from the flat and slope scores.
 pub fn metrics(flat: &RunScore, slope: &RunScore) -> Value {
     let both = [flat, slope];
-    let cat = |f: fn(&RunScore) -> &Vec<f64>| both.iter().flat_map(|s| f(s).iter().copied()).collect::<Vec<f64>>();
+    let cat = |f: fn(&RunScore) -> &Vec<f64>| {
+        both.iter()
+            .flat_map(|s| f(s).iter().copied())
+            .collect::<Vec<f64>>()
+    };
     let vel = cat(|s| &s.vel_err_m_s);
-    let lat: Vec<i64> = both.iter().flat_map(|s| s.latencies_ticks.iter().copied()).collect();
-    let (tp, fp, fneg) = both.iter().fold((0, 0, 0), |a, s| (a.0 + s.confusion.0, a.1 + s.confusion.1, a.2 + s.confusion.2));
+    let lat: Vec<i64> = both
+        .iter()
+        .flat_map(|s| s.latencies_ticks.iter().copied())
+        .collect();
+    let (tp, fp, fneg) = both.iter().fold((0, 0, 0), |a, s| {
+        (
+            a.0 + s.confusion.0,
+            a.1 + s.confusion.1,
+            a.2 + s.confusion.2,
+        )
+    });
     let ratio = |n: u64, d: u64| (d > 0).then(|| n as f64 / d as f64);
     let minutes = both.iter().map(|s| s.trot_ticks).sum::<u64>() as f64 * TICK_S / 60.0;
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
@@ -461,7 +549,9 @@ pub fn metrics(flat: &RunScore, slope: &RunScore) -> Value {
         let mut t = serde_json::Map::new();
         t.insert(if at_most { "max" } else { "min" }.into(), json!(limit));
         targets.insert(name.into(), Value::Object(t));
-        let ok = m[name].as_f64().is_some_and(|v| if at_most { v <= limit } else { v >= limit });
+        let ok = m[name]
+            .as_f64()
+            .is_some_and(|v| if at_most { v <= limit } else { v >= limit });
         pass.insert(name.into(), json!(ok));
     }
     // No target was set for false early touchdowns: reported, not judged.
@@ -507,12 +597,30 @@ fn run_scenario(
     dir: &Path,
     shutdown: &Arc<AtomicBool>,
 ) -> Result<(Value, RunScore)> {
-    let mut flags: Vec<String> = ["stairdog-sim", "--world", world, "--mode", "walk", "--record-estimates", "--json"]
-        .iter()
-        .map(|s| (*s).to_owned())
-        .collect();
-    flags.extend(["--vx".into(), TROT_VX_M_S.to_string(), "--duration".into(), a.duration.to_string()]);
-    flags.extend(["--seed".into(), a.seed.to_string(), "--out".into(), dir.display().to_string()]);
+    let mut flags: Vec<String> = [
+        "stairdog-sim",
+        "--world",
+        world,
+        "--mode",
+        "walk",
+        "--record-estimates",
+        "--json",
+    ]
+    .iter()
+    .map(|s| (*s).to_owned())
+    .collect();
+    flags.extend([
+        "--vx".into(),
+        TROT_VX_M_S.to_string(),
+        "--duration".into(),
+        a.duration.to_string(),
+    ]);
+    flags.extend([
+        "--seed".into(),
+        a.seed.to_string(),
+        "--out".into(),
+        dir.display().to_string(),
+    ]);
     let slope = (world == "slope").then_some(SLOPE_DEG);
     if let Some(d) = slope {
         flags.extend(["--slope-deg".into(), d.to_string()]);
@@ -520,7 +628,9 @@ fn run_scenario(
     if a.verbose {
         flags.push("--verbose".into());
     }
-    let sim = SimFlags::try_parse_from(&flags).context("building the sim flags")?.a;
+    let sim = SimFlags::try_parse_from(&flags)
+        .context("building the sim flags")?
+        .a;
     let summary = simcmd::run(&sim, shutdown.clone()).with_context(|| format!("{world} run"))?;
     let truth = read_truth(&dir.join("truth.csv"))?;
     let est = read_estimates(&dir.join("estimates.csv"))?;
@@ -533,18 +643,28 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
         bail!("--duration {}: must be > 0 s", a.duration);
     }
     let root = a.out.clone().unwrap_or_else(|| {
-        std::env::temp_dir().join(format!("stairdog-validate-{}-seed{}", std::process::id(), a.seed))
+        std::env::temp_dir().join(format!(
+            "stairdog-validate-{}-seed{}",
+            std::process::id(),
+            a.seed
+        ))
     });
     // The simulator builds its feet from the default robot file too.
     let robot_path = robot::default_config_path();
-    let robot = robot::RobotParams::load(&robot_path).with_context(|| format!("loading {}", robot_path.display()))?;
+    let robot = robot::RobotParams::load(&robot_path)
+        .with_context(|| format!("loading {}", robot_path.display()))?;
     let mut runs = Vec::new();
     for world in ["flat", "slope"] {
         let dir = root.join(world);
         if !a.json {
-            eprintln!("validate-estimation: {world} trot at {TROT_VX_M_S} m/s for {} s -> {}", a.duration, dir.display());
+            eprintln!(
+                "validate-estimation: {world} trot at {TROT_VX_M_S} m/s for {} s -> {}",
+                a.duration,
+                dir.display()
+            );
         }
-        let (summary, score) = run_scenario(world, a, robot.geometry.foot_radius_m, &dir, &shutdown)?;
+        let (summary, score) =
+            run_scenario(world, a, robot.geometry.foot_radius_m, &dir, &shutdown)?;
         runs.push((world, dir, summary, score));
     }
     let mut m = metrics(&runs[0].3, &runs[1].3);
@@ -571,7 +691,10 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
 }
 
 fn print_table(m: &Value) {
-    println!("stairdog validate-estimation: seed {}, {} s per scenario", m["seed"], m["duration_s"]);
+    println!(
+        "stairdog validate-estimation: seed {}, {} s per scenario",
+        m["seed"], m["duration_s"]
+    );
     for s in m["scenarios"].as_array().into_iter().flatten() {
         println!(
             "  {:<5} trot ticks {:>5}, missing estimates {}, fell {}, mean vx {:.3} m/s, final x {:.2} m, deadline misses {}  ({})",
@@ -585,10 +708,18 @@ fn print_table(m: &Value) {
             s["dir"].as_str().unwrap_or("?")
         );
     }
-    println!("  {:<32} {:>12} {:>10}  result", "metric", "value", "target");
-    let names = TARGETS.iter().map(|t| t.0).chain(["false_early_touchdowns_per_min"]);
+    println!(
+        "  {:<32} {:>12} {:>10}  result",
+        "metric", "value", "target"
+    );
+    let names = TARGETS
+        .iter()
+        .map(|t| t.0)
+        .chain(["false_early_touchdowns_per_min"]);
     for name in names {
-        let v = m[name].as_f64().map_or("n/a".to_owned(), |v| format!("{v:.4}"));
+        let v = m[name]
+            .as_f64()
+            .map_or("n/a".to_owned(), |v| format!("{v:.4}"));
         let t = match m["targets"][name].as_object().and_then(|o| o.iter().next()) {
             Some((k, l)) => format!("{} {}", if k == "max" { "<=" } else { ">=" }, l),
             None => "-".to_owned(),
@@ -633,24 +764,38 @@ mod tests {
         let expected = abc[1].hypot(abc[2]).atan();
         assert!((plane_slope_rad(fit) - expected).abs() < 1e-12);
         // Collinear feet define no plane.
-        assert_eq!(fit_plane(&[[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 1.0]]), None);
+        assert_eq!(
+            fit_plane(&[[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 1.0]]),
+            None
+        );
     }
 
     #[test]
     fn support_plane_is_the_ground_under_the_last_loaded_feet() {
         // Ground z = 0.03 + 0.2 x (11.3 deg); spheres of r = 0.019 touch it, centres along the normal.
-        let (r, b) = (0.019, 0.2);
+        let (r, b): (f64, f64) = (0.019, 0.2);
         let n = [-b / (1.0 + b * b).sqrt(), 0.0, 1.0 / (1.0 + b * b).sqrt()];
         let centre = |x: f64, y: f64| [x + r * n[0], y, 0.03 + b * x + r * n[2]];
-        let feet = [centre(0.2, -0.1), centre(0.2, 0.1), centre(-0.2, -0.1), centre(-0.2, 0.1)];
+        let feet = [
+            centre(0.2, -0.1),
+            centre(0.2, 0.1),
+            centre(-0.2, -0.1),
+            centre(-0.2, 0.1),
+        ];
         let mut p = TrueSupportPlane::new(r);
-        assert_eq!(p.update(&[5.0, 20.0, 20.0, 20.0], &feet), None, "a foot never loaded");
+        assert_eq!(
+            p.update(&[5.0, 20.0, 20.0, 20.0], &feet),
+            None,
+            "a foot never loaded"
+        );
         assert!(p.update(&[20.0; 4], &feet).is_some());
         // Two swing feet lifted 5 cm: unloaded, so the plane keeps their touchdown points.
         let mut lifted = feet;
         lifted[0][2] += 0.05;
         lifted[3][2] += 0.05;
-        let abc = p.update(&[0.0, 40.0, 40.0, 0.0], &lifted).unwrap_or([f64::NAN; 3]);
+        let abc = p
+            .update(&[0.0, 40.0, 40.0, 0.0], &lifted)
+            .unwrap_or([f64::NAN; 3]);
         for (got, want) in abc.iter().zip([0.03, b, 0.0]) {
             assert!((got - want).abs() < 1e-12, "{abc:?}");
         }
@@ -667,7 +812,12 @@ mod tests {
         assert!(lat.iter().all(|&l| l == 3), "{lat:?}");
         // An estimate that leads by 2 ticks gives negative latencies.
         let early: Vec<bool> = (0..600).map(|t| t + 2 < 600 && truth[t + 2]).collect();
-        assert!(touchdown_latencies(&truth, &early).0.iter().all(|&l| l == -2));
+        assert!(
+            touchdown_latencies(&truth, &early)
+                .0
+                .iter()
+                .all(|&l| l == -2)
+        );
         // A flag that never rises misses every touchdown.
         assert_eq!(touchdown_latencies(&truth, &[false; 600]), (vec![], 10));
     }
@@ -695,7 +845,12 @@ mod tests {
 
     fn row(tick: u64, loaded: bool, x: f64) -> (TruthRow, EstRow) {
         let fz = if loaded { 30.0 } else { 0.0 };
-        let foot = [[x + 0.2, -0.1, 0.019], [x + 0.2, 0.1, 0.019], [x - 0.2, -0.1, 0.019], [x - 0.2, 0.1, 0.019]];
+        let foot = [
+            [x + 0.2, -0.1, 0.019],
+            [x + 0.2, 0.1, 0.019],
+            [x - 0.2, -0.1, 0.019],
+            [x - 0.2, 0.1, 0.019],
+        ];
         let t = TruthRow {
             tick,
             p_m: [x, 0.0, 0.25],
@@ -706,8 +861,15 @@ mod tests {
         };
         let e = EstRow {
             tick,
-            body: Some(EstBody { v_world_m_s: [0.53, 0.04, 0.0], yaw_rad: 0.0, rel_height_m: 0.255 }),
-            contact: Some(EstContact { contact: [loaded, true, true, loaded], early: [false; 4] }),
+            body: Some(EstBody {
+                v_world_m_s: [0.53, 0.04, 0.0],
+                yaw_rad: 0.0,
+                rel_height_m: 0.255,
+            }),
+            contact: Some(EstContact {
+                contact: [loaded, true, true, loaded],
+                early: [false; 4],
+            }),
             slope_rad: Some(0.0),
             gait: Some(shm_types::GaitId::Trot as u8),
         };
@@ -731,11 +893,18 @@ mod tests {
         // Foot centres at 0.019 m (r = 0.019): true height above the ground 0.25 m; estimate 0.255 m.
         assert!((rms(&s.rel_height_err_m).unwrap_or(0.0) - 0.005).abs() < 1e-9);
         assert!(s.latencies_ticks.iter().all(|&l| l == 0) && !s.latencies_ticks.is_empty());
-        assert_eq!((s.confusion.1, s.confusion.2, s.missed_touchdowns), (0, 0, 0));
+        assert_eq!(
+            (s.confusion.1, s.confusion.2, s.missed_touchdowns),
+            (0, 0, 0)
+        );
         let m = metrics(&s, &RunScore::default());
         assert_eq!(m["pass"]["velocity_rms_m_s"], json!(true));
         assert_eq!(m["pass"]["contact_precision"], json!(true));
-        assert_eq!(m["pass"]["slope_error_deg"], json!(false), "no slope data is a fail");
+        assert_eq!(
+            m["pass"]["slope_error_deg"],
+            json!(false),
+            "no slope data is a fail"
+        );
         assert_eq!(m["all_pass"], json!(false));
     }
 }

@@ -333,12 +333,20 @@ pub struct OperatorCommandV1 {
     pub step_height_m: f64,
     /// [`OperatorMode`].
     pub mode: u8,
-    pub _pad: [u8; 7],
+    /// [`GaitId`] to walk with (`Trot` or `SlowTrot`).
+    pub walk_gait: u8,
+    pub _pad: [u8; 6],
 }
 
 impl Validate for OperatorCommandV1 {
     fn validate(&self) -> Result<(), MessageRejectError> {
         OperatorMode::try_from(self.mode)?;
+        if !matches!(
+            GaitId::try_from(self.walk_gait)?,
+            GaitId::Trot | GaitId::SlowTrot
+        ) {
+            return Err(MessageRejectError::OutOfRange { field: "walk_gait" });
+        }
         in_range("vx_m_s", &[self.vx_m_s, self.vy_m_s], -2.0, 2.0)?;
         in_range("wz_rad_s", &[self.wz_rad_s], -4.0, 4.0)?;
         in_range("body_height_m", &[self.body_height_m], 0.10, 0.32)?;
@@ -565,7 +573,7 @@ layout!(
     4
 );
 layout!(MpcSolutionV1, 32 + 8 + (24 + 192 + 1) * 8 + 8 + 8, _pad, 7);
-layout!(OperatorCommandV1, 32 + 5 * 8 + 8, _pad, 7);
+layout!(OperatorCommandV1, 32 + 5 * 8 + 8, _pad, 6);
 layout!(HeartbeatV1, 32 + 14 * 8 + 8, _pad, 2);
 layout!(SafetyCommandV1, 32 + 8, _pad, 6);
 layout!(CanFrameBatchV1, 32 + 16 * 32 + 16 + 4 + 4, _pad, 4);

@@ -255,6 +255,10 @@ fn operator_input(o: &OperatorCommandV1) -> OperatorCommand {
         yaw_rate_rad_s: o.wz_rad_s,
         body_height_m: o.body_height_m,
         step_height_m: o.step_height_m,
+        walk_gait: match shm_types::GaitId::try_from(o.walk_gait) {
+            Ok(shm_types::GaitId::SlowTrot) => gait_planner::GaitId::SlowTrot,
+            _ => gait_planner::GaitId::Trot,
+        },
         ..OperatorCommand::default()
     }
 }

@@ -85,6 +85,66 @@ pub struct Scenario {
     pub terrain: Terrain,
 }
 
+impl Terrain {
+    /// Nominal ground height (m) under world (x, y), ignoring the seeded rise jitter (at most
+    /// `steps * rise_jitter_m` off). Used to drop the lying robot onto the ground where it starts.
+    pub fn ground_height_m(&self, x: f64, _y: f64) -> f64 {
+        match *self {
+            Terrain::Flat => 0.0,
+            Terrain::Stairs {
+                start_x_m,
+                rise_m,
+                run_m,
+                steps,
+                landing_m,
+                down,
+                ..
+            } => {
+                let up_end = start_x_m + f64::from(steps) * run_m;
+                let top = f64::from(steps) * rise_m;
+                if x < start_x_m {
+                    0.0
+                } else if x < up_end {
+                    (((x - start_x_m) / run_m).floor() + 1.0) * rise_m
+                } else if x < up_end + landing_m || !down {
+                    top
+                } else {
+                    let i = ((x - up_end - landing_m) / run_m).floor();
+                    (top - (i + 1.0) * rise_m).max(0.0)
+                }
+            }
+            Terrain::Slope {
+                start_x_m,
+                angle_deg,
+                length_m,
+                ..
+            } => {
+                let th = angle_deg.to_radians();
+                let x_top = start_x_m + length_m * th.cos();
+                if x < start_x_m {
+                    0.0
+                } else if x < x_top {
+                    (x - start_x_m) * th.tan()
+                } else {
+                    length_m * th.sin()
+                }
+            }
+        }
+    }
+
+    /// Largest deviation of the real geometry from [`Terrain::ground_height_m`].
+    pub fn jitter_bound_m(&self) -> f64 {
+        match *self {
+            Terrain::Stairs {
+                steps,
+                rise_jitter_m,
+                ..
+            } => f64::from(steps) * rise_jitter_m,
+            _ => 0.0,
+        }
+    }
+}
+
 impl Scenario {
     pub fn from_toml_str(text: &str, what: &str) -> Result<Self, SimConfigLoadError> {
         let s: Scenario = toml::from_str(text).map_err(|e| SimConfigLoadError::Parse {

@@ -298,7 +298,10 @@ impl SimCore {
             .iter()
             .map(|&s| self.data.site_xpos()[s][2])
             .fold(f64::INFINITY, f64::min);
-        self.data.qpos_mut()[2] = -lowest + robot.geometry.foot_radius_m + 1e-3;
+        // Drop the robot onto the ground where it starts (a plateau or a stair, not only z = 0).
+        let t = &scenario.terrain;
+        let ground = t.ground_height_m(scenario.start.x_m, scenario.start.y_m) + t.jitter_bound_m();
+        self.data.qpos_mut()[2] = ground - lowest + robot.geometry.foot_radius_m + 1e-3;
         let settle_steps = (self.params.physics.settle_s / TICK_S).round() as u64
             * u64::from(self.params.physics.substeps);
         for _ in 0..settle_steps {

@@ -56,7 +56,7 @@ struct Args {
     /// Number of steps.
     #[arg(long, default_value_t = 4)]
     steps: u32,
-    /// Add a flight back down after the top landing.
+    /// Stairs: add a flight back down after the top landing. Slope: start on the plateau, facing down.
     #[arg(long)]
     down: bool,
     /// Slope angle (deg).
@@ -111,7 +111,8 @@ impl EstimateTap {
             contact: shell.subscriber(&topics::CONTACT_STATE)?,
             terrain: shell.subscriber(&topics::TERRAIN)?,
             gait: shell.subscriber(&topics::GAIT_STATE)?,
-            rec: EstimateRecorder::new(path).with_context(|| format!("creating {}", path.display()))?,
+            rec: EstimateRecorder::new(path)
+                .with_context(|| format!("creating {}", path.display()))?,
         })
     }
 
@@ -154,15 +155,36 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
             width_m: 2.0,
         },
     };
-    let s = Scenario {
-        name: format!("{:?}", a.world).to_lowercase(),
-        seed: a.seed,
-        friction: a.friction,
-        start: StartPose {
+    // `--down` on a slope: start on the plateau facing back down the ramp (walk with vx > 0).
+    let start = match (&terrain, a.down) {
+        (
+            Terrain::Slope {
+                start_x_m,
+                angle_deg,
+                length_m,
+                ..
+            },
+            true,
+        ) => StartPose {
+            x_m: start_x_m + length_m * angle_deg.to_radians().cos() + 1.0,
+            y_m: 0.0,
+            yaw_rad: std::f64::consts::PI,
+        },
+        _ => StartPose {
             x_m: 0.0,
             y_m: 0.0,
             yaw_rad: 0.0,
         },
+    };
+    let name = match (a.world, a.down) {
+        (World::Slope, true) => "slope_down".to_string(),
+        _ => format!("{:?}", a.world).to_lowercase(),
+    };
+    let s = Scenario {
+        name,
+        seed: a.seed,
+        friction: a.friction,
+        start,
         terrain,
     };
     s.validate().context("world flags")?;
@@ -219,7 +241,9 @@ fn run() -> Result<()> {
     )
     .context("opening the truth log")?;
     let mut tap = match &args.out {
-        Some(dir) if args.record_estimates => Some(EstimateTap::open(&shell, &dir.join("estimates.csv"))?),
+        Some(dir) if args.record_estimates => {
+            Some(EstimateTap::open(&shell, &dir.join("estimates.csv"))?)
+        }
         _ => None,
     };
     let lockstep = args.shell.clock == ClockMode::Lockstep;

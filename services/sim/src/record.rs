@@ -309,8 +309,21 @@ impl EstimateRecorder {
     pub fn new(path: &std::path::Path) -> std::io::Result<EstimateRecorder> {
         let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(path)?);
         let mut cols: Vec<String> = [
-            "tick", "body_ok", "body_validity", "px_m", "py_m", "pz_m", "vx_m_s", "vy_m_s", "vz_m_s",
-            "roll_rad", "pitch_rad", "yaw_rad", "rel_height_m", "contact_ok", "contact_validity",
+            "tick",
+            "body_ok",
+            "body_validity",
+            "px_m",
+            "py_m",
+            "pz_m",
+            "vx_m_s",
+            "vy_m_s",
+            "vz_m_s",
+            "roll_rad",
+            "pitch_rad",
+            "yaw_rad",
+            "rel_height_m",
+            "contact_ok",
+            "contact_validity",
         ]
         .iter()
         .map(|c| (*c).to_owned())
@@ -319,9 +332,17 @@ impl EstimateRecorder {
             cols.extend(LEGS.iter().map(|l| format!("{prefix}_{l}")));
         }
         cols.extend(
-            ["terrain_ok", "terrain_validity", "plane_a_m", "plane_b", "plane_c", "slope_rad", "confidence_feet"]
-                .iter()
-                .map(|c| (*c).to_owned()),
+            [
+                "terrain_ok",
+                "terrain_validity",
+                "plane_a_m",
+                "plane_b",
+                "plane_c",
+                "slope_rad",
+                "confidence_feet",
+            ]
+            .iter()
+            .map(|c| (*c).to_owned()),
         );
         cols.extend(["gait_ok", "gait", "mode"].iter().map(|c| (*c).to_owned()));
         cols.extend(LEGS.iter().map(|l| format!("sched_stance_{l}")));
@@ -334,7 +355,13 @@ impl EstimateRecorder {
         let w = &mut self.w;
         let b = e.body.unwrap_or_else(BodyStateV1::zeroed);
         write!(w, "{tick},{},{}", u8::from(e.body.is_some()), b.validity)?;
-        for v in b.p_world_m.iter().chain(&b.v_world_m_s).chain(&b.rpy_rad).chain([&b.rel_height_m]) {
+        for v in b
+            .p_world_m
+            .iter()
+            .chain(&b.v_world_m_s)
+            .chain(&b.rpy_rad)
+            .chain([&b.rel_height_m])
+        {
             write!(w, ",{v:.6}")?;
         }
         let c = e.contact.unwrap_or_else(ContactStateV1::zeroed);
