@@ -270,7 +270,10 @@ fn rot_z(v: [f64; 3], yaw: f64) -> [f64; 3] {
 
 // ---------------------------------------------------------------- CSV input
 
-fn read_table(path: &Path) -> Result<(HashMap<String, usize>, Vec<Vec<f64>>)> {
+/// Column name -> index, and the rows (unparsable fields as NaN).
+type Table = (HashMap<String, usize>, Vec<Vec<f64>>);
+
+fn read_table(path: &Path) -> Result<Table> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines();
@@ -509,39 +512,76 @@ pub fn score_run(
     s
 }
 
-/// The metrics object (without run details) from the flat and slope scores.
-pub fn metrics(flat: &RunScore, slope: &RunScore) -> Value {
-    let both = [flat, slope];
-    let cat = |f: fn(&RunScore) -> &Vec<f64>| {
-        both.iter()
-            .flat_map(|s| f(s).iter().copied())
-            .collect::<Vec<f64>>()
-    };
-    let vel = cat(|s| &s.vel_err_m_s);
-    let lat: Vec<i64> = both
-        .iter()
-        .flat_map(|s| s.latencies_ticks.iter().copied())
-        .collect();
-    let (tp, fp, fneg) = both.iter().fold((0, 0, 0), |a, s| {
-        (
-            a.0 + s.confusion.0,
-            a.1 + s.confusion.1,
-            a.2 + s.confusion.2,
-        )
-    });
-    let ratio = |n: u64, d: u64| (d > 0).then(|| n as f64 / d as f64);
-    let minutes = both.iter().map(|s| s.trot_ticks).sum::<u64>() as f64 * TICK_S / 60.0;
-    let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+impl RunScore {
+    /// Pools another run's samples into this one.
+    pub fn merge(&mut self, o: &RunScore) {
+        self.trot_ticks += o.trot_ticks;
+        self.missing_estimate_ticks += o.missing_estimate_ticks;
+        self.vel_err_m_s.extend(&o.vel_err_m_s);
+        self.rel_height_err_m.extend(&o.rel_height_err_m);
+        self.latencies_ticks.extend(&o.latencies_ticks);
+        self.missed_touchdowns += o.missed_touchdowns;
+        self.confusion = (
+            self.confusion.0 + o.confusion.0,
+            self.confusion.1 + o.confusion.1,
+            self.confusion.2 + o.confusion.2,
+        );
+        self.false_early += o.false_early;
+        self.slope_err_deg.extend(&o.slope_err_deg);
+        self.truth_plane_slope_deg.extend(&o.truth_plane_slope_deg);
+    }
+
+    /// Every metric this score supports (null where it has no samples).
+    pub fn stats(&self) -> Value {
+        let (tp, fp, fneg) = self.confusion;
+        let ratio = |n: u64, d: u64| (d > 0).then(|| n as f64 / d as f64);
+        let minutes = self.trot_ticks as f64 * TICK_S / 60.0;
+        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+        let lat = &self.latencies_ticks;
+        json!({
+            "velocity_rms_m_s": rms(&self.vel_err_m_s),
+            "rel_height_rms_m": rms(&self.rel_height_err_m),
+            "rel_height_bias_m": mean(&self.rel_height_err_m),
+            "touchdown_latency_p50_ticks": percentile(lat, 50.0),
+            "touchdown_latency_p99_ticks": percentile(lat, 99.0),
+            "touchdown_latency_min_ticks": lat.iter().min(),
+            "touchdown_latency_max_ticks": lat.iter().max(),
+            "touchdowns_matched": lat.len(),
+            "touchdowns_missed": self.missed_touchdowns,
+            "contact_precision": ratio(tp, tp + fp),
+            "contact_recall": ratio(tp, tp + fneg),
+            "contact_confusion_tp_fp_fn": [tp, fp, fneg],
+            "false_early_touchdowns": self.false_early,
+            "false_early_touchdowns_per_min": (minutes > 0.0).then(|| self.false_early as f64 / minutes),
+            "trot_minutes": minutes,
+            "slope_error_deg": rms(&self.slope_err_deg),
+            "slope_error_max_abs_deg": self.slope_err_deg.iter().map(|e| e.abs()).reduce(f64::max),
+            "slope_scored_ticks": self.slope_err_deg.len(),
+            "truth_feet_plane_slope_deg": mean(&self.truth_plane_slope_deg),
+        })
+    }
+}
+
+/// The headline metrics with targets and pass/fail: contact and velocity metrics pooled over
+/// every run, relative height split flat / slope, slope error pooled over the slope runs.
+pub fn metrics(flat: &RunScore, slopes: &[&RunScore]) -> Value {
+    let mut slope = RunScore::default();
+    for s in slopes {
+        slope.merge(s);
+    }
+    let mut all = flat.clone();
+    all.merge(&slope);
+    let (a, f, sl) = (all.stats(), flat.stats(), slope.stats());
     let mut m = json!({
-        "velocity_rms_m_s": rms(&vel),
-        "rel_height_rms_flat_m": rms(&flat.rel_height_err_m),
-        "rel_height_rms_slope_m": rms(&slope.rel_height_err_m),
-        "touchdown_latency_p50_ticks": percentile(&lat, 50.0),
-        "touchdown_latency_p99_ticks": percentile(&lat, 99.0),
-        "contact_precision": ratio(tp, tp + fp),
-        "contact_recall": ratio(tp, tp + fneg),
-        "false_early_touchdowns_per_min": (minutes > 0.0).then(|| (flat.false_early + slope.false_early) as f64 / minutes),
-        "slope_error_deg": rms(&slope.slope_err_deg),
+        "velocity_rms_m_s": a["velocity_rms_m_s"],
+        "rel_height_rms_flat_m": f["rel_height_rms_m"],
+        "rel_height_rms_slope_m": sl["rel_height_rms_m"],
+        "touchdown_latency_p50_ticks": a["touchdown_latency_p50_ticks"],
+        "touchdown_latency_p99_ticks": a["touchdown_latency_p99_ticks"],
+        "contact_precision": a["contact_precision"],
+        "contact_recall": a["contact_recall"],
+        "false_early_touchdowns_per_min": a["false_early_touchdowns_per_min"],
+        "slope_error_deg": sl["slope_error_deg"],
     });
     let mut targets = serde_json::Map::new();
     let mut pass = serde_json::Map::new();
@@ -557,26 +597,11 @@ pub fn metrics(flat: &RunScore, slope: &RunScore) -> Value {
     // No target was set for false early touchdowns: reported, not judged.
     targets.insert("false_early_touchdowns_per_min".into(), Value::Null);
     pass.insert("false_early_touchdowns_per_min".into(), Value::Null);
-    let all = pass.values().all(|v| v.as_bool() != Some(false));
+    let all_pass = pass.values().all(|v| v.as_bool() != Some(false));
     m["targets"] = Value::Object(targets);
     m["pass"] = Value::Object(pass);
-    m["all_pass"] = json!(all);
-    m["details"] = json!({
-        "velocity_rms_flat_m_s": rms(&flat.vel_err_m_s),
-        "velocity_rms_slope_m_s": rms(&slope.vel_err_m_s),
-        "rel_height_bias_flat_m": mean(&flat.rel_height_err_m),
-        "rel_height_bias_slope_m": mean(&slope.rel_height_err_m),
-        "touchdowns_matched": lat.len(),
-        "touchdowns_missed": flat.missed_touchdowns + slope.missed_touchdowns,
-        "touchdown_latency_min_ticks": lat.iter().min(),
-        "touchdown_latency_max_ticks": lat.iter().max(),
-        "contact_confusion_tp_fp_fn": [tp, fp, fneg],
-        "false_early_touchdowns": flat.false_early + slope.false_early,
-        "trot_minutes": minutes,
-        "slope_error_max_abs_deg": slope.slope_err_deg.iter().map(|e| e.abs()).reduce(f64::max),
-        "slope_scored_ticks": slope.slope_err_deg.len(),
-        "truth_feet_plane_slope_deg": mean(&slope.truth_plane_slope_deg),
-    });
+    m["all_pass"] = json!(all_pass);
+    m["pooled"] = a;
     m
 }
 
@@ -589,41 +614,45 @@ struct SimFlags {
     a: SimArgs,
 }
 
+/// The scenarios: (name, sim world, walk down from the plateau).
+const SCENARIOS: [(&str, &str, bool); 3] = [
+    ("flat", "flat", false),
+    ("slope_up", "slope", false),
+    ("slope_down", "slope", true),
+];
+
 /// Runs one scenario; returns the sim summary and the score.
 fn run_scenario(
-    world: &str,
+    (world, down): (&str, bool),
     a: &ValidateArgs,
     foot_radius_m: f64,
     dir: &Path,
     shutdown: &Arc<AtomicBool>,
 ) -> Result<(Value, RunScore)> {
-    let mut flags: Vec<String> = [
-        "stairdog-sim",
-        "--world",
-        world,
-        "--mode",
-        "walk",
-        "--record-estimates",
-        "--json",
-    ]
-    .iter()
-    .map(|s| (*s).to_owned())
-    .collect();
+    let mut flags: Vec<String> = vec!["stairdog-sim".into(), "--world".into(), world.into()];
     flags.extend([
+        "--mode".into(),
+        "walk".into(),
         "--vx".into(),
         TROT_VX_M_S.to_string(),
-        "--duration".into(),
-        a.duration.to_string(),
     ]);
     flags.extend([
+        "--duration".into(),
+        a.duration.to_string(),
         "--seed".into(),
         a.seed.to_string(),
+    ]);
+    flags.extend([
         "--out".into(),
         dir.display().to_string(),
+        "--record-estimates".into(),
     ]);
     let slope = (world == "slope").then_some(SLOPE_DEG);
     if let Some(d) = slope {
         flags.extend(["--slope-deg".into(), d.to_string()]);
+    }
+    if down {
+        flags.push("--down".into());
     }
     if a.verbose {
         flags.push("--verbose".into());
@@ -654,30 +683,36 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
     let robot = robot::RobotParams::load(&robot_path)
         .with_context(|| format!("loading {}", robot_path.display()))?;
     let mut runs = Vec::new();
-    for world in ["flat", "slope"] {
-        let dir = root.join(world);
+    for (name, world, down) in SCENARIOS {
+        let dir = root.join(name);
         if !a.json {
             eprintln!(
-                "validate-estimation: {world} trot at {TROT_VX_M_S} m/s for {} s -> {}",
+                "validate-estimation: {name}: trot at {TROT_VX_M_S} m/s for {} s -> {}",
                 a.duration,
                 dir.display()
             );
         }
-        let (summary, score) =
-            run_scenario(world, a, robot.geometry.foot_radius_m, &dir, &shutdown)?;
-        runs.push((world, dir, summary, score));
+        let (summary, score) = run_scenario(
+            (world, down),
+            a,
+            robot.geometry.foot_radius_m,
+            &dir,
+            &shutdown,
+        )?;
+        runs.push((name, dir, summary, score));
     }
-    let mut m = metrics(&runs[0].3, &runs[1].3);
+    let slopes: Vec<&RunScore> = runs[1..].iter().map(|r| &r.3).collect();
+    let mut m = metrics(&runs[0].3, &slopes);
     m["seed"] = json!(a.seed);
     m["duration_s"] = json!(a.duration);
     m["scenarios"] = Value::Array(
         runs.iter()
-            .map(|(world, dir, sum, s)| {
+            .map(|(name, dir, sum, s)| {
                 json!({
-                    "world": world, "dir": dir.display().to_string(), "trot_ticks": s.trot_ticks,
+                    "name": name, "dir": dir.display().to_string(), "trot_ticks": s.trot_ticks,
                     "missing_estimate_ticks": s.missing_estimate_ticks, "fell": sum["fell"],
                     "mean_vx_m_s": sum["mean_vx_m_s"], "final_x_m": sum["final_x_m"],
-                    "deadline_misses": sum["deadline_misses"],
+                    "deadline_misses": sum["deadline_misses"], "metrics": s.stats(),
                 })
             })
             .collect(),
@@ -691,35 +726,33 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
 }
 
 fn print_table(m: &Value) {
+    let num = |v: &Value| v.as_f64().map_or("n/a".to_owned(), |v| format!("{v:.4}"));
     println!(
         "stairdog validate-estimation: seed {}, {} s per scenario",
         m["seed"], m["duration_s"]
     );
     for s in m["scenarios"].as_array().into_iter().flatten() {
         println!(
-            "  {:<5} trot ticks {:>5}, missing estimates {}, fell {}, mean vx {:.3} m/s, final x {:.2} m, deadline misses {}  ({})",
-            s["world"].as_str().unwrap_or("?"),
+            "  {:<10} trot {:>5} ticks, missing estimates {}, fell {}, mean vx {} m/s, final x {} m, deadline misses {}\n             data in {}",
+            s["name"].as_str().unwrap_or("?"),
             s["trot_ticks"],
             s["missing_estimate_ticks"],
             s["fell"],
-            s["mean_vx_m_s"].as_f64().unwrap_or(f64::NAN),
-            s["final_x_m"].as_f64().unwrap_or(f64::NAN),
+            num(&s["mean_vx_m_s"]),
+            num(&s["final_x_m"]),
             s["deadline_misses"],
             s["dir"].as_str().unwrap_or("?")
         );
     }
     println!(
-        "  {:<32} {:>12} {:>10}  result",
-        "metric", "value", "target"
+        "  {:<32} {:>10} {:>9}  result  | {:>10} {:>10} {:>10}",
+        "metric", "value", "target", "flat", "slope_up", "slope_down"
     );
     let names = TARGETS
         .iter()
         .map(|t| t.0)
         .chain(["false_early_touchdowns_per_min"]);
     for name in names {
-        let v = m[name]
-            .as_f64()
-            .map_or("n/a".to_owned(), |v| format!("{v:.4}"));
         let t = match m["targets"][name].as_object().and_then(|o| o.iter().next()) {
             Some((k, l)) => format!("{} {}", if k == "max" { "<=" } else { ">=" }, l),
             None => "-".to_owned(),
@@ -729,182 +762,36 @@ fn print_table(m: &Value) {
             Some(false) => "FAIL",
             None => "-",
         };
-        println!("  {name:<32} {v:>12} {t:>10}  {r}");
+        // The per-scenario value of the same metric (relative height has one name per run).
+        let key = if name.starts_with("rel_height") {
+            "rel_height_rms_m"
+        } else {
+            name
+        };
+        let per: Vec<String> = m["scenarios"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|s| format!("{:>10}", num(&s["metrics"][key])))
+            .collect();
+        println!(
+            "  {name:<32} {:>10} {t:>9}  {r:<6}  | {}",
+            num(&m[name]),
+            per.join(" ")
+        );
     }
-    println!("  details: {}", m["details"]);
+    let p = &m["pooled"];
+    println!(
+        "  touchdowns matched {}, missed {}, latency min/max {}/{} ticks; contact tp/fp/fn {}; rel-height bias flat {} m",
+        p["touchdowns_matched"],
+        p["touchdowns_missed"],
+        p["touchdown_latency_min_ticks"],
+        p["touchdown_latency_max_ticks"],
+        p["contact_confusion_tp_fp_fn"],
+        num(&m["scenarios"][0]["metrics"]["rel_height_bias_m"])
+    );
     println!("  all targets met: {}", m["all_pass"]);
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn rms_and_percentile_of_known_values() {
-        assert!((rms(&[3.0, -4.0]).unwrap_or(0.0) - (12.5f64).sqrt()).abs() < 1e-12);
-        assert_eq!(rms(&[]), None);
-        let v: Vec<i64> = (1..=100).rev().collect();
-        assert_eq!(percentile(&v, 50.0), Some(50));
-        assert_eq!(percentile(&v, 99.0), Some(99));
-        assert_eq!(percentile(&v, 100.0), Some(100));
-        assert_eq!(percentile(&[7], 1.0), Some(7));
-    }
-
-    #[test]
-    fn plane_fit_recovers_a_known_plane_and_its_slope() {
-        let abc = [0.02, 10f64.to_radians().tan(), -0.05];
-        let pts: Vec<[f64; 3]> = [[0.3, 0.15], [0.3, -0.15], [-0.2, 0.14], [-0.2, -0.13]]
-            .iter()
-            .map(|&[x, y]| [x, y, abc[0] + abc[1] * x + abc[2] * y])
-            .collect();
-        let fit = fit_plane(&pts).unwrap_or([f64::NAN; 3]);
-        for k in 0..3 {
-            assert!((fit[k] - abc[k]).abs() < 1e-12, "{fit:?}");
-        }
-        let expected = abc[1].hypot(abc[2]).atan();
-        assert!((plane_slope_rad(fit) - expected).abs() < 1e-12);
-        // Collinear feet define no plane.
-        assert_eq!(
-            fit_plane(&[[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 1.0]]),
-            None
-        );
-    }
-
-    #[test]
-    fn support_plane_is_the_ground_under_the_last_loaded_feet() {
-        // Ground z = 0.03 + 0.2 x (11.3 deg); spheres of r = 0.019 touch it, centres along the normal.
-        let (r, b): (f64, f64) = (0.019, 0.2);
-        let n = [-b / (1.0 + b * b).sqrt(), 0.0, 1.0 / (1.0 + b * b).sqrt()];
-        let centre = |x: f64, y: f64| [x + r * n[0], y, 0.03 + b * x + r * n[2]];
-        let feet = [
-            centre(0.2, -0.1),
-            centre(0.2, 0.1),
-            centre(-0.2, -0.1),
-            centre(-0.2, 0.1),
-        ];
-        let mut p = TrueSupportPlane::new(r);
-        assert_eq!(
-            p.update(&[5.0, 20.0, 20.0, 20.0], &feet),
-            None,
-            "a foot never loaded"
-        );
-        assert!(p.update(&[20.0; 4], &feet).is_some());
-        // Two swing feet lifted 5 cm: unloaded, so the plane keeps their touchdown points.
-        let mut lifted = feet;
-        lifted[0][2] += 0.05;
-        lifted[3][2] += 0.05;
-        let abc = p
-            .update(&[0.0, 40.0, 40.0, 0.0], &lifted)
-            .unwrap_or([f64::NAN; 3]);
-        for (got, want) in abc.iter().zip([0.03, b, 0.0]) {
-            assert!((got - want).abs() < 1e-12, "{abc:?}");
-        }
-    }
-
-    #[test]
-    fn latency_of_a_known_shifted_signal() {
-        // Truth: 30 ticks swing / 30 ticks stance; estimate: same, shifted by 3 ticks.
-        let truth: Vec<bool> = (0..600).map(|t| (t / 30) % 2 == 1).collect();
-        let est: Vec<bool> = (0..600).map(|t| t >= 3 && truth[t - 3]).collect();
-        let (lat, missed) = touchdown_latencies(&truth, &est);
-        assert_eq!(missed, 0);
-        assert_eq!(lat.len(), 10);
-        assert!(lat.iter().all(|&l| l == 3), "{lat:?}");
-        // An estimate that leads by 2 ticks gives negative latencies.
-        let early: Vec<bool> = (0..600).map(|t| t + 2 < 600 && truth[t + 2]).collect();
-        assert!(
-            touchdown_latencies(&truth, &early)
-                .0
-                .iter()
-                .all(|&l| l == -2)
-        );
-        // A flag that never rises misses every touchdown.
-        assert_eq!(touchdown_latencies(&truth, &[false; 600]), (vec![], 10));
-    }
-
-    #[test]
-    fn impact_bounce_is_not_a_new_touchdown() {
-        let mut truth = vec![false; 50];
-        truth.extend([true, true, false, false, true]);
-        truth.extend(vec![true; 45]);
-        let mut est = vec![false; 51];
-        est.extend(vec![true; 49]);
-        let (lat, missed) = touchdown_latencies(&truth, &est);
-        assert_eq!((lat, missed), (vec![1], 0));
-    }
-
-    #[test]
-    fn precision_recall_and_false_early_of_known_sequences() {
-        let truth = [true, true, true, false, false, true, false, false];
-        let est = [true, true, false, true, false, true, false, true];
-        assert_eq!(confusion(&truth, &est), (3, 2, 1));
-        // Early flags: rises at 2 (loaded: fine), 4 (unloaded: false), a held flag counts once.
-        let early = [false, false, true, false, true, true, false, false];
-        assert_eq!(false_early_events(&truth, &early), 1);
-    }
-
-    fn row(tick: u64, loaded: bool, x: f64) -> (TruthRow, EstRow) {
-        let fz = if loaded { 30.0 } else { 0.0 };
-        let foot = [
-            [x + 0.2, -0.1, 0.019],
-            [x + 0.2, 0.1, 0.019],
-            [x - 0.2, -0.1, 0.019],
-            [x - 0.2, 0.1, 0.019],
-        ];
-        let t = TruthRow {
-            tick,
-            p_m: [x, 0.0, 0.25],
-            rpy_rad: [0.0; 3],
-            v_world_m_s: [0.5, 0.0, 0.0],
-            fz_n: [fz, 30.0, 30.0, fz],
-            foot_world_m: foot,
-        };
-        let e = EstRow {
-            tick,
-            body: Some(EstBody {
-                v_world_m_s: [0.53, 0.04, 0.0],
-                yaw_rad: 0.0,
-                rel_height_m: 0.255,
-            }),
-            contact: Some(EstContact {
-                contact: [loaded, true, true, loaded],
-                early: [false; 4],
-            }),
-            slope_rad: Some(0.0),
-            gait: Some(shm_types::GaitId::Trot as u8),
-        };
-        (t, e)
-    }
-
-    #[test]
-    fn score_run_on_synthetic_trot_gives_the_built_in_errors() {
-        let (mut truth, mut est) = (Vec::new(), Vec::new());
-        for k in 0..2000u64 {
-            let (t, mut e) = row(k, (k / 50) % 2 == 0, 0.5 * k as f64 * TICK_S);
-            if k < 300 {
-                e.gait = Some(shm_types::GaitId::Stand as u8);
-            }
-            truth.push(t);
-            est.push(e);
-        }
-        let s = score_run(&truth, &est, None, 0.019);
-        assert_eq!(s.trot_ticks, 2000 - 300 - 250);
-        assert!((rms(&s.vel_err_m_s).unwrap_or(0.0) - 0.05).abs() < 1e-9);
-        // Foot centres at 0.019 m (r = 0.019): true height above the ground 0.25 m; estimate 0.255 m.
-        assert!((rms(&s.rel_height_err_m).unwrap_or(0.0) - 0.005).abs() < 1e-9);
-        assert!(s.latencies_ticks.iter().all(|&l| l == 0) && !s.latencies_ticks.is_empty());
-        assert_eq!(
-            (s.confusion.1, s.confusion.2, s.missed_touchdowns),
-            (0, 0, 0)
-        );
-        let m = metrics(&s, &RunScore::default());
-        assert_eq!(m["pass"]["velocity_rms_m_s"], json!(true));
-        assert_eq!(m["pass"]["contact_precision"], json!(true));
-        assert_eq!(
-            m["pass"]["slope_error_deg"],
-            json!(false),
-            "no slope data is a fail"
-        );
-        assert_eq!(m["all_pass"], json!(false));
-    }
-}
+mod tests;

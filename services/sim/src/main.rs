@@ -297,9 +297,8 @@ fn run() -> Result<()> {
             Some(batch) => {
                 for bus in 0..NUM_BUSES {
                     let n = usize::from(batch.count[bus]).min(MAX_FRAMES_PER_BUS);
-                    for i in 0..n {
-                        let f = &batch.frames[bus][i];
-                        rx_frames[bus][i] = CanFrame {
+                    for (dst, f) in rx_frames[bus].iter_mut().zip(&batch.frames[bus][..n]) {
+                        *dst = CanFrame {
                             id: f.id,
                             extended: f.extended == 1,
                             len: f.len,
@@ -314,11 +313,11 @@ fn run() -> Result<()> {
             None => {}
         }
         // The chain published tick k's estimates before the driver's frames of tick k.
-        if let Some(tap) = &mut tap {
-            if let Err(e) = tap.record(tick, &mut shell.stats) {
-                sim_error = Some(anyhow::Error::from(e).context("writing the estimates log"));
-                break;
-            }
+        if let Some(tap) = &mut tap
+            && let Err(e) = tap.record(tick, &mut shell.stats)
+        {
+            sim_error = Some(anyhow::Error::from(e).context("writing the estimates log"));
+            break;
         }
         // 3. Physics.
         let t0 = now_ns();
@@ -372,10 +371,10 @@ fn wait_for_batch(
     shell: &Shell,
 ) -> Option<CanFrameBatchV1> {
     loop {
-        if let sd_runtime::Received::New(b) = sub.receive() {
-            if b.header.tick == tick {
-                return Some(b);
-            }
+        if let sd_runtime::Received::New(b) = sub.receive()
+            && b.header.tick == tick
+        {
+            return Some(b);
         }
         if shell.shutdown_requested() || deadline.is_some_and(|d| Instant::now() >= d) {
             return None;
