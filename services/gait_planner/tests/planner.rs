@@ -423,7 +423,9 @@ fn trot_lifts_diagonal_pairs_and_swing_targets_rise() {
                 saw_swing[i] = true;
                 let q_des = Vector3::from_fn(|k, _| out.command.joints[3 * i + k].q_des_rad);
                 let p = foot_position_body_m(&r, leg, &q_des);
-                max_rise[i] = max_rise[i].max(p.z + 0.25);
+                // Stance foot centre sits one foot radius above the ground, 0.25 m below the trunk.
+                let stance_z = -(0.25 - r.geometry.foot_radius_m);
+                max_rise[i] = max_rise[i].max(p.z - stance_z);
                 assert!(
                     out.command.joints[3 * i].kp_nm_rad > 0.0,
                     "swing uses IK joint PD"
