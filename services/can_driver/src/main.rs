@@ -178,10 +178,7 @@ fn run() -> Result<()> {
             &replies[2][..n[2]],
             &replies[3][..n[3]],
         ]);
-        let imu_now = match imu.fresh(tick, if lockstep { 0 } else { 2 }, &mut shell.stats) {
-            Some(i) => Some(i),
-            None => None,
-        };
+        let imu_now = imu.fresh(tick, if lockstep { 0 } else { 2 }, &mut shell.stats);
         let msg = sensor_frame(tick, t_sensor_ns, sensor, imu_now.as_ref(), missed_commands);
         let rejected: u64 = sensor.counters.frames_rejected.iter().sum();
         shell.stats.counters[counter::REJECTED_FRAMES] = rejected;
@@ -305,8 +302,8 @@ fn send_all(buses: &mut [Box<dyn CanBus>], frames: &BusFrames, errors: &mut u64)
 }
 
 fn to_targets(c: &JointCommandV1, t: &mut JointTargets) {
-    for j in 0..NUM_JOINTS {
-        t[j] = JointTarget {
+    for (j, target) in t.iter_mut().enumerate() {
+        *target = JointTarget {
             q_rad: c.q_des_rad[j],
             dq_rad_s: c.dq_des_rad_s[j],
             kp_nm_rad: c.kp_nm_rad[j],

@@ -259,7 +259,6 @@ fn operator_input(o: &OperatorCommandV1) -> OperatorCommand {
             Ok(shm_types::GaitId::SlowTrot) => gait_planner::GaitId::SlowTrot,
             _ => gait_planner::GaitId::Trot,
         },
-        ..OperatorCommand::default()
     }
 }
 
