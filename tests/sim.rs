@@ -121,7 +121,7 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
         );
         std::thread::sleep(Duration::from_millis(50));
     };
-    std::thread::sleep(Duration::from_secs(4));
+    std::thread::sleep(Duration::from_secs(5));
     let _ = Command::new("kill")
         .args(["-KILL", &driver.to_string()])
         .status();

@@ -66,13 +66,12 @@ fn run() -> Result<()> {
         body_valid: false,
         desired_yaw_rad: 0.0,
     };
-    let mut error = None;
     shell.run(&trigger, Duration::from_millis(50), |wake, stats| {
         if wake != Wake::Input {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         }
         let Some(s) = sensor.take(stats) else {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         };
         let tick = s.header.tick;
         input.q_rad = s.q_rad;
@@ -119,19 +118,11 @@ fn run() -> Result<()> {
         stats.counters[counter::PLANE_FRESH_FEET] = u64::from(out.plane.fresh_feet);
         let (contact_msg, terrain_msg) = to_messages(out, &s.header);
         // Terrain first: the estimator is triggered by ContactState and reads Terrain of the same tick.
-        if let Err(e) = terrain_pub
-            .publish(terrain_msg)
-            .and_then(|()| contact_pub.publish(contact_msg))
-        {
-            error = Some(e);
-            return Flow::Stop;
-        }
-        Flow::Continue
+        terrain_pub.publish(terrain_msg)?;
+        contact_pub.publish(contact_msg)?;
+        Ok(Flow::Continue)
     })?;
-    match error {
-        Some(e) => Err(e.into()),
-        None => Ok(()),
-    }
+    Ok(())
 }
 
 fn to_messages(out: &ContactOutput, from: &Header) -> (ContactStateV1, TerrainEstimateV1) {

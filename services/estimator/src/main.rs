@@ -52,18 +52,17 @@ fn run() -> Result<()> {
     let mut gait = shell.subscriber(&topics::GAIT_STATE)?;
     let mut body_pub = shell.publisher(&topics::BODY_STATE)?;
     let trigger = shell.trigger(&topics::CONTACT_STATE)?;
-    let mut error = None;
     shell.run(&trigger, Duration::from_millis(50), |wake, stats| {
         if wake != Wake::Input {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         }
         let Some(c) = contact.take(stats) else {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         };
         let tick = c.header.tick;
         // The sensor frame of the same tick is required: without it there is nothing to estimate from.
         let Some(s) = sensor.fresh(tick, 0, stats) else {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         };
         let t = terrain.fresh(tick, 0, stats);
         let g = gait.fresh(tick, MAX_GAIT_AGE_TICKS, stats);
@@ -76,16 +75,10 @@ fn run() -> Result<()> {
         if msg.validity == Validity::Invalid.as_u8() {
             stats.counters[counter::INVALID_OUTPUT_TICKS] += 1;
         }
-        if let Err(e) = body_pub.publish(msg) {
-            error = Some(e);
-            return Flow::Stop;
-        }
-        Flow::Continue
+        body_pub.publish(msg)?;
+        Ok(Flow::Continue)
     })?;
-    match error {
-        Some(e) => Err(e.into()),
-        None => Ok(()),
-    }
+    Ok(())
 }
 
 fn to_input(

@@ -71,13 +71,12 @@ fn run() -> Result<()> {
     let mut input = PlannerInput::default();
     let mut pending_request: Option<u64> = None;
     let mut applied = MpcSolutionInput::default();
-    let mut error = None;
     shell.run(&trigger, Duration::from_millis(50), |wake, stats| {
         if wake != Wake::Input {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         }
         let Some(b) = body.take(stats) else {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         };
         let tick = b.header.tick;
         input.tick = tick;
@@ -144,16 +143,10 @@ fn run() -> Result<()> {
             Some(c) => commands.publish(c),
             None => Ok(()),
         });
-        if let Err(e) = r {
-            error = Some(e);
-            return Flow::Stop;
-        }
-        Flow::Continue
+        r?;
+        Ok(Flow::Continue)
     })?;
-    match error {
-        Some(e) => Err(e.into()),
-        None => Ok(()),
-    }
+    Ok(())
 }
 
 fn load_robot(args: &ServiceArgs) -> Result<RobotParams> {

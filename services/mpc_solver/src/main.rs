@@ -41,18 +41,17 @@ fn run() -> Result<()> {
     let trigger = shell.trigger(&topics::MPC_REQUEST)?;
     let mut input = MpcProblemInput::standing(10, 0.03, 0.4, [0.0; 12]);
     let mut output = MpcOutput::default();
-    let mut publish_error = None;
     shell.run(&trigger, Duration::from_millis(100), |wake, stats| {
         if wake != Wake::Input {
-            return Flow::Continue;
+            return Ok(Flow::Continue);
         }
         let req = match requests.receive() {
             Received::New(r) => r,
-            Received::Nothing => return Flow::Continue,
+            Received::Nothing => return Ok(Flow::Continue),
             Received::Rejected(_) => {
                 stats.rejected_inputs += 1;
                 stats.counters[counter::REJECTED_REQUESTS] += 1;
-                return Flow::Continue;
+                return Ok(Flow::Continue);
             }
         };
         to_input(&req, &mut input);
@@ -65,15 +64,9 @@ fn run() -> Result<()> {
             stats.counters[counter::UNUSABLE] += 1;
         }
         let msg = to_solution(&req, &output, status, solve_us);
-        if let Err(e) = solutions.publish(msg) {
-            publish_error = Some(e);
-            return Flow::Stop;
-        }
-        Flow::Continue
+        solutions.publish(msg)?;
+        Ok(Flow::Continue)
     })?;
-    if let Some(e) = publish_error {
-        return Err(e.into());
-    }
     Ok(())
 }
 

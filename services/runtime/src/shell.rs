@@ -190,7 +190,8 @@ impl Shell {
     }
 
     /// The trigger loop: waits for `trigger` (or `timeout`), calls `step`, measures it, publishes
-    /// heartbeats, and returns on shutdown or when `step` says [`Flow::Stop`].
+    /// heartbeats, and returns on shutdown, when `step` says [`Flow::Stop`], or with the error of
+    /// a failed publish (a control process that cannot publish must stop and be restarted).
     pub fn run<F>(
         &mut self,
         trigger: &Listener<Ipc>,
@@ -198,7 +199,7 @@ impl Shell {
         mut step: F,
     ) -> Result<(), ShellError>
     where
-        F: FnMut(Wake, &mut LoopStats) -> Flow,
+        F: FnMut(Wake, &mut LoopStats) -> Result<Flow, PortError>,
     {
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -232,6 +233,14 @@ impl Shell {
             };
             let t0 = now_ns();
             let flow = step(wake, &mut self.stats);
+            let flow = match flow {
+                Ok(f) => f,
+                Err(e) => {
+                    self.stats.state = ServiceState::Stopping;
+                    self.heartbeat_if_due(true);
+                    return Err(e.into());
+                }
+            };
             if wake == Wake::Input {
                 self.stats.record_step(now_ns().saturating_sub(t0));
             }
