@@ -86,7 +86,7 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
             "--clock",
             "realtime",
             "--duration",
-            "7",
+            "9",
             "--mode",
             "stand",
             "--json",
