@@ -516,7 +516,14 @@ pub trait Zeroed: Sized + Copy {
     fn zeroed() -> Self;
 }
 
-macro_rules! impl_zeroed {
+/// Messages that carry a [`Header`] (all of them; ports stamp `seq` and `t_publish_ns` through it).
+pub trait HasHeader {
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+/// Implements the common message traits for every message type, from one list.
+macro_rules! impl_message {
     ($($t:ty),+) => {$(
         impl Zeroed for $t {
             fn zeroed() -> Self {
@@ -524,9 +531,13 @@ macro_rules! impl_zeroed {
                 unsafe { core::mem::zeroed() }
             }
         }
+        impl HasHeader for $t {
+            fn header(&self) -> &Header { &self.header }
+            fn header_mut(&mut self) -> &mut Header { &mut self.header }
+        }
     )+};
 }
-impl_zeroed!(
+impl_message!(
     SensorFrameV1,
     JointCommandV1,
     ContactStateV1,

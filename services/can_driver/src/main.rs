@@ -63,9 +63,7 @@ fn run() -> Result<()> {
     let args = Args::parse();
     let config = args
         .shell
-        .config
-        .clone()
-        .context("--config is required (e.g. services/can_driver/config/sim.toml)")?;
+        .required_config("services/can_driver/config/sim.toml")?;
     let cfg =
         DriverConfig::load(&config).with_context(|| format!("loading {}", config.display()))?;
     let robot = RobotParams::load_or_shipped(args.shell.robot_config.as_deref())

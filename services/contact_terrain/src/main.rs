@@ -37,9 +37,7 @@ fn run() -> Result<()> {
         .context("loading the robot parameters")?;
     let config = args
         .shell
-        .config
-        .clone()
-        .context("--config is required (contact_terrain.toml)")?;
+        .required_config("services/contact_terrain/config/contact_terrain.toml")?;
     let params = ContactTerrainParams::load(&config)
         .with_context(|| format!("loading {}", config.display()))?;
     let mut core = ContactTerrain::new(params, robot).context("setting up contact_terrain")?;

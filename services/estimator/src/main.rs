@@ -35,9 +35,7 @@ fn run() -> Result<()> {
         .context("loading the robot parameters")?;
     let config = args
         .shell
-        .config
-        .clone()
-        .context("--config is required (estimator.toml)")?;
+        .required_config("services/estimator/config/estimator.toml")?;
     let params =
         EstimatorParams::load(&config).with_context(|| format!("loading {}", config.display()))?;
     let mut core = Estimator::new(params, robot).context("setting up the estimator")?;

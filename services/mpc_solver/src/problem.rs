@@ -230,6 +230,15 @@ impl Default for MpcOutput {
 }
 
 impl MpcOutput {
+    /// Common start of every solver's `solve`: echo the request's tick and horizon, reset the
+    /// iteration count, and validate the input (a rejection is returned as the solve's status).
+    pub fn begin(&mut self, input: &MpcProblemInput) -> Result<(), MpcStatus> {
+        self.tick = input.tick;
+        self.horizon = input.horizon;
+        self.iterations = 0;
+        input.validate().map_err(MpcStatus::RejectedInput)
+    }
+
     /// Zero forces and prediction (used when a solve is not usable).
     pub fn clear_solution(&mut self) {
         self.forces_world_n = [[[0.0; 3]; 4]; OUTPUT_STEPS];

@@ -190,6 +190,17 @@ pub struct CostLimits {
     pub f_max_n: f64,
 }
 
+impl CostLimits {
+    /// The cost and bounds of a parameter set.
+    pub fn from_params(p: &crate::params::MpcParams) -> Self {
+        Self {
+            weights: p.weights,
+            alpha: p.alpha_force,
+            f_max_n: p.f_max_n,
+        }
+    }
+}
+
 fn mat_vec(a: &[[f64; NX]; NX], x: &[f64]) -> [f64; NX] {
     let mut y = [0.0; NX];
     for (yi, row) in y.iter_mut().zip(a) {

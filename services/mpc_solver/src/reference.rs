@@ -35,18 +35,11 @@ impl ReferenceSolver {
 
     /// Solve; `iterations` reports the constraints added to the active set.
     pub fn solve(&mut self, input: &MpcProblemInput, out: &mut MpcOutput) -> MpcStatus {
-        out.tick = input.tick;
-        out.horizon = input.horizon;
-        out.iterations = 0;
-        if let Err(e) = input.validate() {
-            return MpcStatus::RejectedInput(e);
+        if let Err(status) = out.begin(input) {
+            return status;
         }
         let l = Layout::of(input);
-        let cost = CostLimits {
-            weights: self.params.weights,
-            alpha: self.params.alpha_force,
-            f_max_n: self.params.f_max_n,
-        };
+        let cost = CostLimits::from_params(&self.params);
         discretise_horizon(&self.body, input, &mut self.stages);
         self.cond
             .build(&l, &self.stages[..input.horizon], input, &cost);

@@ -110,18 +110,11 @@ impl MpcSolver {
     /// Solve one request. Rejected input: no solve, `out` keeps its data except tick/horizon.
     /// Unusable solves (max iterations, failure) zero `out`'s forces and prediction.
     pub fn solve(&mut self, input: &MpcProblemInput, out: &mut MpcOutput) -> MpcStatus {
-        out.tick = input.tick;
-        out.horizon = input.horizon;
-        out.iterations = 0;
-        if let Err(e) = input.validate() {
-            return MpcStatus::RejectedInput(e);
+        if let Err(status) = out.begin(input) {
+            return status;
         }
         let layout = Layout::of(input);
-        let cost = CostLimits {
-            weights: self.params.weights,
-            alpha: self.params.alpha_force,
-            f_max_n: self.params.f_max_n,
-        };
+        let cost = CostLimits::from_params(&self.params);
         discretise_horizon(&self.body, input, &mut self.stages);
         let stages = &self.stages[..input.horizon];
         match self.params.formulation {

@@ -9,7 +9,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{ServiceName, ZeroCopySend};
 use shm_types::topics::Topic;
-use shm_types::{Header, MessageRejectError, Validate};
+use shm_types::{MessageRejectError, Validate};
 use std::fmt::Debug;
 use thiserror::Error;
 
@@ -26,37 +26,7 @@ pub enum PortError {
     Send { topic: &'static str, detail: String },
 }
 
-/// Messages that carry a [`Header`].
-pub trait HasHeader {
-    fn header(&self) -> &Header;
-    fn header_mut(&mut self) -> &mut Header;
-}
-
-macro_rules! has_header {
-    ($($t:ty),+) => {$(
-        impl HasHeader for $t {
-            fn header(&self) -> &Header { &self.header }
-            fn header_mut(&mut self) -> &mut Header { &mut self.header }
-        }
-    )+};
-}
-use shm_types::*;
-has_header!(
-    SensorFrameV1,
-    JointCommandV1,
-    ContactStateV1,
-    TerrainEstimateV1,
-    BodyStateV1,
-    GaitStateV1,
-    MpcRequestV1,
-    MpcSolutionV1,
-    OperatorCommandV1,
-    HeartbeatV1,
-    SafetyCommandV1,
-    CanFrameBatchV1,
-    ImuSampleV1,
-    GroundTruthV1
-);
+pub use shm_types::HasHeader;
 
 fn setup(topic: &'static str, what: &'static str) -> impl Fn(String) -> PortError {
     move |detail| PortError::Setup {

@@ -35,6 +35,15 @@ pub struct ServiceArgs {
     pub log: String,
 }
 
+impl ServiceArgs {
+    /// The `--config` file, which this service requires; the error names an example file.
+    pub fn required_config(&self, example: &str) -> anyhow::Result<PathBuf> {
+        self.config
+            .clone()
+            .ok_or_else(|| anyhow::anyhow!("--config is required (e.g. {example})"))
+    }
+}
+
 /// How simulated time advances (DESIGN.md section 2).
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize, serde::Serialize,

@@ -196,11 +196,7 @@ fn run() -> Result<()> {
     let scenario = scenario_from_args(&args)?;
     let robot = RobotParams::load_or_shipped(args.shell.robot_config.as_deref())
         .context("loading the robot parameters")?;
-    let config = args
-        .shell
-        .config
-        .clone()
-        .context("--config is required (services/sim/config/sim.toml)")?;
+    let config = args.shell.required_config("services/sim/config/sim.toml")?;
     let mut model =
         SimModelParams::load(&config).with_context(|| format!("loading {}", config.display()))?;
     if let Some(r) = args.drop_rate {
