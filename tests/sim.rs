@@ -183,6 +183,11 @@ fn bad_deployment_files_are_one_line_errors_naming_the_problem() {
     assert!(!ok && err.contains("estimater"), "{err}");
     let (ok, err) = up_with(&good.replace("grace_period_s = 1.5", "grace_period_s = -1.0"));
     assert!(!ok && err.contains("run.grace_period_s"), "{err}");
+    let (ok, err) = up_with(&good.replace(
+        "name = \"mpc_solver\"",
+        "name = \"mpc_solver\"\nrt_priority = 120",
+    ));
+    assert!(!ok && err.contains("rt_priority = 120"), "{err}");
     let (ok, err) = up_with(&good.replace("mpc.toml", "missing.toml"));
     assert!(
         !ok && err.contains("missing.toml") && err.contains("not found"),

@@ -77,6 +77,10 @@ pub struct ServiceSpec {
     /// Extra command-line arguments.
     #[serde(default)]
     pub args: Vec<String>,
+    /// SCHED_FIFO priority (1..=99) with memory locked; absent = the normal scheduler. On the
+    /// robot the driver and controllers get one; a refusal by the OS stops the service's start.
+    #[serde(default)]
+    pub rt_priority: Option<u8>,
 }
 
 impl ServiceSpec {
@@ -160,6 +164,11 @@ impl Deployment {
             }
             if seen.contains(&s.name.as_str()) {
                 bail!("service {:?} listed twice", s.name);
+            }
+            if let Some(p) = s.rt_priority
+                && !(1..=99).contains(&p)
+            {
+                bail!("service {:?}: rt_priority = {p}: must be in 1..=99", s.name);
             }
             for dep in &s.depends_on {
                 if !seen.contains(&dep.as_str()) {

@@ -1,5 +1,6 @@
 //! `stairdog`: launch, supervise and inspect a stairdog run.
 
+mod benchmpc;
 mod deploy;
 mod runfile;
 mod simcmd;
@@ -54,23 +55,8 @@ enum Cmd {
     ValidateEstimation(validate::ValidateArgs),
     /// Benchmark the MPC solver (clarabel) against a reference QP solver on a synthetic trot
     /// sequence (0.5 m/s, gait changes, a stair-like pitch reference, pushes). Build with --release.
-    BenchMpc {
-        /// Horizon steps (1..=16).
-        #[arg(long, default_value_t = 10)]
-        horizon: usize,
-        /// Solves per solver.
-        #[arg(long, default_value_t = 10_000)]
-        solves: usize,
-        /// Seed of the push generator.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// MPC parameter file.
-        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../services/mpc_solver/config/mpc.toml"))]
-        config: PathBuf,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-    },
+    /// With --live, drive the mpc_solver process at a fixed request rate instead.
+    BenchMpc(benchmpc::BenchArgs),
 }
 
 fn main() {
@@ -93,13 +79,7 @@ fn real_main() -> Result<()> {
             once,
             interval_ms,
         } => status::run(prefix, once, Duration::from_millis(interval_ms), &shutdown),
-        Cmd::BenchMpc {
-            horizon,
-            solves,
-            seed,
-            config,
-            json,
-        } => bench_mpc(horizon, solves, seed, &config, json),
+        Cmd::BenchMpc(a) => benchmpc::run(&a, &shutdown),
         Cmd::ValidateEstimation(a) => validate::run(&a, shutdown),
         Cmd::Sim(a) => {
             let j = simcmd::run(&a, shutdown)?;
@@ -131,43 +111,4 @@ fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool
         SuperviseEnd::Failed(why) => anyhow::bail!("run failed: {why}"),
         _ => Ok(()),
     }
-}
-
-fn bench_mpc(
-    horizon: usize,
-    solves: usize,
-    seed: u64,
-    config: &std::path::Path,
-    json: bool,
-) -> Result<()> {
-    if horizon == 0 || horizon > mpc_solver::MAX_HORIZON {
-        anyhow::bail!(
-            "--horizon {horizon}: must be in 1..={}",
-            mpc_solver::MAX_HORIZON
-        );
-    }
-    if solves == 0 {
-        anyhow::bail!("--solves must be > 0");
-    }
-    let params = mpc_solver::MpcParams::load(config)
-        .with_context(|| format!("loading {}", config.display()))?;
-    if !json {
-        eprintln!(
-            "bench-mpc: horizon {horizon}, {solves} solves per solver (clarabel, then the reference)..."
-        );
-    }
-    let report = mpc_solver::run_benchmark(&mpc_solver::BenchConfig {
-        horizon,
-        solves,
-        dt_s: 0.03,
-        seed,
-        params,
-    });
-    let v = serde_json::to_value(&report)?;
-    if json {
-        println!("{v}");
-    } else {
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    }
-    Ok(())
 }

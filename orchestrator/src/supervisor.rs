@@ -179,6 +179,9 @@ impl Supervisor {
         if let Some(c) = &m.spec.config {
             cmd.arg("--config").arg(d.resolve(c));
         }
+        if let Some(p) = m.spec.rt_priority {
+            cmd.arg("--rt-priority").arg(p.to_string());
+        }
         cmd.args(&m.spec.args).args(&m.extra_args);
         cmd.stdin(Stdio::null())
             .stdout(Stdio::piped())

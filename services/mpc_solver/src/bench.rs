@@ -2,13 +2,10 @@
 //! reference, a turning segment and pushes, solved by clarabel and by the quadprog reference on
 //! identical requests. Timing is wall time per `solve` call (including QP assembly).
 
-// Matrix code indexes several arrays with the same row/column index: kept as index loops.
-#![allow(clippy::needless_range_loop)]
-
-use crate::model::{RigidBody, Stage, discretise};
 use crate::params::MpcParams;
-use crate::problem::{MpcOutput, MpcProblemInput};
+use crate::problem::MpcOutput;
 use crate::reference::ReferenceSolver;
+use crate::scenario::TrotScenario;
 use crate::solver::{MpcSetupError, MpcSolver};
 use serde::Serialize;
 use std::time::Instant;
@@ -116,80 +113,6 @@ fn stats(mut times_us: Vec<f64>, iterations: u64, failures: usize) -> SolverStat
     }
 }
 
-/// xorshift64*: deterministic pushes without a dependency.
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self, amp: f64) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        let u = (self.0 >> 11) as f64 / (1u64 << 53) as f64;
-        amp * (2.0 * u - 1.0)
-    }
-}
-
-/// Gait phase: `true` = trotting at solve index `i`. Stand 40 solves, trot 200, repeated.
-fn trotting(i: usize) -> bool {
-    i % 240 >= 40
-}
-
-const TROT_PERIOD: usize = 20;
-const TROT_STANCE: usize = 12;
-const LEG_OFFSET: [usize; 4] = [0, 10, 10, 0];
-const HIP_XY_M: [[f64; 2]; 4] = [
-    [0.164, -0.136],
-    [0.164, 0.136],
-    [-0.164, -0.136],
-    [-0.164, 0.136],
-];
-
-fn stance(i: usize, leg: usize) -> bool {
-    !trotting(i) || (i + LEG_OFFSET[leg]) % TROT_PERIOD < TROT_STANCE
-}
-
-/// Request at solve `i` from the current state.
-pub fn scenario_request(i: usize, horizon: usize, dt_s: f64, x: &[f64; 12]) -> MpcProblemInput {
-    let mut inp = MpcProblemInput::standing(horizon, dt_s, 0.4, *x);
-    inp.tick = i as u64;
-    let v_des = if trotting(i) { 0.5 } else { 0.0 };
-    let yaw_rate = if i % 720 >= 480 && trotting(i) {
-        0.3
-    } else {
-        0.0
-    };
-    let pitch_ref = -0.05 * ((i / 30) % 4) as f64;
-    let (s, c) = x[2].sin_cos();
-    for k in 0..horizon {
-        let t = (k + 1) as f64 * dt_s;
-        let r = &mut inp.x_ref[k];
-        *r = [0.0; 12];
-        r[1] = pitch_ref;
-        r[2] = x[2] + yaw_rate * t;
-        r[3] = x[3] + c * v_des * t;
-        r[4] = x[4] + s * v_des * t;
-        r[5] = 0.25;
-        r[8] = yaw_rate;
-        r[9] = c * v_des;
-        r[10] = s * v_des;
-        for leg in 0..4 {
-            inp.contact[k][leg] = u8::from(stance(i + k, leg));
-        }
-    }
-    for leg in 0..4 {
-        // Time already spent in stance shifts the foot backwards relative to the CoM.
-        let in_stance = (i + LEG_OFFSET[leg]) % TROT_PERIOD;
-        let t_st = TROT_STANCE as f64 * dt_s;
-        let dx = if trotting(i) {
-            v_des * (0.5 * t_st - in_stance.min(TROT_STANCE) as f64 * dt_s)
-        } else {
-            0.0
-        };
-        let (hx, hy) = (HIP_XY_M[leg][0] + dx, HIP_XY_M[leg][1]);
-        inp.r_foot_world_m[leg] = [c * hx - s * hy, s * hx + c * hy, -x[5]];
-    }
-    inp
-}
-
 /// Run the benchmark; never panics (a setup error is reported in `error`).
 pub fn run_benchmark(cfg: &BenchConfig) -> BenchReport {
     match run(cfg) {
@@ -206,20 +129,16 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let p = &cfg.params;
     let mut solver = MpcSolver::new(p.clone())?;
     let mut reference = ReferenceSolver::new(p.clone())?;
-    let body = RigidBody::new(p.mass_kg, p.inertia_body_kg_m2);
     let mg = p.mass_kg * crate::model::GRAVITY_M_S2;
-    let mut rng = Rng(cfg.seed.max(1));
-    let mut x = [0.0; 12];
-    x[5] = 0.25;
+    let mut scenario = TrotScenario::new(p, cfg.horizon, cfg.dt_s, cfg.seed);
     let (mut out_c, mut out_r) = (MpcOutput::default(), MpcOutput::default());
     let mut t_c = Vec::with_capacity(cfg.solves);
     let mut t_r = Vec::with_capacity(cfg.solves);
     let (mut it_c, mut it_r, mut fail_c, mut fail_r) = (0u64, 0u64, 0usize, 0usize);
     let mut diffs = Vec::with_capacity(cfg.solves);
     let (mut sum_ratio, mut n_ratio, mut max_viol) = (0.0, 0usize, 0.0f64);
-    let mut plant = Stage::default();
     for i in 0..cfg.solves {
-        let inp = scenario_request(i, cfg.horizon, cfg.dt_s, &x);
+        let inp = scenario.request(i);
         let t0 = Instant::now();
         let st_c = solver.solve(&inp, &mut out_c);
         t_c.push(t0.elapsed().as_secs_f64() * 1e6);
@@ -251,28 +170,7 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
                 max_viol = max_viol.max(f[0].abs().max(f[1].abs()) - inp.mu * f[2]);
             }
         }
-        // Plant: the same exact discrete model, then a push every 50 solves.
-        discretise(&body, x[2], &inp.r_foot_world_m, cfg.dt_s, &mut plant);
-        let mut u = [0.0; 12];
-        for (d, s) in u.iter_mut().zip(applied.iter().flatten()) {
-            *d = *s;
-        }
-        let mut next = [0.0; 12];
-        for (r, n) in next.iter_mut().enumerate() {
-            *n = plant.c[r]
-                + (0..12)
-                    .map(|j| plant.a[r][j] * x[j] + plant.b[r][j] * u[j])
-                    .sum::<f64>();
-        }
-        x = next;
-        if i % 50 == 25 {
-            for j in 6..9 {
-                x[j] += rng.uniform(0.5);
-            }
-            for j in 9..12 {
-                x[j] += rng.uniform(0.3);
-            }
-        }
+        scenario.advance(i, applied);
     }
     let clarabel = stats(t_c, it_c, fail_c);
     let reference_stats = stats(t_r, it_r, fail_r);

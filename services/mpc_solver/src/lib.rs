@@ -7,10 +7,12 @@ pub mod params;
 pub mod problem;
 pub mod qp;
 pub mod reference;
+pub mod scenario;
 pub mod solver;
 
 pub use bench::{BenchConfig, BenchReport, SolverStats, run_benchmark};
 pub use params::{Formulation, MpcParams, MpcParamsLoadError, MpcParamsValidateError};
 pub use problem::{MAX_HORIZON, MpcInputError, MpcOutput, MpcProblemInput, MpcStatus};
 pub use reference::ReferenceSolver;
+pub use scenario::TrotScenario;
 pub use solver::{MpcSetupError, MpcSolver, SolverCounters};

@@ -14,6 +14,8 @@ mod counter {
     pub const UNUSABLE: usize = 1;
     pub const REJECTED_REQUESTS: usize = 2;
     pub const LAST_ITERATIONS: usize = 3;
+    /// Requests never solved because a newer one arrived first (the solver fell behind).
+    pub const SKIPPED_REQUESTS: usize = 4;
 }
 
 #[derive(Parser, Debug)]
@@ -41,6 +43,7 @@ fn run() -> Result<()> {
     let trigger = shell.trigger(&topics::MPC_REQUEST)?;
     let mut input = MpcProblemInput::standing(10, 0.03, 0.4, [0.0; 12]);
     let mut output = MpcOutput::default();
+    let mut last_seq = 0u64;
     shell.run(&trigger, Duration::from_millis(100), |wake, stats| {
         if wake != Wake::Input {
             return Ok(Flow::Continue);
@@ -54,6 +57,11 @@ fn run() -> Result<()> {
                 return Ok(Flow::Continue);
             }
         };
+        // A restarted planner begins again at seq 1: only a forward jump counts as skipped.
+        if last_seq != 0 && req.header.seq > last_seq + 1 {
+            stats.counters[counter::SKIPPED_REQUESTS] += req.header.seq - last_seq - 1;
+        }
+        last_seq = req.header.seq;
         to_input(&req, &mut input);
         let t0 = now_ns();
         let status = solver.solve(&input, &mut output);

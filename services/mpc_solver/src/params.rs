@@ -44,6 +44,10 @@ pub struct MpcParams {
     /// clarabel iterative refinement of each KKT solve (default on). Off: measured ~30 % cost for
     /// no accuracy gain at these tolerances.
     pub iterative_refinement: bool,
+    /// clarabel `max_step_fraction` (default 0.99): the share of the step to the cone boundary
+    /// taken each iteration. Bolder steps save iterations on this well-conditioned QP (see
+    /// README.md "clarabel settings" for the measurement).
+    pub max_step_fraction: f64,
     /// clarabel static KKT regularisation constant (default 1e-8).
     pub static_regularization_constant: f64,
     /// clarabel Ruiz equilibration (default on). Note that update-in-place keeps the scaling
@@ -115,6 +119,7 @@ impl MpcParams {
             tol_gap_rel: 1e-8,
             tol_feas: 1e-4,
             iterative_refinement: false,
+            max_step_fraction: 0.99,
             static_regularization_constant: 1e-8,
             equilibrate: true,
             solver_cache_size: 64,
@@ -162,6 +167,13 @@ impl MpcParams {
         check(tol(self.tol_gap_abs), "tol_gap_abs", "in (0, 1)")?;
         check(tol(self.tol_gap_rel), "tol_gap_rel", "in (0, 1)")?;
         check(tol(self.tol_feas), "tol_feas", "in (0, 1)")?;
+        check(
+            self.max_step_fraction.is_finite()
+                && self.max_step_fraction >= 0.5
+                && self.max_step_fraction < 1.0,
+            "max_step_fraction",
+            "in [0.5, 1)",
+        )?;
         check(
             self.static_regularization_constant.is_finite()
                 && self.static_regularization_constant >= 0.0

@@ -21,11 +21,14 @@ pub enum MpcSetupError {
     Settings(String),
 }
 
-/// Identifies a sparsity pattern: form, horizon and stance mask per step.
+/// Identifies a sparsity pattern: horizon and the number of stance feet per step. Which legs
+/// are in stance changes only values, never the pattern: every stance foot's three force columns
+/// have the same rows (`b_pattern`, friction rows), whichever leg it is. So all trot windows
+/// share one solver, and the left/right and front/back mirror windows of a transition too.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct PatternKey {
     horizon: usize,
-    masks: [u8; MAX_HORIZON],
+    stance_counts: [usize; MAX_HORIZON],
 }
 
 struct CacheEntry {
@@ -66,6 +69,7 @@ pub fn clarabel_settings(p: &MpcParams) -> Result<DefaultSettings<f64>, MpcSetup
         .tol_gap_rel(p.tol_gap_rel)
         .tol_feas(p.tol_feas)
         .iterative_refinement_enable(p.iterative_refinement)
+        .max_step_fraction(p.max_step_fraction)
         .static_regularization_enable(p.static_regularization_constant > 0.0)
         .static_regularization_constant(p.static_regularization_constant)
         .equilibrate_enable(p.equilibrate)
@@ -126,7 +130,7 @@ impl MpcSolver {
         }
         let key = PatternKey {
             horizon: input.horizon,
-            masks: layout.masks,
+            stance_counts: layout.count,
         };
         let Some(idx) = self.prepare_solver(key) else {
             out.clear_solution();

@@ -2,7 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 //! agreement with the independent quadprog solution; closed-loop trot physics.
 
-use mpc_solver::bench::scenario_request;
+use mpc_solver::TrotScenario;
 use mpc_solver::{
     BenchConfig, Formulation, MAX_HORIZON, MpcOutput, MpcParams, MpcProblemInput, MpcSolver,
     ReferenceSolver, run_benchmark,
@@ -132,11 +132,10 @@ fn closed_loop_trot_carries_weight_and_matches_reference() {
 
 #[test]
 fn scenario_switches_gait_and_keeps_a_stance_foot() {
-    let mut x = [0.0; 12];
-    x[5] = 0.25;
+    let scenario = TrotScenario::new(&MpcParams::cyberdog2_defaults(), 10, 0.03, 1);
     let (mut stand, mut trot) = (0, 0);
     for i in 0..480 {
-        let inp = scenario_request(i, 10, 0.03, &x);
+        let inp = scenario.request(i);
         assert!(inp.validate().is_ok());
         if inp.contact[0] == [1; 4] {
             stand += 1

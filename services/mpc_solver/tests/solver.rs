@@ -268,3 +268,57 @@ fn shipped_config_is_the_cyberdog2_default_and_schema_is_strict() {
     let missing = text.replace("f_max_n = 150.0\n", "");
     assert!(MpcParams::from_toml_str(&missing).is_err());
 }
+
+#[test]
+fn windows_with_equal_stance_counts_share_a_solver_and_match_a_fresh_one() {
+    // Trot pair A (FR+HL) then pair B (FL+HR), alternating: same stance count per step, so the
+    // second request must be an update of the first request's solver, with the answer of a
+    // freshly built solver (the legs differ only in values).
+    let mut x0 = [0.0; 12];
+    x0[5] = 0.25;
+    x0[9] = 0.4;
+    let mut a = MpcProblemInput::standing(10, 0.03, 0.4, x0);
+    for (k, r) in a.x_ref.iter_mut().enumerate() {
+        r[3] = 0.012 * (k + 1) as f64;
+        r[9] = 0.4;
+    }
+    for (k, c) in a.contact.iter_mut().enumerate().take(10) {
+        *c = if (k / 5) % 2 == 0 {
+            [1, 0, 0, 1]
+        } else {
+            [0, 1, 1, 0]
+        };
+    }
+    let mut b = a.clone();
+    for (k, c) in b.contact.iter_mut().enumerate().take(10) {
+        *c = if (k / 5) % 2 == 0 {
+            [0, 1, 1, 0]
+        } else {
+            [1, 0, 0, 1]
+        };
+    }
+    b.x0[0] = 0.02;
+    let mut warm = MpcSolver::new(MpcParams::cyberdog2_defaults()).unwrap();
+    let mut fresh = MpcSolver::new(MpcParams::cyberdog2_defaults()).unwrap();
+    let (mut o1, mut o2) = (MpcOutput::default(), MpcOutput::default());
+    assert_eq!(warm.solve(&a, &mut o1), MpcStatus::Solved);
+    assert_eq!(warm.solve(&b, &mut o1), MpcStatus::Solved);
+    assert_eq!(warm.counters().cache_hits, 1);
+    assert_eq!(warm.counters().cache_misses, 1);
+    assert_eq!(fresh.solve(&b, &mut o2), MpcStatus::Solved);
+    // Swing legs of b's first step carry no force in either answer.
+    for leg in [0, 3] {
+        assert_eq!(o1.forces_world_n[0][leg], [0.0; 3]);
+    }
+    let fz: f64 = o1.forces_world_n[0].iter().map(|f| f[2]).sum();
+    assert!(fz > 40.0, "stance legs carry the body: {fz} N");
+    for (x, y) in o1
+        .forces_world_n
+        .iter()
+        .flatten()
+        .flatten()
+        .zip(o2.forces_world_n.iter().flatten().flatten())
+    {
+        assert!((x - y).abs() < 0.2, "{x} vs {y}");
+    }
+}

@@ -9,6 +9,7 @@
 //!   service's step closure, publish, and publish a heartbeat at [`shm_types::topics::HEARTBEAT_HZ`].
 //! - [`LatestPublisher`] / [`LatestSubscriber`]: "latest value" topics with a notification event.
 //! - [`load_config`]: strict TOML config loading with errors that name the file and key.
+//! - [`realtime`]: SCHED_FIFO + mlockall for `--rt-priority` (the robot's deployment).
 //! - [`clock`]: CLOCK_MONOTONIC timestamps and an absolute-time ticker for the robot's 500 Hz loop.
 //!
 //! Nothing here allocates per cycle except inside iceoryx2 itself (its WaitSet collects triggered
@@ -18,6 +19,7 @@ pub mod clock;
 mod config;
 mod domain;
 mod ports;
+pub mod realtime;
 mod shell;
 mod stats;
 

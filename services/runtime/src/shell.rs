@@ -33,6 +33,10 @@ pub struct ServiceArgs {
     /// Log filter (tracing EnvFilter syntax), e.g. `info` or `debug`.
     #[arg(long, default_value = "info", env = "STAIRDOG_LOG")]
     pub log: String,
+    /// Run the loop thread under SCHED_FIFO at this priority (1..=99) with all memory locked.
+    /// Start fails if the OS refuses (needs CAP_SYS_NICE / LimitRTPRIO, LimitMEMLOCK).
+    #[arg(long)]
+    pub rt_priority: Option<u8>,
 }
 
 impl ServiceArgs {
@@ -77,6 +81,8 @@ pub enum ShellError {
     Signal(String),
     #[error("waitset: {0}")]
     WaitSet(String),
+    #[error(transparent)]
+    Realtime(#[from] crate::realtime::RealtimeSetupError),
 }
 
 /// Why the loop closure was called.
@@ -128,6 +134,10 @@ impl Shell {
             );
         }
         let node = open_node(&args.prefix, service.binary_name())?;
+        if let Some(p) = args.rt_priority {
+            crate::realtime::make_current_thread_realtime(p)?;
+            tracing::info!(priority = p, "SCHED_FIFO, memory locked");
+        }
         let heartbeat = LatestPublisher::new(&node, &topics::heartbeat(service))?;
         Ok(Shell {
             service,

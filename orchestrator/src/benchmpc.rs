@@ -1,0 +1,253 @@
+//! `stairdog bench-mpc`: the MPC benchmark, in process (clarabel vs the reference solver on the
+//! same requests) or `--live` against the real `mpc_solver` process over iceoryx2 at a fixed
+//! request rate (the "never behind at 100 Hz" check).
+
+use crate::deploy::find_binary;
+use crate::supervisor::new_prefix;
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use mpc_solver::{MpcParams, MpcProblemInput, TrotScenario};
+use sd_runtime::clock::{Ticker, now_ns};
+use sd_runtime::{LatestPublisher, LatestSubscriber, Received, doorbell};
+use serde_json::json;
+use shm_types::{MpcRequestV1, MpcSolutionV1, MpcStatusCode, Zeroed, topics};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Options of `stairdog bench-mpc`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Horizon steps (1..=16).
+    #[arg(long, default_value_t = 10)]
+    pub horizon: usize,
+    /// Solves per solver (in process) or requests sent (--live).
+    #[arg(long, default_value_t = 10_000)]
+    pub solves: usize,
+    /// Seed of the push generator.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// MPC parameter file.
+    #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/../services/mpc_solver/config/mpc.toml"))]
+    pub config: PathBuf,
+    /// Drive the mpc_solver process over shared memory, one request every --period-ms, and
+    /// report round-trip latency and how often the answer was not back before the next request.
+    #[arg(long)]
+    pub live: bool,
+    /// Request period for --live (10 ms = MPC every 5 ticks of 2 ms).
+    #[arg(long, default_value_t = 10.0)]
+    pub period_ms: f64,
+    /// --live: run the solver process (and this loop) under SCHED_FIFO at this priority, as on
+    /// the robot (needs CAP_SYS_NICE).
+    #[arg(long)]
+    pub rt_priority: Option<u8>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs the benchmark the arguments ask for and prints its report.
+pub fn run(a: &BenchArgs, shutdown: &Arc<AtomicBool>) -> Result<()> {
+    if a.horizon == 0 || a.horizon > mpc_solver::MAX_HORIZON {
+        bail!(
+            "--horizon {}: must be in 1..={}",
+            a.horizon,
+            mpc_solver::MAX_HORIZON
+        );
+    }
+    if a.solves == 0 {
+        bail!("--solves must be > 0");
+    }
+    if !(a.period_ms.is_finite() && (1.0..=1000.0).contains(&a.period_ms)) {
+        bail!("--period-ms {}: must be in 1..=1000", a.period_ms);
+    }
+    let params =
+        MpcParams::load(&a.config).with_context(|| format!("loading {}", a.config.display()))?;
+    let v = if a.live {
+        if !a.json {
+            eprintln!(
+                "bench-mpc --live: horizon {}, {} requests to the mpc_solver process, one every {} ms...",
+                a.horizon, a.solves, a.period_ms
+            );
+        }
+        live(a, &params, shutdown)?
+    } else {
+        if !a.json {
+            eprintln!(
+                "bench-mpc: horizon {}, {} solves per solver (clarabel, then the reference)...",
+                a.horizon, a.solves
+            );
+        }
+        serde_json::to_value(mpc_solver::run_benchmark(&mpc_solver::BenchConfig {
+            horizon: a.horizon,
+            solves: a.solves,
+            dt_s: 0.03,
+            seed: a.seed,
+            params,
+        }))?
+    };
+    if a.json {
+        println!("{v}");
+    } else {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    Ok(())
+}
+
+/// Kills the solver process when the benchmark ends, however it ends.
+struct SolverProcess(Child);
+
+impl Drop for SolverProcess {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn to_request(inp: &MpcProblemInput) -> MpcRequestV1 {
+    let mut r = MpcRequestV1::zeroed();
+    r.header.tick = inp.tick;
+    r.header.t_sensor_ns = now_ns();
+    r.dt_s = inp.dt_s;
+    r.mu = inp.mu;
+    r.x0 = inp.x0;
+    r.x_ref = inp.x_ref;
+    r.r_foot_world_m = inp.r_foot_world_m;
+    r.horizon = inp.horizon as u32;
+    r.contact = inp.contact;
+    r
+}
+
+fn percentiles_us(mut v: Vec<f64>) -> serde_json::Value {
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        if v.is_empty() {
+            0.0
+        } else {
+            v[(((v.len() - 1) as f64) * q).round() as usize]
+        }
+    };
+    json!({ "p50_us": at(0.5), "p99_us": at(0.99), "max_us": v.last().copied().unwrap_or(0.0) })
+}
+
+/// The closed loop of the benchmark scenario with the solver process in it: request i is sent
+/// at its period boundary (absolute time), the plant advances with the answer if it came back
+/// before the next boundary, else with the previous forces (counted as `behind`).
+fn live(
+    a: &BenchArgs,
+    params: &MpcParams,
+    shutdown: &Arc<AtomicBool>,
+) -> Result<serde_json::Value> {
+    let prefix = new_prefix();
+    let node = sd_runtime::open_node(&prefix, "bench_mpc")?;
+    let mut requests = LatestPublisher::<MpcRequestV1>::new(&node, &topics::MPC_REQUEST)?;
+    let mut solutions = LatestSubscriber::<MpcSolutionV1>::new(&node, &topics::MPC_SOLUTION)?;
+    let bell = doorbell(&node, &topics::MPC_SOLUTION)?;
+    let bin = find_binary("mpc_solver")?;
+    let mut cmd = Command::new(&bin);
+    if let Some(p) = a.rt_priority {
+        sd_runtime::realtime::make_current_thread_realtime(p)?;
+        cmd.arg("--rt-priority").arg(p.to_string());
+    }
+    let child = cmd
+        .arg("--prefix")
+        .arg(&prefix)
+        .arg("--clock")
+        .arg("realtime")
+        .arg("--config")
+        .arg(&a.config)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .spawn()
+        .with_context(|| format!("cannot start {}", bin.display()))?;
+    let mut solver = SolverProcess(child);
+    let mut scenario = TrotScenario::new(params, a.horizon, 0.03, a.seed);
+    // Warm-up: repeat request 0 until the process answers (it may still be starting).
+    let warm = to_request(&scenario.request(0));
+    let t_start = now_ns();
+    'warm: loop {
+        if shutdown.load(Ordering::SeqCst) {
+            bail!("interrupted");
+        }
+        if let Ok(Some(status)) = solver.0.try_wait() {
+            bail!("mpc_solver exited during start-up ({status}); its error is above");
+        }
+        if now_ns() - t_start > 10_000_000_000 {
+            bail!("mpc_solver did not answer within 10 s");
+        }
+        requests.publish(warm)?;
+        for _ in 0..100 {
+            if let Received::New(_) = solutions.receive() {
+                break 'warm;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+    let period = Duration::from_secs_f64(a.period_ms / 1e3);
+    let mut ticker = Ticker::new(period);
+    let (mut round_trip_us, mut solve_us) = (Vec::with_capacity(a.solves), Vec::new());
+    solve_us.reserve(a.solves);
+    let (mut behind, mut unusable, mut wrong_answer) = (0usize, 0usize, 0usize);
+    let mut forces = [[0.0; 3]; 4];
+    for i in 0..a.solves {
+        if shutdown.load(Ordering::SeqCst) {
+            bail!("interrupted after {i} requests");
+        }
+        if let Ok(Some(status)) = solver.0.try_wait() {
+            bail!("mpc_solver exited after {i} requests ({status})");
+        }
+        ticker.wait();
+        let deadline = ticker.next_deadline_ns();
+        let mut req = to_request(&scenario.request(i));
+        req.header.tick = i as u64 + 1;
+        let t0 = now_ns();
+        requests.publish(req)?;
+        let seq = requests.seq();
+        let mut answered = false;
+        while now_ns() < deadline {
+            let left = Duration::from_nanos(deadline.saturating_sub(now_ns()));
+            let _ = bell.timed_wait(|_| {}, left);
+            match solutions.receive() {
+                Received::New(s) if s.request_seq == seq => {
+                    round_trip_us.push(now_ns().saturating_sub(t0) as f64 / 1e3);
+                    solve_us.push(s.solve_time_us);
+                    answered = true;
+                    let usable = s.status == MpcStatusCode::Solved.as_u8()
+                        || s.status == MpcStatusCode::AlmostSolved.as_u8();
+                    if usable {
+                        forces = s.forces_world_n[0];
+                    } else {
+                        unusable += 1;
+                    }
+                    break;
+                }
+                Received::New(_) => wrong_answer += 1,
+                _ => {}
+            }
+        }
+        if !answered {
+            behind += 1;
+        }
+        scenario.advance(i, &forces);
+        if !a.json && (i + 1) % 1000 == 0 {
+            eprintln!("  {} / {} requests, {behind} behind", i + 1, a.solves);
+        }
+    }
+    let _ = sd_runtime::remove_domain_files(&prefix);
+    Ok(json!({
+        "mode": "live",
+        "horizon": a.horizon,
+        "period_ms": a.period_ms,
+        "rt_priority": a.rt_priority,
+        "requests": a.solves,
+        "answered": round_trip_us.len(),
+        "behind": behind,
+        "unusable": unusable,
+        "stale_answers": wrong_answer,
+        "round_trip": percentiles_us(round_trip_us),
+        "solver_reported_solve": percentiles_us(solve_us),
+        "final_height_m": scenario.state()[5],
+    }))
+}
