@@ -1,6 +1,8 @@
 //! Benchmark (not a test): a synthetic closed-loop trot with gait changes, a stair-like pitch
 //! reference, a turning segment and pushes, solved by clarabel and by the quadprog reference on
-//! identical requests. Timing is wall time per `solve` call (including QP assembly).
+//! identical requests. Timing is wall time per `solve` call (including QP assembly). clarabel
+//! runs the closed loop first, alone; the reference then solves the recorded requests, so
+//! neither solver's timing includes the other evicting its data from the caches.
 
 use crate::params::MpcParams;
 use crate::problem::MpcOutput;
@@ -135,22 +137,43 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let mut t_c = Vec::with_capacity(cfg.solves);
     let mut t_r = Vec::with_capacity(cfg.solves);
     let (mut it_c, mut it_r, mut fail_c, mut fail_r) = (0u64, 0u64, 0usize, 0usize);
-    let mut diffs = Vec::with_capacity(cfg.solves);
     let (mut sum_ratio, mut n_ratio, mut max_viol) = (0.0, 0usize, 0.0f64);
+    // Pass 1: clarabel alone in the closed loop (as in its own process: no other solver
+    // between two solves to evict its data from the caches). Requests and answers are kept.
+    let mut requests = Vec::with_capacity(cfg.solves);
+    let mut answers = Vec::with_capacity(cfg.solves);
     for i in 0..cfg.solves {
         let inp = scenario.request(i);
         let t0 = Instant::now();
         let st_c = solver.solve(&inp, &mut out_c);
         t_c.push(t0.elapsed().as_secs_f64() * 1e6);
-        let t1 = Instant::now();
-        let st_r = reference.solve(&inp, &mut out_r);
-        t_r.push(t1.elapsed().as_secs_f64() * 1e6);
         it_c += u64::from(out_c.iterations);
-        it_r += u64::from(out_r.iterations);
         fail_c += usize::from(!st_c.is_usable());
+        if st_c.is_usable() {
+            sum_ratio += out_c.forces_world_n[0].iter().map(|f| f[2]).sum::<f64>() / mg;
+            n_ratio += 1;
+            for f in &out_c.forces_world_n[0] {
+                max_viol = max_viol.max(f[0].abs().max(f[1].abs()) - inp.mu * f[2]);
+            }
+            scenario.advance(i, &out_c.forces_world_n[0]);
+        } else {
+            // Keep the loop going on the reference's answer (untimed here).
+            reference.solve(&inp, &mut out_r);
+            scenario.advance(i, &out_r.forces_world_n[0]);
+        }
+        answers.push(st_c.is_usable().then_some(out_c.forces_world_n[0]));
+        requests.push(inp);
+    }
+    // Pass 2: the reference on the same requests, timed the same way.
+    let mut diffs = Vec::with_capacity(cfg.solves);
+    for (inp, answer) in requests.iter().zip(&answers) {
+        let t1 = Instant::now();
+        let st_r = reference.solve(inp, &mut out_r);
+        t_r.push(t1.elapsed().as_secs_f64() * 1e6);
+        it_r += u64::from(out_r.iterations);
         fail_r += usize::from(!st_r.is_usable());
-        if st_c.is_usable() && st_r.is_usable() {
-            let d = out_c.forces_world_n[0]
+        if let (Some(f_c), true) = (answer, st_r.is_usable()) {
+            let d = f_c
                 .iter()
                 .flatten()
                 .zip(out_r.forces_world_n[0].iter().flatten())
@@ -158,19 +181,6 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
                 .fold(0.0, f64::max);
             diffs.push(d);
         }
-        let applied = if st_c.is_usable() {
-            &out_c.forces_world_n[0]
-        } else {
-            &out_r.forces_world_n[0]
-        };
-        if st_c.is_usable() {
-            sum_ratio += out_c.forces_world_n[0].iter().map(|f| f[2]).sum::<f64>() / mg;
-            n_ratio += 1;
-            for f in &out_c.forces_world_n[0] {
-                max_viol = max_viol.max(f[0].abs().max(f[1].abs()) - inp.mu * f[2]);
-            }
-        }
-        scenario.advance(i, applied);
     }
     let clarabel = stats(t_c, it_c, fail_c);
     let reference_stats = stats(t_r, it_r, fail_r);
