@@ -243,15 +243,15 @@ fn update_in_place_matches_a_fresh_solver() {
         assert_eq!(warm.solve(&b, &mut o1), MpcStatus::Solved);
         assert_eq!(warm.counters().cache_hits, 1);
         assert_eq!(fresh.solve(&b, &mut o2), MpcStatus::Solved);
-        for (x, y) in o1
-            .forces_world_n
-            .iter()
-            .flatten()
-            .flatten()
-            .zip(o2.forces_world_n.iter().flatten().flatten())
-        {
-            assert!((x - y).abs() < 0.2, "{form:?}: {x} vs {y}");
-        }
+        assert_forces_within(&o1, &o2, 0.2, &format!("{form:?}"));
+    }
+}
+
+/// Every planned force of `a` and `b` within `tol_n`.
+fn assert_forces_within(a: &MpcOutput, b: &MpcOutput, tol_n: f64, what: &str) {
+    let fa = a.forces_world_n.iter().flatten().flatten();
+    for (x, y) in fa.zip(b.forces_world_n.iter().flatten().flatten()) {
+        assert!((x - y).abs() < tol_n, "{what}: {x} vs {y}");
     }
 }
 
@@ -312,13 +312,5 @@ fn windows_with_equal_stance_counts_share_a_solver_and_match_a_fresh_one() {
     }
     let fz: f64 = o1.forces_world_n[0].iter().map(|f| f[2]).sum();
     assert!(fz > 40.0, "stance legs carry the body: {fz} N");
-    for (x, y) in o1
-        .forces_world_n
-        .iter()
-        .flatten()
-        .flatten()
-        .zip(o2.forces_world_n.iter().flatten().flatten())
-    {
-        assert!((x - y).abs() < 0.2, "{x} vs {y}");
-    }
+    assert_forces_within(&o1, &o2, 0.2, "other leg pair");
 }
