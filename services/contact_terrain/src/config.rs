@@ -21,14 +21,27 @@ pub struct TouchdownParams {
     /// Load rate at which P_dt = 0.5 ("load rising faster than ~mu_dt").
     pub rate_mu_n_s: f64,
     pub rate_sigma_n_s: f64,
-    /// Weight of the rate term in `k_dt * P_dt + P_f > 0.5`.
+    /// Weight of the rate term in the level score `k_dt * P_dt + P_f`.
     pub k_dt: f64,
-    /// Swing phase past which a touchdown may be declared; 1.0 = never early.
+    /// Swing phase past which a touchdown may be declared (and the swing rise window opens);
+    /// 1.0 = never early.
     pub swing_gate: f64,
-    /// true: stance contact is the schedule confirmed by P_f (with hysteresis);
+    /// Whether the level score may declare a touchdown in swing. Off on flat-ground gaits: the
+    /// swing leg's own dynamics read as tens of N through `(J^T)^-1 tau`.
+    pub swing_level_test: bool,
+    /// Load rise (N, over the lowest f_z of the window up to two ticks ago) at which
+    /// P_rise = 0.5; `inf` = off.
+    pub load_rise_n: f64,
+    pub load_rise_sigma_n: f64,
+    /// In stance the rise counts only while f_z is above this (a foot in the air reads the
+    /// rising stance command, but not a net push).
+    pub stance_rise_floor_n: f64,
+    /// true: contact is the physical estimate: stance contact needs a fired score (with
+    /// hysteresis) and a stance contact is carried into the swing until the load drops;
     /// false: stance contact is the schedule alone (seed behaviour on stairs).
     pub stance_requires_force: bool,
-    /// With `stance_requires_force`, a confirmed stance contact is released when P_f drops below this.
+    /// With `stance_requires_force`, a contact is released when P_f drops below this (and the
+    /// score does not fire).
     pub release_probability: f64,
 }
 
@@ -100,6 +113,17 @@ impl TouchdownParams {
         if !(self.swing_gate.is_finite() && (0.0..=1.0).contains(&self.swing_gate)) {
             return Err(invalid(format!("{set}.swing_gate"), "must be in [0, 1]"));
         }
+        if self.load_rise_n.is_nan() || self.load_rise_n <= 0.0 {
+            return Err(invalid(
+                format!("{set}.load_rise_n"),
+                "must be > 0 (inf = off)",
+            ));
+        }
+        positive(&format!("{set}.load_rise_sigma_n"), self.load_rise_sigma_n)?;
+        finite(
+            &format!("{set}.stance_rise_floor_n"),
+            self.stance_rise_floor_n,
+        )?;
         if !(self.release_probability.is_finite() && (0.0..0.5).contains(&self.release_probability))
         {
             return Err(invalid(
@@ -180,8 +204,27 @@ mod tests {
         assert_eq!(p.stairs_up.rate_mu_n_s, 8000.0);
         assert_eq!(p.stairs_up.k_dt, 1.0);
         assert_eq!(p.stairs_down.k_dt, 0.0);
-        assert_eq!(p.ordinary.swing_gate, 1.0);
         assert_eq!(p.touchdown(GaitFamily::StairsDown).swing_gate, 0.6);
+        // Stairs keep the seed rule exactly: no rise test, level test in swing.
+        for set in [&p.stairs_up, &p.stairs_down] {
+            assert!(set.load_rise_n == f64::INFINITY && set.swing_level_test);
+        }
+        // Flat ground: early touchdowns from the load rise only.
+        assert!(p.ordinary.load_rise_n.is_finite() && !p.ordinary.swing_level_test);
+        assert!(p.ordinary.swing_gate < 1.0);
+    }
+
+    #[test]
+    fn rise_threshold_must_be_positive_or_inf() {
+        let text = shipped_text().replacen("load_rise_n = 8.0", "load_rise_n = 0.0", 1);
+        match ContactTerrainParams::from_toml_str(&text) {
+            Err(ContactTerrainConfigError::Invalid { field, .. }) => {
+                assert_eq!(field, "ordinary.load_rise_n")
+            }
+            other => panic!("expected invalid load_rise_n, got {other:?}"),
+        }
+        let text = shipped_text().replacen("load_rise_n = 8.0", "load_rise_n = nan", 1);
+        assert!(ContactTerrainParams::from_toml_str(&text).is_err());
     }
 
     #[test]

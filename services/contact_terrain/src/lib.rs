@@ -21,7 +21,12 @@
 //! seed's 40 N) the feet stay "late" and the plane keeps its previous estimate.
 //!
 //! A leg whose joints are invalid or whose Jacobian is near singular has `force_valid = false`,
-//! P_f = P_dt = 0, contact from the schedule, `late = false`, and no row refresh.
+//! P_f = P_dt = P_rise = 0, stance contact from the schedule, `late = false`, and no row refresh.
+//!
+//! Consumers: the estimator trusts a foot only while it is in contact AND scheduled stance (its
+//! trust ramp is 0 outside stance), so the contact a flat-ground foot keeps after the scheduled
+//! lift-off, or gets from a landing in late swing, does not enter its filter; the planner acts on
+//! `early_touchdown` only past its own gate (1.0 = never on flat-ground gaits).
 
 pub mod config;
 pub mod plane;
@@ -65,10 +70,18 @@ pub struct LegContactOutput {
     pub force_probability: f64,
     /// P_dt: probability that the load rises faster than ~mu_dt (0 without a previous sample).
     pub rate_probability: f64,
-    /// `k_dt * P_dt + P_f`, compared with 0.5.
+    /// P_rise: probability that the leg is being loaded, from the rise of f_z over its window
+    /// (0 outside a window or with the rise test off; see [`touchdown`]).
+    pub rise_probability: f64,
+    /// `max(k_dt * P_dt + P_f, P_rise)` (level part 0 in swing without the swing level test),
+    /// compared with 0.5; published as the contact probability.
     pub touchdown_score: f64,
+    /// Physical contact estimate. Ordinary gaits: on from a fired score (also in late swing),
+    /// off when the load drops (also after the scheduled lift-off); stair gaits: the schedule
+    /// in stance, the latch in swing.
     pub in_contact: bool,
-    /// Contact detected during the scheduled swing (latched until stance begins).
+    /// Touchdown detected during the scheduled swing past the gate (latched until stance
+    /// begins). The planner decides with its own gate whether it ends the swing.
     pub early_touchdown: bool,
     /// Scheduled stance but no touchdown confirmed by force yet.
     pub late: bool,
@@ -232,6 +245,7 @@ impl ContactTerrain {
             let out = &mut self.output.legs[i];
             out.force_probability = d.force_probability;
             out.rate_probability = d.rate_probability;
+            out.rise_probability = d.rise_probability;
             out.touchdown_score = d.score;
             out.in_contact = d.contact;
             out.early_touchdown = d.early_touchdown;

@@ -4,18 +4,36 @@
 //! opposite sign (force of the leg on the ground) with mu = -40 N, which made its force term fire
 //! only for an unloaded-looking foot; here the constants are positive and mean what they say.
 //!
-//! Exact rule, per leg and tick (`score = k_dt * P_dt + P_f`, `fired = force valid && score > 0.5`):
+//! Two kinds of evidence, per leg and tick (force valid only):
+//! - level: `level = k_dt * P_dt + P_f` (SPEC 2.1). In swing it counts only with
+//!   `swing_level_test`: on flat-ground gaits the swing leg's own dynamics read as -130..+20 N
+//!   through `(J^T)^-1 tau`, so a level threshold there fires on every swing.
+//! - load rise: `P_rise = erf_probability(rise, load_rise_n, load_rise_sigma_n)`, where `rise` =
+//!   f_z minus the lowest f_z of the current window *up to two ticks ago*: a one-tick turn-around
+//!   right after a new minimum (the swing command's last tick does this) does not count, while a
+//!   landing loads the leg over several ticks. Window = swing past `swing_gate`, or the stance
+//!   since its start (the stance command sets a new baseline). In stance the rise counts only
+//!   while `f_z > stance_rise_floor_n` (a foot still in the air in stance reads a rising command,
+//!   but not a net push). Why: the measured torque is mostly the command, so a foot that lands
+//!   reads the swing command (often -30 N) for a few ticks and then a *rise*, long before the
+//!   level crosses the threshold.
+//!
+//! `score = max(level, P_rise)`, `fired = force valid && score > 0.5`.
 //! - Swing (phase p): a new swing (stance -> swing, or p decreasing) clears the latch. If
-//!   `p > swing_gate && fired` the touchdown latches for the rest of the swing.
-//!   contact = early_touchdown = latch; late = false.
+//!   `p > swing_gate && fired` the touchdown latches for the rest of the swing:
+//!   early_touchdown = latch. With `stance_requires_force`, a foot that was in contact at the end
+//!   of stance stays in contact into the swing until P_f < release_probability (lift-off =
+//!   the load dropping, not the schedule). contact = latch || that carried contact; late = false.
 //! - Stance: at stance start `confirmed` = latch from the swing just ended. `fired` sets
 //!   `confirmed`. late = !confirmed.
 //!   - `stance_requires_force` (ordinary gaits): contact turns on when `fired` (or carried
-//!     latch), stays on until P_f < release_probability (hysteresis), can turn on again.
+//!     latch), stays on until not fired and P_f < release_probability (hysteresis), can turn on
+//!     again.
 //!   - otherwise (stair gaits, seed): contact = schedule (true).
-//! - Force invalid (joints invalid or singular mapping): P_f = P_dt = 0, the rate memory is reset
-//!   (no spike on recovery), swing keeps its latch without new detections, stance contact falls
-//!   back to the schedule with late = false (unknown, not late).
+//! - Force invalid (joints invalid or singular mapping): P_f = P_dt = P_rise = 0, the rate memory
+//!   and the rise window are reset (no spike on recovery), swing keeps its latch without new
+//!   detections and drops a carried contact, stance contact falls back to the schedule with
+//!   late = false (unknown, not late).
 
 use crate::config::TouchdownParams;
 
@@ -38,10 +56,38 @@ pub fn erf_probability(x: f64, mu: f64, sigma: f64) -> f64 {
 pub struct TouchdownDecision {
     pub force_probability: f64,
     pub rate_probability: f64,
+    /// P_rise (0 outside a rise window, below the stance floor, or with the rise test off).
+    pub rise_probability: f64,
+    /// `max(level, P_rise)`, compared with 0.5.
     pub score: f64,
+    /// Physical contact estimate.
     pub contact: bool,
+    /// Touchdown detected in the scheduled swing past the gate (latched for that swing).
     pub early_touchdown: bool,
+    /// Scheduled stance without a touchdown confirmed by force yet.
     pub late: bool,
+}
+
+/// Debounced running minimum of f_z over one window (see the module doc).
+#[derive(Debug, Clone, Copy, Default)]
+struct RiseWindow {
+    /// Lowest sample up to two ticks ago.
+    min_n: Option<f64>,
+    /// Last tick's sample.
+    prev_n: Option<f64>,
+}
+
+impl RiseWindow {
+    /// Rise of `fz` above the debounced minimum (None while the window has < 2 samples), then
+    /// takes `fz` in.
+    fn push(&mut self, fz: f64) -> Option<f64> {
+        let rise = self.min_n.map(|m| fz - m);
+        if let Some(p) = self.prev_n {
+            self.min_n = Some(self.min_n.map_or(p, |m| m.min(p)));
+        }
+        self.prev_n = Some(fz);
+        rise
+    }
 }
 
 /// Memory of one leg's detector.
@@ -50,10 +96,13 @@ pub struct TouchdownState {
     in_swing: bool,
     last_swing_phase: f64,
     latched: bool,
+    /// Stance contact carried into the swing until the load drops.
+    carried: bool,
     confirmed: bool,
     stance_contact: bool,
     prev_fz_n: f64,
     prev_fz_valid: bool,
+    rise: RiseWindow,
 }
 
 impl TouchdownState {
@@ -83,55 +132,87 @@ impl TouchdownState {
                 (0.0, 0.0)
             }
         };
-        let score = params.k_dt * p_dt + p_f;
+        // Window bookkeeping: a new swing or a new stance opens a fresh rise window.
+        let (swing, phase) = match schedule {
+            LegSchedule::Swing { phase } => (true, phase),
+            LegSchedule::Stance { phase } => (false, phase),
+        };
+        let new_swing = swing && (!self.in_swing || phase < self.last_swing_phase);
+        let new_stance = !swing && self.in_swing;
+        let in_window = !swing || phase > params.swing_gate;
+        if new_swing || new_stance || !in_window || fz_n.is_none() {
+            self.rise = RiseWindow::default();
+        }
+        let rise_n = match fz_n {
+            Some(fz) if in_window => self.rise.push(fz),
+            _ => None,
+        };
+        let p_rise = match (rise_n, fz_n) {
+            (Some(r), Some(fz))
+                if params.load_rise_n.is_finite() && (swing || fz > params.stance_rise_floor_n) =>
+            {
+                erf_probability(r, params.load_rise_n, params.load_rise_sigma_n)
+            }
+            _ => 0.0,
+        };
+        let level = if swing && !params.swing_level_test {
+            0.0
+        } else {
+            params.k_dt * p_dt + p_f
+        };
+        let score = level.max(p_rise);
         let fired = fz_n.is_some() && score > 0.5;
         let mut d = TouchdownDecision {
             force_probability: p_f,
             rate_probability: p_dt,
+            rise_probability: p_rise,
             score,
             ..TouchdownDecision::default()
         };
-        match schedule {
-            LegSchedule::Swing { phase } => {
-                if !self.in_swing || phase < self.last_swing_phase {
-                    self.latched = false;
-                }
-                self.in_swing = true;
-                self.last_swing_phase = phase;
-                if phase > params.swing_gate && fired {
-                    self.latched = true;
-                }
-                d.contact = self.latched;
-                d.early_touchdown = self.latched;
+        if swing {
+            if new_swing {
+                self.carried =
+                    !self.in_swing && params.stance_requires_force && self.stance_contact;
+                self.latched = false;
             }
-            LegSchedule::Stance { .. } => {
-                if self.in_swing {
-                    self.in_swing = false;
-                    self.confirmed = self.latched;
-                    self.stance_contact = self.latched;
-                    self.latched = false;
-                }
-                if fz_n.is_none() {
-                    d.contact = true;
-                    d.late = false;
-                    return d;
-                }
-                if fired {
-                    self.confirmed = true;
-                }
-                if params.stance_requires_force {
-                    if fired {
-                        self.stance_contact = true;
-                    } else if p_f < params.release_probability {
-                        self.stance_contact = false;
-                    }
-                    d.contact = self.stance_contact;
-                } else {
-                    d.contact = true;
-                }
-                d.late = !self.confirmed;
+            self.in_swing = true;
+            self.last_swing_phase = phase;
+            if phase > params.swing_gate && fired {
+                self.latched = true;
             }
+            if fz_n.is_none() || p_f < params.release_probability {
+                self.carried = false;
+            }
+            d.contact = self.latched || self.carried;
+            d.early_touchdown = self.latched;
+            return d;
         }
+        if self.in_swing {
+            self.in_swing = false;
+            self.confirmed = self.latched;
+            self.stance_contact = self.latched;
+            self.latched = false;
+            self.carried = false;
+        }
+        if fz_n.is_none() {
+            d.contact = true;
+            d.late = false;
+            return d;
+        }
+        if fired {
+            self.confirmed = true;
+        }
+        if params.stance_requires_force {
+            if fired {
+                self.stance_contact = true;
+            } else if p_f < params.release_probability {
+                self.stance_contact = false;
+            }
+            d.contact = self.stance_contact;
+        } else {
+            d.contact = true;
+        }
+        d.late = !self.confirmed;
         d
     }
 }
@@ -149,20 +230,37 @@ mod tests {
             rate_sigma_n_s: 1400.0,
             k_dt: 1.0,
             swing_gate: 0.6,
+            swing_level_test: true,
+            load_rise_n: f64::INFINITY,
+            load_rise_sigma_n: 1.0,
+            stance_rise_floor_n: 0.0,
             stance_requires_force: false,
             release_probability: 0.05,
         }
     }
 
+    /// The shipped flat-ground set.
     fn ordinary() -> TouchdownParams {
         TouchdownParams {
             force_mu_n: 12.0,
             force_sigma_n: 6.0,
             k_dt: 0.0,
-            swing_gate: 1.0,
+            swing_gate: 0.7,
+            swing_level_test: false,
+            load_rise_n: 8.0,
             stance_requires_force: true,
             ..stairs_up()
         }
+    }
+
+    /// Feeds `fz` samples at one schedule; returns the decisions.
+    fn feed(
+        s: &mut TouchdownState,
+        sched: LegSchedule,
+        fz: &[Option<f64>],
+        p: &TouchdownParams,
+    ) -> Vec<TouchdownDecision> {
+        fz.iter().map(|f| s.update(sched, *f, p, 0.002)).collect()
     }
 
     #[test]
@@ -234,17 +332,102 @@ mod tests {
     fn ordinary_stance_is_confirmed_with_hysteresis() {
         let p = ordinary();
         let mut s = TouchdownState::default();
-        // Ordinary gate 1.0: a loaded swing foot never reports an early touchdown.
+        // No level test in ordinary swing: a steady 50 N (swing-leg dynamics) is no touchdown.
         let d = s.update(LegSchedule::Swing { phase: 0.99 }, Some(50.0), &p, 0.002);
-        assert!(!d.contact && !d.early_touchdown);
+        assert!(!d.contact && !d.early_touchdown && d.score == 0.0, "{d:?}");
+        // P_f(3 N) = Phi(-1.5) = 0.067: not yet.
         let d = s.update(LegSchedule::Stance { phase: 0.0 }, Some(3.0), &p, 0.002);
         assert!(!d.contact && d.late);
         let d = s.update(LegSchedule::Stance { phase: 0.05 }, Some(20.0), &p, 0.002);
         assert!(d.contact && !d.late);
-        // Between release (~2 N) and on (12 N): stays on.
+        // P_f(6 N) = Phi(-1) = 0.159 >= 0.05: stays on (rise 6 - 3 = 3 N: P_rise ~ 0).
         let d = s.update(LegSchedule::Stance { phase: 0.9 }, Some(6.0), &p, 0.002);
-        assert!(d.contact);
+        assert!(d.contact && d.rise_probability < 1e-6, "{d:?}");
+        // P_f(0.5 N) = Phi(-1.917) = 0.028 < 0.05: released.
         let d = s.update(LegSchedule::Stance { phase: 0.95 }, Some(0.5), &p, 0.002);
+        assert!(!d.contact);
+    }
+
+    #[test]
+    fn landing_in_late_swing_is_found_from_the_load_rise() {
+        let p = ordinary();
+        let mut s = TouchdownState::default();
+        let sw = LegSchedule::Swing { phase: 0.9 };
+        // Rise vs the lowest sample up to two ticks ago: -, -, -3, +1, +6, +10 N.
+        // P_rise(6) = Phi(-2) = 0.023, P_rise(10) = Phi(2) = 0.977.
+        let fz = [-30.0, -32.0, -33.0, -31.0, -27.0, -23.0].map(Some);
+        let d = feed(&mut s, sw, &fz, &p);
+        assert!(d[..5].iter().all(|d| !d.contact), "{d:?}");
+        assert!((d[4].rise_probability - 0.022_750_131_948_179).abs() < 1e-12);
+        assert!((d[5].rise_probability - 0.977_249_868_051_821).abs() < 1e-12);
+        assert!(d[5].contact && d[5].early_touchdown && !d[5].late);
+        assert_eq!(d[5].score, d[5].rise_probability);
+        // The latch holds for the swing even when the load falls again.
+        let d = s.update(sw, Some(-40.0), &p, 0.002);
+        assert!(d.contact && d.early_touchdown);
+        // The stance that follows is confirmed from the first tick, at 5 N (P_f = 0.12: between
+        // release and on, so the carried contact holds).
+        let d = s.update(LegSchedule::Stance { phase: 0.0 }, Some(5.0), &p, 0.002);
+        assert!(d.contact && !d.late && !d.early_touchdown, "{d:?}");
+    }
+
+    #[test]
+    fn load_rise_needs_the_gate_and_ignores_a_one_tick_turn_around() {
+        let p = ordinary();
+        // Same landing before the gate (phase 0.6 < 0.7): the window is closed.
+        let mut s = TouchdownState::default();
+        let fz = [-30.0, -32.0, -33.0, -31.0, -27.0, -23.0].map(Some);
+        let d = feed(&mut s, LegSchedule::Swing { phase: 0.6 }, &fz, &p);
+        assert!(d.iter().all(|d| !d.contact && d.rise_probability == 0.0));
+        // End of a swing command: new minimum -135 N, then -125 N for one tick. Against the
+        // lowest sample up to two ticks ago (-126 N) that is +1 N, not +10 N.
+        let mut s = TouchdownState::default();
+        let fz = [-120.0, -126.0, -135.0, -125.0].map(Some);
+        let d = feed(&mut s, LegSchedule::Swing { phase: 0.95 }, &fz, &p);
+        assert!(!d[3].contact && d[3].rise_probability < 1e-9, "{:?}", d[3]);
+    }
+
+    #[test]
+    fn late_foot_in_stance_needs_a_rise_and_a_net_push() {
+        let p = ordinary();
+        let mut s = TouchdownState::default();
+        s.update(LegSchedule::Swing { phase: 0.99 }, Some(-30.0), &p, 0.002);
+        // Stance window: rises -, -, +5, +20, +24, +28 N over the minimum; the floor is 0 N.
+        let fz = [-20.0, -25.0, -15.0, -5.0, -1.0, 3.0].map(Some);
+        let d = feed(&mut s, LegSchedule::Stance { phase: 0.05 }, &fz, &p);
+        assert!(d[..5].iter().all(|d| !d.contact && d.late), "{d:?}");
+        assert_eq!(d[3].rise_probability, 0.0, "-5 N is below the floor");
+        assert!(d[5].contact && !d[5].late && d[5].rise_probability > 0.999_999);
+        // 1 N: rise 26 N above a 0 N floor, still fired although P_f < release.
+        let d = s.update(LegSchedule::Stance { phase: 0.1 }, Some(1.0), &p, 0.002);
+        assert!(d.contact && d.force_probability < p.release_probability);
+        // -1 N: below the floor, P_f = Phi(-2.167) = 0.015 < 0.05: released.
+        let d = s.update(LegSchedule::Stance { phase: 0.15 }, Some(-1.0), &p, 0.002);
+        assert!(
+            !d.contact && !d.late,
+            "once confirmed, not late again: {d:?}"
+        );
+    }
+
+    #[test]
+    fn contact_outlasts_the_scheduled_lift_off_until_the_load_drops() {
+        let p = ordinary();
+        let mut s = TouchdownState::default();
+        let d = s.update(LegSchedule::Stance { phase: 0.99 }, Some(30.0), &p, 0.002);
+        assert!(d.contact);
+        // Swing starts, 5 N left: P_f = Phi(-1.167) = 0.122 >= 0.05, still in contact (not early).
+        let d = s.update(LegSchedule::Swing { phase: 0.0 }, Some(5.0), &p, 0.002);
+        assert!(d.contact && !d.early_touchdown, "{d:?}");
+        // 1 N: P_f = 0.033 < 0.05, released, and it stays released for this swing.
+        let d = s.update(LegSchedule::Swing { phase: 0.01 }, Some(1.0), &p, 0.002);
+        assert!(!d.contact);
+        let d = s.update(LegSchedule::Swing { phase: 0.02 }, Some(5.0), &p, 0.002);
+        assert!(!d.contact);
+        // Stair gaits keep the seed rule: contact ends with the schedule.
+        let p = stairs_up();
+        let mut s = TouchdownState::default();
+        s.update(LegSchedule::Stance { phase: 0.99 }, Some(80.0), &p, 0.002);
+        let d = s.update(LegSchedule::Swing { phase: 0.0 }, Some(80.0), &p, 0.002);
         assert!(!d.contact);
     }
 
@@ -260,5 +443,26 @@ mod tests {
         assert!(d.rate_probability == 0.0 && !d.contact, "{d:?}");
         let d = s.update(LegSchedule::Stance { phase: 0.1 }, None, &p, 0.002);
         assert!(d.contact && !d.late);
+    }
+
+    #[test]
+    fn invalid_force_restarts_the_rise_window() {
+        let p = ordinary();
+        let mut s = TouchdownState::default();
+        let sw = LegSchedule::Swing { phase: 0.9 };
+        // Without the gap, -20 N would be +13 N over -33 N and fire. After it the window starts
+        // again: rises -, -, then -10 - (-20) = +10 N.
+        let fz = [
+            Some(-30.0),
+            Some(-32.0),
+            Some(-33.0),
+            None,
+            Some(-20.0),
+            Some(-15.0),
+            Some(-10.0),
+        ];
+        let d = feed(&mut s, sw, &fz, &p);
+        assert!(d[..6].iter().all(|d| !d.contact), "{d:?}");
+        assert!(d[6].contact && d[6].early_touchdown);
     }
 }

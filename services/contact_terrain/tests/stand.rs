@@ -228,3 +228,42 @@ fn upstairs_touchdown_from_a_load_step_in_late_swing() {
     inp.schedule[0] = LegSchedule::Swing { phase: 0.71 };
     assert!(!ct.step(&inp).legs[0].in_contact);
 }
+
+#[test]
+fn flat_gait_landing_in_late_swing_is_found_from_the_load_rise() {
+    let robot = RobotParams::cyberdog2().unwrap();
+    let mut ct = ContactTerrain::new(params(), robot).unwrap();
+    let p = Vector3::new(0.0, 0.0, 0.25);
+    let rot = Rotation3::identity();
+    let feet = feet_under_hips(&robot, p, &rot, [0.0; 3]);
+    let q = pose_q(&robot, p, &rot, &feet);
+    let mut inp = input(q, [0.0; 12], p, &rot, GaitFamily::Ordinary);
+    inp.schedule[0] = LegSchedule::Swing { phase: 0.9 };
+    // FR reads the swing command (negative f_z), then a landing loads it: the rise over the
+    // lowest sample up to two ticks ago reaches +10 N at the last sample. The other legs stand
+    // at 30 N.
+    let mut last = None;
+    for fz in [-30.0, -32.0, -33.0, -31.0, -27.0, -23.0] {
+        let mut f = [Vector3::new(0.0, 0.0, 30.0); 4];
+        f[0] = Vector3::new(0.0, 0.0, fz);
+        inp.tau_nm = torques(&robot, &q, &f);
+        let out = ct.step(&inp);
+        assert!(
+            out.legs[1..]
+                .iter()
+                .all(|l| l.in_contact && !l.early_touchdown)
+        );
+        last = Some(out.legs[0]);
+        if fz > -27.0 {
+            break;
+        }
+        assert!(!out.legs[0].in_contact, "{fz} N: {:?}", out.legs[0]);
+    }
+    let fr = last.unwrap();
+    assert!(fr.in_contact && fr.early_touchdown && !fr.late, "{fr:?}");
+    assert!(fr.rise_probability > 0.97 && fr.touchdown_score == fr.rise_probability);
+    assert!(
+        fr.force_probability < 1e-6,
+        "no level test in flat-gait swing"
+    );
+}
