@@ -3,7 +3,10 @@
 //! Process: p += v dt, v += a_world dt, feet constant (random walk, noisier when untrusted).
 //! Measurements per valid leg: p_foot - p = R p_rel_body (3), v = -R (omega x p_rel + J dq) (3),
 //! and for stance feet the foot height from the support plane a + b x_f + c y_f (1) instead of
-//! MIT's flat-ground z = 0. R is diagonal, so the update is done one scalar row at a time, which
+//! MIT's flat-ground z = 0. The foot states are the foot SPHERE CENTRES: a sphere rolling on the
+//! ground moves its centre at `omega_shank x r n` (about 0.035 m/s at a 0.5 m/s trot), so a
+//! stance foot is "at rest" only at its contact point; the rolling velocity is a known input of
+//! both the process (foot += v_roll dt) and the body-velocity row (v = v_roll - R v_rel). R is diagonal, so the update is done one scalar row at a time, which
 //! is exactly the batch update, needs no matrix inverse and allocates nothing.
 
 use nalgebra::{SMatrix, SVector, Vector3};
@@ -31,6 +34,9 @@ pub struct LegMeasurement {
     pub foot_rel_world_m: Vector3<f64>,
     /// R * (omega x p_rel + J dq): foot velocity relative to the body, world.
     pub foot_rel_vel_world_m_s: Vector3<f64>,
+    /// Velocity of the foot centre of a sphere rolling without slip on the ground (world):
+    /// `omega_shank x r n`; the body velocity from this leg is `roll - foot_rel_vel`.
+    pub foot_roll_vel_world_m_s: Vector3<f64>,
     /// Support-plane height under the foot, for stance feet (None: no height row).
     pub plane: Option<[f64; 3]>,
 }
@@ -81,11 +87,23 @@ impl LinearKf {
             .powf(1.0 - trust.clamp(0.0, 1.0))
     }
 
-    /// Time update with the world acceleration (R f_imu + g).
-    pub fn predict(&mut self, a_world_m_s2: &Vector3<f64>, dt_s: f64, trust: &[f64; 4]) {
+    /// Time update with the world acceleration (R f_imu + g) and the known velocities of the
+    /// foot centres (rolling of stance feet; zero for feet without a contact).
+    pub fn predict(
+        &mut self,
+        a_world_m_s2: &Vector3<f64>,
+        foot_vel_world_m_s: &[Vector3<f64>; 4],
+        dt_s: f64,
+        trust: &[f64; 4],
+    ) {
         for i in 0..3 {
             self.x[P + i] += self.x[V + i] * dt_s;
             self.x[V + i] += a_world_m_s2[i] * dt_s;
+        }
+        for (leg, v) in foot_vel_world_m_s.iter().enumerate() {
+            for i in 0..3 {
+                self.x[foot(leg) + i] += v[i] * dt_s;
+            }
         }
         // P <- A P A^T with A = I + dt E(p <- v), written out to avoid an 18^3 product.
         // A P: rows p += dt * rows v.
@@ -154,8 +172,10 @@ impl LinearKf {
             for i in 0..3 {
                 self.scalar_update(foot(leg) + i, Some(P + i), m.foot_rel_world_m[i], r_pos);
             }
-            // Body velocity from a foot at rest, blended to the prior when untrusted (MIT).
-            let v_meas = trust * (-m.foot_rel_vel_world_m_s) + (1.0 - trust) * v_prior;
+            // Body velocity from a foot whose contact point is at rest (the centre rolls),
+            // blended to the prior when untrusted (MIT).
+            let v_leg = m.foot_roll_vel_world_m_s - m.foot_rel_vel_world_m_s;
+            let v_meas = trust * v_leg + (1.0 - trust) * v_prior;
             for i in 0..3 {
                 self.scalar_update(V + i, None, v_meas[i], r_vel);
             }
@@ -245,7 +265,7 @@ mod tests {
             a[(P + i, V + i)] = dt;
         }
         let trust = [1.0, 1.0, 0.0, 0.5];
-        kf.predict(&Vector3::zeros(), dt, &trust);
+        kf.predict(&Vector3::zeros(), &[Vector3::zeros(); 4], dt, &trust);
         let mut expected = a * p0 * a.transpose();
         let k = params();
         for i in 0..3 {
@@ -274,6 +294,7 @@ mod tests {
             trust: 1.0,
             foot_rel_world_m: rel,
             foot_rel_vel_world_m_s: vel,
+            foot_roll_vel_world_m_s: Vector3::zeros(),
             plane: None,
         };
         let off = LegMeasurement { valid: false, ..m };

@@ -6,6 +6,11 @@
 //! start-up, z chosen so the ground under the start-up feet is at z = 0 (a four-leg-stand reset;
 //! the kinematic feet are sphere centres, one foot radius above the ground).
 //!
+//! Stance feet are spheres that roll: the KF is told the velocity of each stance foot's centre,
+//! `(R omega_shank) x (r n)` with n the support-plane normal (see `kf`). Without it the body
+//! velocity reads short by r times the shank's pitch/roll rate (7 % at a 0.5 m/s trot, 6 %
+//! walking sideways at 0.2 m/s; measured in the MuJoCo sim, whose feet are rolling spheres).
+//!
 //! Relative height = `z_body - (a + b x_body + c y_body)`: the VERTICAL distance to the support
 //! plane under the trunk (what a world-z height reference for the MPC wants). Without a valid
 //! plane (the ground contact plane) it falls back to `z_body - (mean(z of the stance foot
@@ -110,13 +115,48 @@ fn leg_vec(v: &[f64; NUM_JOINTS], leg: Leg) -> Vector3<f64> {
     )
 }
 
-/// Leg kinematics in the body frame: (p_rel, omega x p_rel + J dq), None if unusable.
+/// Angular velocity of the shank relative to the trunk, body frame: abad about +x, then hip
+/// and knee about the abad-rotated -y axis (the MJCF chain; MIT's convention).
+pub fn shank_angular_velocity_rel_body_rad_s(
+    q_rad: &Vector3<f64>,
+    dq_rad_s: &Vector3<f64>,
+) -> Vector3<f64> {
+    let (s1, c1) = q_rad[0].sin_cos();
+    let pitch_rate = -(dq_rad_s[1] + dq_rad_s[2]);
+    Vector3::new(dq_rad_s[0], c1 * pitch_rate, s1 * pitch_rate)
+}
+
+/// Velocity of the centre of a foot sphere of radius `radius_m` rolling without slip on a
+/// ground of unit normal `normal_world`: the contact point is at rest, so v = omega x (r n).
+pub fn rolling_foot_velocity_world_m_s(
+    omega_shank_world_rad_s: &Vector3<f64>,
+    normal_world: &Vector3<f64>,
+    radius_m: f64,
+) -> Vector3<f64> {
+    omega_shank_world_rad_s.cross(&(radius_m * normal_world))
+}
+
+/// Unit upward normal of the plane z = a + b x + c y.
+fn plane_normal(plane_abc: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(-plane_abc[1], -plane_abc[2], 1.0).normalize()
+}
+
+/// One leg's kinematics in the body frame.
+struct LegKin {
+    p_rel: Vector3<f64>,
+    /// omega x p_rel + J dq.
+    v_rel: Vector3<f64>,
+    /// Shank angular velocity (trunk's included), body frame.
+    omega_shank: Vector3<f64>,
+}
+
+/// Leg kinematics in the body frame, None if unusable.
 fn leg_kinematics(
     robot: &RobotParams,
     input: &EstimatorInput,
     leg: Leg,
     omega: &Vector3<f64>,
-) -> Option<(Vector3<f64>, Vector3<f64>)> {
+) -> Option<LegKin> {
     let ok = (0..3).all(|j| {
         let k = joint_index(leg, j);
         input.joint_valid[k] && input.q_rad[k].is_finite() && input.dq_rad_s[k].is_finite()
@@ -127,8 +167,14 @@ fn leg_kinematics(
     let q = leg_vec(&input.q_rad, leg);
     let p_rel = robot::foot_position_body_m(robot, leg, &q);
     let jac = robot::leg_jacobian(&robot.geometry, leg, &q);
-    let v_rel = omega.cross(&p_rel) + jac * leg_vec(&input.dq_rad_s, leg);
-    Some((p_rel, v_rel))
+    let dq = leg_vec(&input.dq_rad_s, leg);
+    let v_rel = omega.cross(&p_rel) + jac * dq;
+    let omega_shank = omega + shank_angular_velocity_rel_body_rad_s(&q, &dq);
+    Some(LegKin {
+        p_rel,
+        v_rel,
+        omega_shank,
+    })
 }
 
 impl Estimator {
@@ -175,27 +221,37 @@ impl Estimator {
             trust: 0.0,
             foot_rel_world_m: Vector3::zeros(),
             foot_rel_vel_world_m_s: Vector3::zeros(),
+            foot_roll_vel_world_m_s: Vector3::zeros(),
             plane: None,
         }; NUM_LEGS];
+        let mut foot_vel = [Vector3::zeros(); NUM_LEGS];
         let mut trust = [0.0; NUM_LEGS];
         let plane_ok = input.plane_valid && input.plane_abc.iter().all(|v| v.is_finite());
         let foot_r = self.robot.geometry.foot_radius_m;
+        let normal = if plane_ok {
+            plane_normal(&input.plane_abc)
+        } else {
+            Vector3::z()
+        };
         let (mut valid_legs, mut stance_legs) = (0u8, 0u8);
         for leg in Leg::ALL {
             let i = leg.index();
             let c = input.legs[i];
-            if let Some((p_rel, v_rel)) = leg_kinematics(&self.robot, input, leg, &omega) {
+            if let Some(k) = leg_kinematics(&self.robot, input, leg, &omega) {
                 let t = contact_trust(c.in_contact, c.stance_phase, self.params.kf.trust_window);
                 trust[i] = t;
                 valid_legs += 1;
+                let roll = rolling_foot_velocity_world_m_s(&(rot * k.omega_shank), &normal, foot_r);
                 if t > 0.0 {
                     stance_legs += 1;
+                    foot_vel[i] = roll;
                 }
                 meas[i] = LegMeasurement {
                     valid: true,
                     trust: t,
-                    foot_rel_world_m: rot * p_rel,
-                    foot_rel_vel_world_m_s: rot * v_rel,
+                    foot_rel_world_m: rot * k.p_rel,
+                    foot_rel_vel_world_m_s: rot * k.v_rel,
+                    foot_roll_vel_world_m_s: roll,
                     // The plane is the ground; the KF feet are sphere centres, one radius up.
                     plane: (plane_ok && t > 0.0).then_some([
                         input.plane_abc[0] + foot_r,
@@ -212,7 +268,8 @@ impl Estimator {
             let backup = (self.kf.x, self.kf.p);
             let f_body = Vector3::from(input.imu_accel_body_m_s2);
             let a_world = rot * f_body - Vector3::new(0.0, 0.0, self.params.gravity_m_s2);
-            self.kf.predict(&a_world, self.params.dt_s, &trust);
+            self.kf
+                .predict(&a_world, &foot_vel, self.params.dt_s, &trust);
             self.kf.update(&meas);
             if !self.kf.is_finite() {
                 (self.kf.x, self.kf.p) = backup;
@@ -255,7 +312,9 @@ impl Estimator {
             .zip(contacts)
             .filter(|(m, c)| m.valid && c.in_contact)
             .map(|(m, _)| m)
-            .fold(Vec3Sum::default(), |s, m| s.add(-m.foot_rel_vel_world_m_s));
+            .fold(Vec3Sum::default(), |s, m| {
+                s.add(m.foot_roll_vel_world_m_s - m.foot_rel_vel_world_m_s)
+            });
         let v = if vel.n > 0 {
             vel.sum / vel.n as f64
         } else {
@@ -350,5 +409,45 @@ impl Vec3Sum {
             sum: self.sum + v,
             n: self.n + 1,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Rotation3;
+
+    /// Shank orientation relative to the trunk (abad about +x, hip and knee about -y).
+    fn shank_rotation(q: &Vector3<f64>) -> Rotation3<f64> {
+        Rotation3::from_axis_angle(&Vector3::x_axis(), q[0])
+            * Rotation3::from_axis_angle(&Vector3::y_axis(), -(q[1] + q[2]))
+    }
+
+    #[test]
+    fn shank_angular_velocity_is_the_rate_of_the_shank_rotation() {
+        let q = Vector3::new(0.2, -0.8, 1.4);
+        let dq = Vector3::new(0.7, -3.0, 5.0);
+        let h = 1e-6;
+        let d = shank_rotation(&(q + h * dq)).matrix() - shank_rotation(&(q - h * dq)).matrix();
+        // Omega^ = dR/dt R^T.
+        let w = d / (2.0 * h) * shank_rotation(&q).matrix().transpose();
+        let fd = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+        let got = shank_angular_velocity_rel_body_rad_s(&q, &dq);
+        assert!((got - fd).norm() < 1e-6, "{got} vs {fd}");
+    }
+
+    #[test]
+    fn a_rolling_foot_centre_moves_with_r_times_the_shank_rate() {
+        // Shank pitching forward (top ahead) at 2 rad/s over flat ground: the centre of a
+        // 19 mm sphere rolls forward at 38 mm/s; a roll rate moves it sideways.
+        let n = Vector3::z();
+        let v = rolling_foot_velocity_world_m_s(&Vector3::new(0.0, 2.0, 0.0), &n, 0.019);
+        assert!((v - Vector3::new(0.038, 0.0, 0.0)).norm() < 1e-12);
+        let v = rolling_foot_velocity_world_m_s(&Vector3::new(-1.0, 0.0, 0.5), &n, 0.019);
+        assert!((v - Vector3::new(0.0, 0.019, 0.0)).norm() < 1e-12, "{v}");
+        // On a slope the centre moves along the ground, perpendicular to its normal.
+        let n = plane_normal(&[0.0, 0.18, 0.0]);
+        let v = rolling_foot_velocity_world_m_s(&Vector3::new(0.0, 2.0, 0.0), &n, 0.019);
+        assert!(v.dot(&n).abs() < 1e-12 && (v.norm() - 0.038).abs() < 1e-12);
     }
 }

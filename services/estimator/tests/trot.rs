@@ -1,4 +1,4 @@
-//! Estimator on synthetic motion: a 0.5 m/s trot with world-fixed stance feet and noisy IMU and
+//! Estimator on synthetic motion: a 0.5 m/s trot with rolling stance feet and noisy IMU and
 //! encoders; a stand on a tilted plane with contact_terrain in the loop; NaN IMU samples.
 
 #![allow(clippy::unwrap_used)]
@@ -61,16 +61,38 @@ fn foothold(robot: &RobotParams, leg: Leg, t_td: f64) -> Vector3<f64> {
     )
 }
 
+/// Shank pitch about +y in the world (body level, abad about 0): `-(hip + knee)`.
+fn shank_pitch_rad(robot: &RobotParams, leg: Leg, centre: &Vector3<f64>, t: f64) -> f64 {
+    let p_body = Vector3::new(body_x(t), 0.0, HEIGHT_M);
+    let p_hip = centre - p_body - robot.hip_position_body_m(leg);
+    let q = robot::inverse_kinematics(&robot.geometry, leg, &p_hip).unwrap();
+    -(q[1] + q[2])
+}
+
+/// Centre of a stance foot that touched down at `t_td` on its foothold and ROLLS without
+/// slip (MuJoCo's spheres do): it moves forward by r times the shank's pitch since touchdown.
+/// Solved by fixed-point iteration (the pitch depends on the centre, 5 mm of rolling).
+fn stance_centre(robot: &RobotParams, leg: Leg, t_td: f64, t: f64) -> Vector3<f64> {
+    let start = foothold(robot, leg, t_td);
+    let pitch_td = shank_pitch_rad(robot, leg, &start, t_td);
+    let mut c = start;
+    for _ in 0..6 {
+        c.x = start.x
+            + robot.geometry.foot_radius_m * (shank_pitch_rad(robot, leg, &c, t) - pitch_td);
+    }
+    c
+}
+
 /// True foot position and (in_contact, stance phase).
 fn foot_world(robot: &RobotParams, leg: Leg, t: f64) -> (Vector3<f64>, bool, f64) {
     let tl = t - offset_s(leg);
     let k = (tl / PERIOD_S).floor();
     let start = offset_s(leg) + k * PERIOD_S;
     let s = tl - k * PERIOD_S;
-    let from = foothold(robot, leg, start);
     if s < STANCE_S {
-        return (from, true, s / STANCE_S);
+        return (stance_centre(robot, leg, start, t), true, s / STANCE_S);
     }
+    let from = stance_centre(robot, leg, start, start + STANCE_S);
     let u = (s - STANCE_S) / (PERIOD_S - STANCE_S);
     let to = foothold(robot, leg, start + PERIOD_S);
     let blend = 0.5 * (1.0 - (std::f64::consts::PI * u).cos());
@@ -160,7 +182,15 @@ fn trot_at_half_a_metre_per_second_is_tracked() {
     }
     let t_end = (ticks - 1) as f64 * DT;
     let mean_err = sum_err / n as f64;
-    assert!(mean_err < 0.03, "mean velocity error {mean_err}");
+    // The stance feet roll: their centres move forward during each stance, on average at
+    // r * (shank pitch rate); taking them for fixed would read the speed short by that much.
+    let rolled = stance_centre(&s.robot, Leg::FR, 0.0, STANCE_S) - foothold(&s.robot, Leg::FR, 0.0);
+    let rolling_speed = rolled.x / STANCE_S;
+    assert!(rolling_speed > 0.02, "rolling {rolling_speed} m/s");
+    assert!(
+        mean_err < 0.3 * rolling_speed,
+        "mean velocity error {mean_err} (rolling {rolling_speed} m/s)"
+    );
     assert!(max_err < 0.12, "max velocity error {max_err}");
     let p = Vector3::from(last.position_world_m);
     let p_true = Vector3::new(body_x(t_end), 0.0, HEIGHT_M);
@@ -184,7 +214,8 @@ fn trot_at_half_a_metre_per_second_is_tracked() {
     );
     assert_eq!(last.status.valid_legs, 4);
     println!(
-        "trot: mean |v err| {mean_err:.4} m/s, max {max_err:.4} m/s, final |p err| {:.4} m",
+        "trot: mean |v err| {mean_err:.4} m/s, max {max_err:.4} m/s, final |p err| {:.4} m, \
+         feet rolling at {rolling_speed:.4} m/s",
         (p - p_true).norm()
     );
 }

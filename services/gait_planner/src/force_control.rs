@@ -15,6 +15,7 @@ use crate::io::{
     OperatorMode, PlannerCounters, PlannerInput, PlannerOutput,
 };
 use crate::kinematics::{BodyKinematics, Command, LegKinematics, wrap_angle, yaw_rotation};
+use crate::leg_model::{LegMassModel, friction_compensation_nm, jacobian_rate_times_dq};
 use crate::params::PlannerParams;
 use crate::swing::SwingTrajectory;
 
@@ -30,6 +31,8 @@ pub(crate) struct Ctx<'a> {
     pub nominal_foot_body_m: &'a [Vector3<f64>; NUM_LEGS],
     /// Lumped CoM in the body frame.
     pub com_body_m: Vector3<f64>,
+    /// Leg link masses (gravity hold torques).
+    pub leg_models: &'a [LegMassModel; NUM_LEGS],
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -335,6 +338,7 @@ impl ForceController {
         let rot_t = rot.transpose();
         let v_cmd_body = rot_t * v_cmd_world;
         let omega_cmd_body = rot_t * Vector3::new(0.0, 0.0, cmd.yaw_rate_rad_s);
+        let gravity_body = rot_t * Vector3::new(0.0, 0.0, -p.mpc.gravity_m_s2);
         for leg in Leg::ALL {
             let i = leg.index();
             let lk = &legs[i];
@@ -345,12 +349,27 @@ impl ForceController {
             let targets = if ph.stance {
                 let v_des_rel = -(v_cmd_body + omega_cmd_body.cross(&lk.p_body_m));
                 let f_damp = diag(&p.stance.kd_cartesian_n_s_m) * (v_des_rel - lk.v_rel_body_m_s);
+                let st = &p.stance;
+                let tau_gravity = if st.leg_gravity_compensation {
+                    ctx.leg_models[i].gravity_hold_torque_nm(&lk.q_rad, &gravity_body)
+                } else {
+                    Vector3::zeros()
+                };
+                let tau_friction = friction_compensation_nm(
+                    &lk.dq_rad_s,
+                    ctx.robot.actuator.dry_friction_nm,
+                    st.friction_compensation_fraction,
+                    st.friction_compensation_band_rad_s,
+                );
                 LegTargets {
                     q_des_rad: lk.q_rad,
                     dq_des_rad_s: joint_velocity_for(&lk.jacobian, &v_des_rel),
                     kp_nm_rad: [0.0; 3],
-                    kd_nm_s_rad: p.stance.joint_kd_nm_s_rad,
-                    tau_nm: tau_force + lk.jacobian.transpose() * f_damp,
+                    kd_nm_s_rad: st.joint_kd_nm_s_rad,
+                    tau_nm: tau_force
+                        + lk.jacobian.transpose() * f_damp
+                        + tau_gravity
+                        + tau_friction,
                 }
             } else if rt.latched {
                 let s = p.swing.early_touchdown_gain_scale;
@@ -395,7 +414,22 @@ impl ForceController {
                     &sample.p_world_m,
                     &sample.v_world_m_s,
                     &gains,
-                    Vector3::zeros(),
+                    if p.swing.inertia_feed_forward {
+                        // tau = M(q) qdd with J qdd = a - Jdot qdot (the trajectory's
+                        // acceleration relative to the trunk, whose own is neglected); the
+                        // Coriolis torques are left to the PD.
+                        let a_rel = rot_t * sample.a_world_m_s2
+                            - jacobian_rate_times_dq(
+                                &ctx.robot.geometry,
+                                leg,
+                                &lk.q_rad,
+                                &lk.dq_rad_s,
+                            );
+                        let qdd = joint_velocity_for(&lk.jacobian, &a_rel);
+                        ctx.leg_models[i].mass_matrix_kg_m2(&lk.q_rad) * qdd
+                    } else {
+                        Vector3::zeros()
+                    },
                     counters,
                 )
             };
@@ -491,7 +525,16 @@ impl ForceController {
                         u8::from(stance || (k == 0 && self.legs[i].latched));
                 }
             }
-            req.foot_rel_com_world_m = foot_rel_com.map(|r| r.into());
+            let lever_arms = mpc_lever_arms(
+                &phases,
+                &self.legs,
+                &feet_world,
+                &com_world,
+                &v_com,
+                dt,
+                dt * req.horizon as f64,
+            );
+            req.foot_rel_com_world_m = lever_arms.map(|r| r.into());
             out.mpc_request_due = true;
             counters.mpc_requests += 1;
         }
@@ -549,6 +592,36 @@ impl ForceController {
             ((age / u64::from(ctx.params.timing.mpc_period_ticks)) as usize).min(s.num_steps - 1);
         Some(s.forces_world_n[step])
     }
+}
+
+/// Foot positions relative to the CoM for the MPC, which holds each one over its horizon.
+/// A stance foot: over the first step, whose forces are the ones applied (the CoM moves
+/// `v dt` over it meanwhile). A swing foot: at its foothold, from where the CoM will be in the
+/// middle of the stance part inside the horizon; its present position (behind the hip just
+/// after lift-off) is where it will never push from. With the swing feet's present positions
+/// the MPC mispredicted every later stance torque: the trotting trunk pitched 5 deg nose-down
+/// at 0.5 m/s and the MPC's pitch correction pushed the robot 8 % too fast (MuJoCo sim).
+/// A foot latched on an early touchdown stays where it is.
+fn mpc_lever_arms(
+    phases: &[LegPhase; NUM_LEGS],
+    legs: &[LegRuntime; NUM_LEGS],
+    feet_world_m: &[Vector3<f64>; NUM_LEGS],
+    com_world_m: &Vector3<f64>,
+    v_com_world_m_s: &Vector3<f64>,
+    step_s: f64,
+    horizon_s: f64,
+) -> [Vector3<f64>; NUM_LEGS] {
+    std::array::from_fn(|i| {
+        let ph = &phases[i];
+        if ph.stance || legs[i].latched {
+            feet_world_m[i] - (com_world_m + 0.5 * step_s * v_com_world_m_s)
+        } else {
+            let t_touchdown_s = ph.remaining_s.min(horizon_s);
+            let t_liftoff_s = (ph.remaining_s + ph.stance_s).min(horizon_s);
+            let t_mid_s = 0.5 * (t_touchdown_s + t_liftoff_s);
+            legs[i].foothold_world_m - (com_world_m + t_mid_s * v_com_world_m_s)
+        }
+    })
 }
 
 /// Cartesian PD of the foot toward a world-frame target (J^T of the force) plus a joint PD to

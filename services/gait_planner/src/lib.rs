@@ -1,6 +1,8 @@
 //! gait_planner core: operator command -> gait (stand, trot, slow trot), phase clock,
 //! early-touchdown hold, swing trajectories, footholds, body reference and MPC request, and leg
-//! control (stance: J^T of the MPC force plus damping; swing: Cartesian PD plus IK joint PD).
+//! control (stance: J^T of the MPC force plus damping, the legs' own weight and the joints' dry
+//! friction; swing: Cartesian PD plus IK joint PD plus the leg's inertia times the trajectory's
+//! acceleration, see [`leg_model`]).
 //!
 //! Pure: [`GaitPlanner::new`] then [`GaitPlanner::step`] once per 2 ms tick; no clocks (time =
 //! tick x `timing.tick_s`), no I/O, no allocation after `new`. The process shell maps the
@@ -16,6 +18,7 @@ pub mod forces;
 pub mod gait;
 pub mod io;
 mod kinematics;
+pub mod leg_model;
 pub mod params;
 mod planner;
 pub mod stand_up;

@@ -119,6 +119,14 @@ pub struct StanceParams {
     pub joint_kd_nm_s_rad: [f64; 3],
     /// Torque clamp applied to every feed-forward torque.
     pub tau_limit_nm: f64,
+    /// Add the torque that holds the leg's own links against gravity, so the foot pushes the
+    /// ground with the MPC force and not with the force plus part of the leg's weight.
+    pub leg_gravity_compensation: bool,
+    /// Fraction of the actuator's dry friction (robot `actuator.dry_friction_nm`) fed forward
+    /// in the direction of each stance joint's velocity; 0 disables.
+    pub friction_compensation_fraction: f64,
+    /// Joint speed over which the friction feed-forward ramps from 0 to full (no chatter at rest).
+    pub friction_compensation_band_rad_s: f64,
 }
 
 /// Swing leg control and trajectory shape.
@@ -142,6 +150,10 @@ pub struct SwingParams {
     /// Swing phase past which an early touchdown is accepted, per family [ordinary, up, down];
     /// 1.0 = never early.
     pub contact_gate_phase: [f64; 3],
+    /// Feed the trajectory's acceleration through the leg's joint-space inertia (links and
+    /// rotors): without it the PD lags the minimum-jerk stop and the leg lands with its joints
+    /// still turning at 3-4 rad/s, a momentum the ground then absorbs (extra lift and drag).
+    pub inertia_feed_forward: bool,
 }
 
 /// Foothold heuristic (Raibert + capture term).
@@ -323,6 +335,14 @@ impl PlannerParams {
         non_negative_all("stance.kd_cartesian_n_s_m", &st.kd_cartesian_n_s_m)?;
         non_negative_all("stance.joint_kd_nm_s_rad", &st.joint_kd_nm_s_rad)?;
         positive("stance.tau_limit_nm", st.tau_limit_nm)?;
+        unit_interval(
+            "stance.friction_compensation_fraction",
+            st.friction_compensation_fraction,
+        )?;
+        positive(
+            "stance.friction_compensation_band_rad_s",
+            st.friction_compensation_band_rad_s,
+        )?;
         let sw = &self.swing;
         non_negative_all("swing.kp_cartesian_n_m", &sw.kp_cartesian_n_m)?;
         non_negative_all("swing.kd_cartesian_n_s_m", &sw.kd_cartesian_n_s_m)?;

@@ -23,6 +23,7 @@ use crate::io::{
     CommandStatus, ControlMode, JointTarget, OperatorMode, PlannerInput, PlannerOutput,
 };
 use crate::kinematics::{BodyKinematics, Command, LegKinematics, legs_from_joints};
+use crate::leg_model::{LegMassModel, whole_body_com_body_m};
 use crate::params::{PlannerParams, PlannerParamsValidateError};
 use crate::stand_up::{StandPoseBuildError, StandUpProfile, nominal_foot_hip_m, stand_pose_rad};
 
@@ -61,6 +62,7 @@ pub struct GaitPlanner {
     hips_body_m: [Vector3<f64>; NUM_LEGS],
     nominal_foot_body_m: [Vector3<f64>; NUM_LEGS],
     com_body_m: Vector3<f64>,
+    leg_models: [LegMassModel; NUM_LEGS],
     stand_pose_rad: [f64; NUM_JOINTS],
     mode: Mode,
     /// Session state of force control (reset in place when force control starts).
@@ -90,13 +92,17 @@ impl GaitPlanner {
             hips_body_m[leg.index()]
                 + nominal_foot_hip_m(leg, params.stance.foot_lateral_offset_m, height_m)
         });
-        let com_body_m = Vector3::new(robot.mpc.com_offset_x_m, 0.0, 0.0);
+        // The MPC's rigid body is the whole robot: its CoM from the links at the stand pose
+        // (robot.mpc.com_offset_x_m is the trunk's own CoM, 18 mm too far forward).
+        let leg_models = LegMassModel::all(&robot);
+        let com_body_m = whole_body_com_body_m(&robot, &leg_models, &stand_pose);
         Ok(Self {
             params,
             robot,
             hips_body_m,
             nominal_foot_body_m,
             com_body_m,
+            leg_models,
             stand_pose_rad: stand_pose,
             mode: Mode::Passive,
             force: ForceController::idle(),
@@ -212,6 +218,7 @@ impl GaitPlanner {
                     hips_body_m: &self.hips_body_m,
                     nominal_foot_body_m: &self.nominal_foot_body_m,
                     com_body_m: self.com_body_m,
+                    leg_models: &self.leg_models,
                 };
                 self.force.step(
                     &ctx,

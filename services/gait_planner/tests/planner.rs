@@ -1,6 +1,7 @@
 //! Planner scenarios driven through the public API with a kinematic stand-in for the robot.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
+use gait_planner::leg_model::LegMassModel;
 use gait_planner::*;
 use nalgebra::{Matrix3, Vector3};
 use robot::{Leg, RobotParams, foot_position_body_m, leg_jacobian};
@@ -75,6 +76,14 @@ fn leg_tau(out: &PlannerOutput, leg: Leg) -> Vector3<f64> {
     let i = 3 * leg.index();
     let j = &out.command.joints;
     Vector3::new(j[i].tau_ff_nm, j[i + 1].tau_ff_nm, j[i + 2].tau_ff_nm)
+}
+
+/// Stance torque minus the part that holds the leg's own links (level body): what is left is
+/// the `-J^T f` that pushes the ground with f.
+fn tau_minus_leg_weight(out: &PlannerOutput, leg: Leg, q: &[f64; 12]) -> Vector3<f64> {
+    let hold = LegMassModel::new(&robot(), leg)
+        .gravity_hold_torque_nm(&leg_q(q, leg), &Vector3::new(0.0, 0.0, -9.81));
+    leg_tau(out, leg) - hold
 }
 
 /// Ground reaction force on the foot that a torque produces in a static pose (virtual work).
@@ -246,7 +255,7 @@ fn force_stand_without_mpc_carries_the_weight_through_the_legs() {
     let mut total = Vector3::zeros();
     for leg in Leg::ALL {
         let j = leg_jacobian(&r.geometry, leg, &leg_q(&q, leg));
-        let f = grf_from_tau(&j, &leg_tau(&out, leg));
+        let f = grf_from_tau(&j, &tau_minus_leg_weight(&out, leg, &q));
         assert!(f.z > 0.0, "{leg:?} pushes the body up");
         // Virtual work: extending the leg (foot down relative to the hip) gains positive work.
         let Some(j_inv) = j.try_inverse() else {
@@ -359,7 +368,7 @@ fn fresh_mpc_forces_are_applied_and_stale_ones_fall_back() {
     assert_eq!(out.counters.mpc_solutions_accepted, 1);
     for leg in Leg::ALL {
         let j = leg_jacobian(&r.geometry, leg, &leg_q(&q, leg));
-        let f = grf_from_tau(&j, &leg_tau(&out, leg));
+        let f = grf_from_tau(&j, &tau_minus_leg_weight(&out, leg, &q));
         let expected = Vector3::from(forces[leg.index()]);
         assert!((f - expected).norm() < 1e-9, "{leg:?}: {f} vs {expected}");
     }
@@ -372,7 +381,8 @@ fn fresh_mpc_forces_are_applied_and_stale_ones_fall_back() {
     let yawed = *g.step(&i);
     for leg in Leg::ALL {
         let j = leg_jacobian(&r.geometry, leg, &leg_q(&q, leg));
-        let f = grf_from_tau(&j, &leg_tau(&yawed, leg));
+        // Yaw leaves gravity along body z: the same hold torque.
+        let f = grf_from_tau(&j, &tau_minus_leg_weight(&yawed, leg, &q));
         let fw = forces[leg.index()];
         let expected_body = Vector3::new(fw[1], -fw[0], fw[2]);
         assert!(
@@ -438,4 +448,124 @@ fn trot_lifts_diagonal_pairs_and_swing_targets_rise() {
         // Default step height 0.05 m above flat ground (small foothold offsets aside).
         assert!((rise - 0.05).abs() < 0.01, "apex {rise}");
     }
+}
+
+#[test]
+fn mpc_lever_arms_are_the_stance_feet_over_the_first_step_and_the_swing_footholds() {
+    let (mut g, q, mut tick) = into_force_control(OperatorMode::Walk, params());
+    let r = robot();
+    let v = Vector3::new(0.3, 0.0, 0.0);
+    let mut checked_swing = 0;
+    for _ in 0..200 {
+        let mut i = input(tick, q, OperatorMode::Walk);
+        i.command.vx_body_m_s = 0.3;
+        i.body.velocity_world_m_s = v.into();
+        let out = *g.step(&i);
+        tick += 1;
+        let (Some(req), GaitId::Trot) = (out.mpc_request(), out.gait.gait) else {
+            continue;
+        };
+        let com = Vector3::new(req.x0[3], req.x0[4], req.x0[5]);
+        // The MPC's body is the whole robot: its CoM from the links at the stand pose, 9 mm
+        // ahead of the trunk origin (not the trunk's own 27 mm).
+        let c = gait_planner::leg_model::whole_body_com_body_m(
+            &r,
+            &LegMassModel::all(&r),
+            g.stand_pose_rad(),
+        );
+        assert!(
+            (com - (Vector3::new(0.0, 0.0, 0.25) + c)).norm() < 1e-12,
+            "{com} vs {c}"
+        );
+        assert!(c.x > 0.005 && c.x < 0.013, "{c}");
+        let (dt, horizon_s) = (req.dt_s, req.dt_s * req.horizon as f64);
+        for leg in Leg::ALL {
+            let k = leg.index();
+            let l = out.gait.legs[k];
+            let got = Vector3::from(req.foot_rel_com_world_m[k]);
+            let expected = if l.scheduled_stance {
+                // Level body at (0, 0, 0.25): foot = body + p_body; CoM advanced half a step.
+                let foot =
+                    Vector3::new(0.0, 0.0, 0.25) + foot_position_body_m(&r, leg, &leg_q(&q, leg));
+                foot - (com + 0.5 * dt * v)
+            } else {
+                // Trot: 0.15 s swing then 0.15 s stance; the CoM at the middle of the stance
+                // part inside the 0.3 s horizon.
+                let remaining = (1.0 - l.phase) * 0.15;
+                let t_mid = 0.5 * (remaining + (remaining + 0.15).min(horizon_s));
+                checked_swing += 1;
+                Vector3::from(l.foothold_world_m) - (com + t_mid * v)
+            };
+            assert!(
+                (got - expected).norm() < 1e-9,
+                "{leg:?}: {got} vs {expected}"
+            );
+        }
+    }
+    assert!(checked_swing >= 10, "{checked_swing} swing legs checked");
+}
+
+#[test]
+fn stance_friction_feed_forward_follows_the_joint_velocity() {
+    let mut with = params();
+    with.stance.friction_compensation_fraction = 1.0;
+    let mut without = with.clone();
+    without.stance.friction_compensation_fraction = 0.0;
+    let (mut a, q, tick) = into_force_control(OperatorMode::Stand, with);
+    let (mut b, _, _) = into_force_control(OperatorMode::Stand, without);
+    let mut i = input(tick, q, OperatorMode::Stand);
+    // One fast joint per leg direction, one slow (inside the ramp), one at rest.
+    for leg in 0..4 {
+        i.joints.dq_rad_s[3 * leg] = 0.05;
+        i.joints.dq_rad_s[3 * leg + 1] = -1.0;
+    }
+    let (oa, ob) = (*a.step(&i), *b.step(&i));
+    let f = robot().actuator.dry_friction_nm;
+    for leg in 0..4 {
+        let d: Vec<f64> = (0..3)
+            .map(|k| {
+                oa.command.joints[3 * leg + k].tau_ff_nm - ob.command.joints[3 * leg + k].tau_ff_nm
+            })
+            .collect();
+        assert!((d[0] - 0.5 * f).abs() < 1e-12, "ramp: {d:?}");
+        assert!(
+            (d[1] + f).abs() < 1e-12,
+            "full friction against -1 rad/s: {d:?}"
+        );
+        assert!(d[2].abs() < 1e-12, "joint at rest: {d:?}");
+    }
+}
+
+#[test]
+fn swing_inertia_feed_forward_lifts_the_foot_at_the_start_of_the_swing() {
+    let mut off = params();
+    off.swing.inertia_feed_forward = false;
+    let (mut a, q, mut tick) = into_force_control(OperatorMode::Walk, params());
+    let (mut b, _, _) = into_force_control(OperatorMode::Walk, off);
+    let r = robot();
+    let mut checked = 0;
+    for _ in 0..300 {
+        let i = input(tick, q, OperatorMode::Walk);
+        let (oa, ob) = (*a.step(&i), *b.step(&i));
+        tick += 1;
+        for leg in Leg::ALL {
+            let k = leg.index();
+            let l = oa.gait.legs[k];
+            let d = leg_tau(&oa, leg) - leg_tau(&ob, leg);
+            if l.scheduled_stance || oa.gait.gait != GaitId::Trot {
+                assert!(d.norm() < 1e-12, "no feed-forward in stance");
+                continue;
+            }
+            // Accelerating upwards early in the swing: tau = M J^-1 a pushes the foot up
+            // (a^T J^-T M J^-1 a > 0 with M positive definite); the foot force of a torque is
+            // J^-T tau.
+            if l.phase > 0.02 && l.phase < 0.2 {
+                let j = leg_jacobian(&r.geometry, leg, &leg_q(&q, leg));
+                let f_foot = j.transpose().try_inverse().unwrap() * d;
+                assert!(f_foot.z > 0.1, "{leg:?} phase {}: {f_foot}", l.phase);
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 20);
 }
