@@ -538,9 +538,12 @@ fn stance_friction_feed_forward_follows_the_joint_velocity() {
 
 #[test]
 fn swing_inertia_feed_forward_lifts_the_foot_at_the_start_of_the_swing() {
+    // The shipped config has it off (its swing torques read as touchdowns in contact_terrain).
+    let mut on = params();
+    on.swing.inertia_feed_forward = true;
     let mut off = params();
     off.swing.inertia_feed_forward = false;
-    let (mut a, q, mut tick) = into_force_control(OperatorMode::Walk, params());
+    let (mut a, q, mut tick) = into_force_control(OperatorMode::Walk, on);
     let (mut b, _, _) = into_force_control(OperatorMode::Walk, off);
     let r = robot();
     let mut checked = 0;
