@@ -4,9 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
-use stairdog::{pids_with_arg, repo_root, target_bin, unique_prefix};
+use stairdog::{pids_with_arg, repo_root, target_bin, unique_prefix, wait_all_running};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn sim(args: &[&str]) -> (Value, String) {
     let out = Command::new(target_bin("stairdog").expect("stairdog binary"))
@@ -101,27 +101,18 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
-    // Let it stand up (about 1 s of sim time after start-up), then kill the driver hard.
-    let t0 = Instant::now();
-    let driver = loop {
-        let pids: Vec<u32> = pids_with_arg(&prefix)
-            .into_iter()
-            .filter(|p| {
-                std::fs::read(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
-                    c.starts_with(b"/") && String::from_utf8_lossy(&c).contains("can_driver")
-                })
+    // Wait until every service ticks (a cold start can take seconds), let it stand up (about
+    // 1.1 s of sim time), then kill the driver hard.
+    wait_all_running(&prefix, Duration::from_secs(60));
+    std::thread::sleep(Duration::from_secs(3));
+    let driver = pids_with_arg(&prefix)
+        .into_iter()
+        .find(|p| {
+            std::fs::read(format!("/proc/{p}/cmdline")).is_ok_and(|c| {
+                c.starts_with(b"/") && String::from_utf8_lossy(&c).contains("can_driver")
             })
-            .collect();
-        if let Some(p) = pids.first() {
-            break *p;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "driver never started"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    std::thread::sleep(Duration::from_secs(5));
+        })
+        .expect("driver running");
     let _ = Command::new("kill")
         .args(["-KILL", &driver.to_string()])
         .status();

@@ -2,44 +2,8 @@
 //! heartbeat arrives, SIGTERM stops everything cleanly, and two runs do not interfere.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
-use stairdog::{Run, pids_with_arg, status_once, unique_prefix};
+use stairdog::{Run, SERVICES, pids_with_arg, unique_prefix, wait_all_running};
 use std::time::{Duration, Instant};
-
-const SERVICES: [&str; 6] = [
-    "mpc_solver",
-    "gait_planner",
-    "estimator",
-    "contact_terrain",
-    "can_driver",
-    "sim",
-];
-
-/// Waits until `stairdog status` lists every service as running with a non-zero rate.
-fn wait_all_running(prefix: &str, timeout: Duration) -> String {
-    let t0 = Instant::now();
-    let mut last = String::new();
-    while t0.elapsed() < timeout {
-        if let Ok(s) = status_once(prefix) {
-            let ok = SERVICES.iter().all(|name| {
-                s.lines().any(|l| {
-                    let f: Vec<&str> = l.split_whitespace().collect();
-                    // The MPC runs only when the planner asks (force control); the rest tick at 500 Hz.
-                    let min_rate = if *name == "mpc_solver" { 0.0 } else { 100.0 };
-                    f.len() >= 4
-                        && f[0] == *name
-                        && f[2] == "running"
-                        && f[3].parse::<f64>().is_ok_and(|r| r >= min_rate)
-                })
-            });
-            if ok {
-                return s;
-            }
-            last = s;
-        }
-        std::thread::sleep(Duration::from_millis(200));
-    }
-    panic!("not all services running after {timeout:?}; last status:\n{last}");
-}
 
 fn shm_files(prefix: &str) -> Vec<String> {
     sd_runtime::shm_files_of_prefix(prefix)
