@@ -4,23 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
-use stairdog::{pids_with_arg, repo_root, target_bin, unique_prefix, wait_all_running};
+use stairdog::{pids_with_arg, repo_root, sim_json, target_bin, unique_prefix, wait_all_running};
 use std::process::{Command, Stdio};
 use std::time::Duration;
-
-fn sim(args: &[&str]) -> (Value, String) {
-    let out = Command::new(target_bin("stairdog").expect("stairdog binary"))
-        .arg("sim")
-        .args(args)
-        .arg("--json")
-        .output()
-        .expect("run stairdog sim");
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(out.status.success(), "stairdog sim failed: {stderr}");
-    let v: Value =
-        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {stderr}"));
-    (v, stderr)
-}
 
 fn f(v: &Value, k: &str) -> f64 {
     v[k].as_f64()
@@ -41,8 +27,8 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
         "--mode",
         "stand",
     ];
-    let (a, _) = sim(&[&common[..], &["--out", a_dir.to_str().unwrap_or_default()]].concat());
-    let (b, _) = sim(&[&common[..], &["--out", b_dir.to_str().unwrap_or_default()]].concat());
+    let (a, _) = sim_json(&[&common[..], &["--out", a_dir.to_str().unwrap_or_default()]].concat());
+    let (b, _) = sim_json(&[&common[..], &["--out", b_dir.to_str().unwrap_or_default()]].concat());
 
     // The stand: 0.25 +- 0.02 m within 3 s, holds, and the feet carry the robot's weight.
     let stand = a["stand_time_s"].as_f64().unwrap_or(f64::INFINITY);

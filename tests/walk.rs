@@ -4,25 +4,14 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
-use stairdog::{target_bin, unique_prefix};
+use stairdog::{sim_json, unique_prefix};
 use std::path::Path;
-use std::process::Command;
 
-/// Runs `stairdog sim --json --out DIR ARGS`; returns the summary and the truth rows.
+/// Runs `stairdog sim ARGS --out DIR --json`; returns the summary and the truth rows.
 fn sim(tag: &str, args: &[&str]) -> (Value, Vec<TruthRow>) {
     let dir = std::env::temp_dir().join(unique_prefix(tag));
-    let out = Command::new(target_bin("stairdog").expect("stairdog binary"))
-        .arg("sim")
-        .args(args)
-        .arg("--json")
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .expect("run stairdog sim");
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(out.status.success(), "stairdog sim failed: {stderr}");
-    let v: Value =
-        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {stderr}"));
+    let out_dir = dir.to_str().expect("utf-8 temp dir");
+    let (v, _) = sim_json(&[args, &["--out", out_dir]].concat());
     let rows = read_truth(&dir.join("truth.csv"));
     let _ = std::fs::remove_dir_all(&dir);
     (v, rows)

@@ -90,15 +90,28 @@ fn feet_under_hips(
     feet
 }
 
-#[test]
-fn static_stand_forces_sum_to_weight_and_contacts_are_on() {
+/// CyberDog 2 standing level at 0.25 m, feet under the hips: robot, a fresh core, trunk
+/// position and attitude, joint angles.
+fn level_stand() -> (
+    RobotParams,
+    ContactTerrain,
+    Vector3<f64>,
+    Rotation3<f64>,
+    [f64; 12],
+) {
     let robot = RobotParams::cyberdog2().unwrap();
-    let m = robot.total_mass_kg();
-    let mut ct = ContactTerrain::new(params(), robot).unwrap();
+    let ct = ContactTerrain::new(params(), robot).unwrap();
     let p = Vector3::new(0.0, 0.0, 0.25);
     let rot = Rotation3::identity();
     let feet = feet_under_hips(&robot, p, &rot, [0.0; 3]);
     let q = pose_q(&robot, p, &rot, &feet);
+    (robot, ct, p, rot, q)
+}
+
+#[test]
+fn static_stand_forces_sum_to_weight_and_contacts_are_on() {
+    let (robot, mut ct, p, rot, q) = level_stand();
+    let m = robot.total_mass_kg();
     let f = [Vector3::new(0.0, 0.0, m * G / 4.0); 4];
     let tau = torques(&robot, &q, &f);
     let inp = input(q, tau, p, &rot, GaitFamily::Ordinary);
@@ -172,12 +185,7 @@ fn tilted_ground_plane_and_desired_attitude_converge() {
 
 #[test]
 fn singular_leg_is_marked_invalid_and_others_unaffected() {
-    let robot = RobotParams::cyberdog2().unwrap();
-    let mut ct = ContactTerrain::new(params(), robot).unwrap();
-    let p = Vector3::new(0.0, 0.0, 0.25);
-    let rot = Rotation3::identity();
-    let feet = feet_under_hips(&robot, p, &rot, [0.0; 3]);
-    let mut q = pose_q(&robot, p, &rot, &feet);
+    let (robot, mut ct, p, rot, mut q) = level_stand();
     let tau = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 30.0); 4]);
     q[joint_index(Leg::RL, 1)] = 0.0;
     q[joint_index(Leg::RL, 2)] = 0.0; // straight knee: det J = 0
@@ -201,12 +209,7 @@ fn singular_leg_is_marked_invalid_and_others_unaffected() {
 
 #[test]
 fn upstairs_touchdown_from_a_load_step_in_late_swing() {
-    let robot = RobotParams::cyberdog2().unwrap();
-    let mut ct = ContactTerrain::new(params(), robot).unwrap();
-    let p = Vector3::new(0.0, 0.0, 0.25);
-    let rot = Rotation3::identity();
-    let feet = feet_under_hips(&robot, p, &rot, [0.0; 3]);
-    let q = pose_q(&robot, p, &rot, &feet);
+    let (robot, mut ct, p, rot, q) = level_stand();
     let light = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 2.0); 4]);
     let heavy = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 2.0 + 20.0); 4]); // +10000 N/s
     let mut inp = input(q, light, p, &rot, GaitFamily::StairsUp);
@@ -231,12 +234,7 @@ fn upstairs_touchdown_from_a_load_step_in_late_swing() {
 
 #[test]
 fn flat_gait_landing_in_late_swing_is_found_from_the_load_rise() {
-    let robot = RobotParams::cyberdog2().unwrap();
-    let mut ct = ContactTerrain::new(params(), robot).unwrap();
-    let p = Vector3::new(0.0, 0.0, 0.25);
-    let rot = Rotation3::identity();
-    let feet = feet_under_hips(&robot, p, &rot, [0.0; 3]);
-    let q = pose_q(&robot, p, &rot, &feet);
+    let (robot, mut ct, p, rot, q) = level_stand();
     let mut inp = input(q, [0.0; 12], p, &rot, GaitFamily::Ordinary);
     inp.schedule[0] = LegSchedule::Swing { phase: 0.9 };
     // FR reads the swing command (negative f_z), then a landing loads it: the rise over the
