@@ -6,11 +6,13 @@ use crate::deploy::find_binary;
 use crate::supervisor::new_prefix;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use mpc_solver::{MpcParams, MpcProblemInput, TrotScenario};
+use mpc_solver::bench::percentile;
+use mpc_solver::wire::request_from_input;
+use mpc_solver::{MpcParams, TrotScenario};
 use sd_runtime::clock::{Ticker, now_ns};
 use sd_runtime::{LatestPublisher, LatestSubscriber, Received, doorbell};
 use serde_json::json;
-use shm_types::{MpcRequestV1, MpcSolutionV1, MpcStatusCode, Zeroed, topics};
+use shm_types::{MpcRequestV1, MpcSolutionV1, MpcStatusCode, topics};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
@@ -106,30 +108,13 @@ impl Drop for SolverProcess {
     }
 }
 
-fn to_request(inp: &MpcProblemInput) -> MpcRequestV1 {
-    let mut r = MpcRequestV1::zeroed();
-    r.header.tick = inp.tick;
-    r.header.t_sensor_ns = now_ns();
-    r.dt_s = inp.dt_s;
-    r.mu = inp.mu;
-    r.x0 = inp.x0;
-    r.x_ref = inp.x_ref;
-    r.r_foot_world_m = inp.r_foot_world_m;
-    r.horizon = inp.horizon as u32;
-    r.contact = inp.contact;
-    r
-}
-
 fn percentiles_us(mut v: Vec<f64>) -> serde_json::Value {
     v.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        if v.is_empty() {
-            0.0
-        } else {
-            v[(((v.len() - 1) as f64) * q).round() as usize]
-        }
-    };
-    json!({ "p50_us": at(0.5), "p99_us": at(0.99), "max_us": v.last().copied().unwrap_or(0.0) })
+    json!({
+        "p50_us": percentile(&v, 0.5),
+        "p99_us": percentile(&v, 0.99),
+        "max_us": v.last().copied().unwrap_or(0.0),
+    })
 }
 
 /// The closed loop of the benchmark scenario with the solver process in it: request i is sent
@@ -165,7 +150,8 @@ fn live(
     let mut solver = SolverProcess(child);
     let mut scenario = TrotScenario::new(params, a.horizon, 0.03, a.seed);
     // Warm-up: repeat request 0 until the process answers (it may still be starting).
-    let warm = to_request(&scenario.request(0));
+    let mut warm = request_from_input(&scenario.request(0));
+    warm.header.t_sensor_ns = now_ns();
     let t_start = now_ns();
     'warm: loop {
         if shutdown.load(Ordering::SeqCst) {
@@ -187,8 +173,8 @@ fn live(
     }
     let period = Duration::from_secs_f64(a.period_ms / 1e3);
     let mut ticker = Ticker::new(period);
-    let (mut round_trip_us, mut solve_us) = (Vec::with_capacity(a.solves), Vec::new());
-    solve_us.reserve(a.solves);
+    let mut round_trip_us = Vec::with_capacity(a.solves);
+    let mut solve_us = Vec::with_capacity(a.solves);
     let (mut behind, mut unusable, mut wrong_answer) = (0usize, 0usize, 0usize);
     let mut forces = [[0.0; 3]; 4];
     for i in 0..a.solves {
@@ -200,8 +186,9 @@ fn live(
         }
         ticker.wait();
         let deadline = ticker.next_deadline_ns();
-        let mut req = to_request(&scenario.request(i));
+        let mut req = request_from_input(&scenario.request(i));
         req.header.tick = i as u64 + 1;
+        req.header.t_sensor_ns = now_ns();
         let t0 = now_ns();
         requests.publish(req)?;
         let seq = requests.seq();

@@ -90,7 +90,8 @@ pub struct BenchReport {
     pub error: Option<String>,
 }
 
-fn percentile(sorted: &[f64], q: f64) -> f64 {
+/// The `q` quantile (0..=1, nearest rank) of ascending `sorted`; 0 when empty.
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return 0.0;
     }

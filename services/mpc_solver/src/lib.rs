@@ -9,6 +9,7 @@ pub mod qp;
 pub mod reference;
 pub mod scenario;
 pub mod solver;
+pub mod wire;
 
 pub use bench::{BenchConfig, BenchReport, SolverStats, run_benchmark};
 pub use params::{Formulation, MpcParams, MpcParamsLoadError, MpcParamsValidateError};

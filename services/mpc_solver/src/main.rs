@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
+use mpc_solver::wire::input_from_request;
 use mpc_solver::{MpcOutput, MpcParams, MpcProblemInput, MpcSolver, MpcStatus};
 use sd_runtime::{Flow, Received, ServiceArgs, Shell, Wake, clock::now_ns};
 use shm_types::{MpcRequestV1, MpcSolutionV1, MpcStatusCode, ServiceId, Zeroed, topics};
@@ -62,7 +63,7 @@ fn run() -> Result<()> {
             stats.counters[counter::SKIPPED_REQUESTS] += req.header.seq - last_seq - 1;
         }
         last_seq = req.header.seq;
-        to_input(&req, &mut input);
+        input_from_request(&req, &mut input);
         let t0 = now_ns();
         let status = solver.solve(&input, &mut output);
         let solve_us = now_ns().saturating_sub(t0) as f64 / 1e3;
@@ -76,17 +77,6 @@ fn run() -> Result<()> {
         Ok(Flow::Continue)
     })?;
     Ok(())
-}
-
-fn to_input(req: &MpcRequestV1, input: &mut MpcProblemInput) {
-    input.tick = req.header.tick;
-    input.horizon = req.horizon as usize;
-    input.dt_s = req.dt_s;
-    input.mu = req.mu;
-    input.x0 = req.x0;
-    input.x_ref = req.x_ref;
-    input.contact = req.contact;
-    input.r_foot_world_m = req.r_foot_world_m;
 }
 
 fn to_solution(
