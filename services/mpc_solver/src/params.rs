@@ -53,6 +53,13 @@ pub struct MpcParams {
     /// clarabel Ruiz equilibration (default on). Note that update-in-place keeps the scaling
     /// computed when a cached solver was built.
     pub equilibrate: bool,
+    /// Unit of the QP's force variables (f = force_scale_n * z_f). Numerics only: the solution
+    /// is the same, but with forces of order 1 clarabel's start point and equilibration fit
+    /// better (README.md "Scaling": 8.19 -> 6.4 iterations with `friction_row_scale`).
+    pub force_scale_n: f64,
+    /// Factor on every friction-pyramid row (in scaled force units); numerics only, measured
+    /// (README.md "Scaling"). The f_max row is always normalised to f_z / f_max <= 1.
+    pub friction_row_scale: f64,
     /// How many clarabel solvers (one per distinct stance-pattern sequence) are kept for
     /// update-in-place; a miss rebuilds one (allocates). >= 1.
     pub solver_cache_size: usize,
@@ -119,7 +126,9 @@ impl MpcParams {
             tol_gap_rel: 1e-8,
             tol_feas: 1e-4,
             iterative_refinement: false,
-            max_step_fraction: 0.99,
+            max_step_fraction: 0.999,
+            force_scale_n: 30.0,
+            friction_row_scale: 7.5,
             static_regularization_constant: 1e-8,
             equilibrate: true,
             solver_cache_size: 64,
@@ -173,6 +182,13 @@ impl MpcParams {
                 && self.max_step_fraction < 1.0,
             "max_step_fraction",
             "in [0.5, 1)",
+        )?;
+        let scale = |v: f64| v.is_finite() && (1e-3..=1e3).contains(&v);
+        check(scale(self.force_scale_n), "force_scale_n", "in [1e-3, 1e3]")?;
+        check(
+            scale(self.friction_row_scale),
+            "friction_row_scale",
+            "in [1e-3, 1e3]",
         )?;
         check(
             self.static_regularization_constant.is_finite()

@@ -5,6 +5,10 @@
 //! Per stance foot and step, 5 rows: fx - mu fz <= 0, -fx - mu fz <= 0, fy - mu fz <= 0,
 //! -fy - mu fz <= 0, fz <= f_max. fz >= 0 is implied by the first two rows (their sum is
 //! -2 mu fz <= 0, mu > 0), so it is not a separate row. Swing feet have no variables at all.
+//!
+//! clarabel sees scaled forces z_f = f / force_scale_n, the pyramid rows multiplied by
+//! `friction_row_scale` and the f_max row as f_z / f_max <= 1 (`QpScaling`): the same QP, in
+//! units where clarabel's start point and equilibration need fewer iterations (README.md).
 
 // Matrix code indexes several arrays with the same row/column index: kept as index loops.
 #![allow(clippy::needless_range_loop)]
@@ -131,29 +135,31 @@ impl QpData {
         self.a_nzval.push(val);
     }
 
-    /// Friction-pyramid entries of force component `comp` of the foot whose rows start at `row0`.
-    fn push_friction(&mut self, row0: usize, comp: usize, mu: f64) {
+    /// Friction-pyramid entries of scaled force component `comp` of the foot whose rows start at
+    /// `row0` (pyramid rows times `friction_row`, the f_max row divided by f_max).
+    fn push_friction(&mut self, row0: usize, comp: usize, mu: f64, sc: &QpScaling) {
+        let fr = sc.friction_row;
         match comp {
             0 => {
-                self.push_a(row0, 1.0);
-                self.push_a(row0 + 1, -1.0);
+                self.push_a(row0, fr);
+                self.push_a(row0 + 1, -fr);
             }
             1 => {
-                self.push_a(row0 + 2, 1.0);
-                self.push_a(row0 + 3, -1.0);
+                self.push_a(row0 + 2, fr);
+                self.push_a(row0 + 3, -fr);
             }
             _ => {
                 for r in 0..4 {
-                    self.push_a(row0 + r, -mu);
+                    self.push_a(row0 + r, -mu * fr);
                 }
-                self.push_a(row0 + 4, 1.0);
+                self.push_a(row0 + 4, sc.force_n / sc.f_max_n);
             }
         }
     }
 
-    fn push_friction_rhs(&mut self, n_feet: usize, f_max_n: f64) {
+    fn push_friction_rhs(&mut self, n_feet: usize) {
         for _ in 0..n_feet {
-            self.b.extend_from_slice(&[0.0, 0.0, 0.0, 0.0, f_max_n]);
+            self.b.extend_from_slice(&[0.0, 0.0, 0.0, 0.0, 1.0]);
         }
     }
 }
@@ -177,6 +183,28 @@ pub const A_PATTERN: [&[usize]; NX] = [
 /// Structural rows of the `b` column of force component `comp` (fixed for every yaw and foot).
 pub fn b_pattern(comp: usize) -> [usize; 8] {
     [0, 1, 2, 3 + comp, 6, 7, 8, 9 + comp]
+}
+
+/// How the clarabel QP is scaled (numerics only; the solution is unchanged).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpScaling {
+    /// Force unit: physical force = `force_n` * QP variable.
+    pub force_n: f64,
+    /// Factor on the pyramid rows (in scaled units).
+    pub friction_row: f64,
+    /// Normal-force bound; its row is written f_z / f_max <= 1.
+    pub f_max_n: f64,
+}
+
+impl QpScaling {
+    /// The scaling of a parameter set.
+    pub fn from_params(p: &crate::params::MpcParams) -> Self {
+        Self {
+            force_n: p.force_scale_n,
+            friction_row: p.friction_row_scale,
+            f_max_n: p.f_max_n,
+        }
+    }
 }
 
 /// Cost and limits shared by both forms.
@@ -216,6 +244,7 @@ pub fn build_sparse(
     stages: &[Stage],
     input: &MpcProblemInput,
     cost: &CostLimits,
+    sc: &QpScaling,
     qp: &mut QpData,
 ) {
     let n = l.horizon;
@@ -233,7 +262,7 @@ pub fn build_sparse(
             qp.p_nzval.push(2.0 * cost.weights[i]);
             qp.q.push(-2.0 * cost.weights[i] * input.x_ref[j / NX][i]);
         } else {
-            qp.p_nzval.push(2.0 * cost.alpha);
+            qp.p_nzval.push(2.0 * cost.alpha * sc.force_n * sc.force_n);
             qp.q.push(0.0);
         }
     }
@@ -258,9 +287,9 @@ pub fn build_sparse(
             for comp in 0..3 {
                 qp.a_colptr.push(qp.a_rowval.len());
                 for r in b_pattern(comp) {
-                    qp.push_a(k * NX + r, -stages[k].b[r][3 * leg + comp]);
+                    qp.push_a(k * NX + r, -stages[k].b[r][3 * leg + comp] * sc.force_n);
                 }
-                qp.push_friction(nxv + foot * ROWS_PER_FOOT, comp, input.mu);
+                qp.push_friction(nxv + foot * ROWS_PER_FOOT, comp, input.mu, sc);
             }
             foot += 1;
         }
@@ -274,7 +303,7 @@ pub fn build_sparse(
             qp.b.push(stages[k].c[i] + extra);
         }
     }
-    qp.push_friction_rhs(l.n_feet(), cost.f_max_n);
+    qp.push_friction_rhs(l.n_feet());
 }
 
 /// Dense condensing workspace: X = free + Gamma U (states 1..N stacked, column-major Gamma).
@@ -372,38 +401,40 @@ impl Condensed {
         }
     }
 
-    /// Predicted states X = free + Gamma U into `out` (12 per step).
-    pub fn predict(&self, u: &[f64], out: &mut [[f64; NX]; MAX_HORIZON]) {
+    /// Predicted states X = free + Gamma (force_n U) into `out` (12 per step); `u` in units of
+    /// `force_n` newtons.
+    pub fn predict(&self, u: &[f64], force_n: f64, out: &mut [[f64; NX]; MAX_HORIZON]) {
         for (r, f) in self.free[..self.rows].iter().enumerate() {
             let acc: f64 = (0..self.cols)
-                .map(|c| self.gamma[c * self.rows + r] * u[c])
+                .map(|c| self.gamma[c * self.rows + r] * u[c] * force_n)
                 .sum();
             out[r / NX][r % NX] = f + acc;
         }
     }
 }
 
-/// Condensed form for clarabel: z = U, P = Hessian (upper triangle, every entry structural),
-/// A = friction rows only.
-pub fn build_condensed_qp(l: &Layout, cond: &Condensed, mu: f64, f_max_n: f64, qp: &mut QpData) {
+/// Condensed form for clarabel: z = U / force_n, P = force_n^2 Hessian (upper triangle, every
+/// entry structural), A = friction rows only.
+pub fn build_condensed_qp(l: &Layout, cond: &Condensed, mu: f64, sc: &QpScaling, qp: &mut QpData) {
     let nf = l.n_force;
     qp.clear();
     qp.n_var = nf;
     qp.n_eq = 0;
     qp.n_ineq = l.n_feet() * ROWS_PER_FOOT;
+    let s = sc.force_n;
     for j in 0..nf {
         qp.p_colptr.push(qp.p_rowval.len());
         for i in 0..=j {
             qp.p_rowval.push(i);
-            qp.p_nzval.push(cond.hessian[j * nf + i]);
+            qp.p_nzval.push(cond.hessian[j * nf + i] * s * s);
         }
-        qp.q.push(cond.gradient[j]);
+        qp.q.push(cond.gradient[j] * s);
     }
     qp.p_colptr.push(qp.p_rowval.len());
     for j in 0..nf {
         qp.a_colptr.push(qp.a_rowval.len());
-        qp.push_friction((j / 3) * ROWS_PER_FOOT, j % 3, mu);
+        qp.push_friction((j / 3) * ROWS_PER_FOOT, j % 3, mu, sc);
     }
     qp.a_colptr.push(qp.a_rowval.len());
-    qp.push_friction_rhs(l.n_feet(), f_max_n);
+    qp.push_friction_rhs(l.n_feet());
 }

@@ -76,9 +76,9 @@ impl ReferenceSolver {
         ) {
             Ok(sol) => {
                 out.iterations = u32::try_from(sol.iter).unwrap_or(u32::MAX);
-                write_forces(&l, &sol.sol, out);
+                write_forces(&l, &sol.sol, 1.0, out);
                 out.predicted_x = [[0.0; 12]; MAX_HORIZON];
-                self.cond.predict(&sol.sol, &mut out.predicted_x);
+                self.cond.predict(&sol.sol, 1.0, &mut out.predicted_x);
                 MpcStatus::Solved
             }
             Err(_) => {

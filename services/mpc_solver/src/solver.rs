@@ -3,7 +3,9 @@
 use crate::model::{RigidBody, Stage, discretise};
 use crate::params::{Formulation, MpcParams, MpcParamsValidateError};
 use crate::problem::{MAX_HORIZON, MpcOutput, MpcProblemInput, MpcStatus, OUTPUT_STEPS};
-use crate::qp::{Condensed, CostLimits, Layout, QpData, build_condensed_qp, build_sparse};
+use crate::qp::{
+    Condensed, CostLimits, Layout, QpData, QpScaling, build_condensed_qp, build_sparse,
+};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -119,13 +121,16 @@ impl MpcSolver {
         }
         let layout = Layout::of(input);
         let cost = CostLimits::from_params(&self.params);
+        let scaling = QpScaling::from_params(&self.params);
         discretise_horizon(&self.body, input, &mut self.stages);
         let stages = &self.stages[..input.horizon];
         match self.params.formulation {
-            Formulation::Sparse => build_sparse(&layout, stages, input, &cost, &mut self.qp),
+            Formulation::Sparse => {
+                build_sparse(&layout, stages, input, &cost, &scaling, &mut self.qp);
+            }
             Formulation::Condensed => {
                 self.cond.build(&layout, stages, input, &cost);
-                build_condensed_qp(&layout, &self.cond, input.mu, cost.f_max_n, &mut self.qp);
+                build_condensed_qp(&layout, &self.cond, input.mu, &scaling, &mut self.qp);
             }
         }
         let key = PatternKey {
@@ -158,16 +163,16 @@ impl MpcSolver {
         match self.params.formulation {
             Formulation::Sparse => {
                 let nxv = input.horizon * 12;
-                write_forces(&layout, &x[nxv..], out);
+                write_forces(&layout, &x[nxv..], scaling.force_n, out);
                 out.predicted_x = [[0.0; 12]; MAX_HORIZON];
                 for (k, row) in out.predicted_x[..input.horizon].iter_mut().enumerate() {
                     row.copy_from_slice(&x[k * 12..(k + 1) * 12]);
                 }
             }
             Formulation::Condensed => {
-                write_forces(&layout, x, out);
+                write_forces(&layout, x, scaling.force_n, out);
                 out.predicted_x = [[0.0; 12]; MAX_HORIZON];
-                self.cond.predict(x, &mut out.predicted_x);
+                self.cond.predict(x, scaling.force_n, &mut out.predicted_x);
             }
         }
         status
@@ -253,13 +258,15 @@ pub fn discretise_horizon(
     }
 }
 
-/// Scatter the first steps' stance forces (force vector order of `Layout`) into `out`.
-pub fn write_forces(l: &Layout, u: &[f64], out: &mut MpcOutput) {
+/// Scatter the first steps' stance forces (force vector order of `Layout`, in units of
+/// `force_n` newtons) into `out`.
+pub fn write_forces(l: &Layout, u: &[f64], force_n: f64, out: &mut MpcOutput) {
     out.forces_world_n = [[[0.0; 3]; 4]; OUTPUT_STEPS];
     for k in 0..OUTPUT_STEPS.min(l.horizon) {
         for s in 0..l.count[k] {
             let o = l.force_offset[k] + 3 * s;
-            out.forces_world_n[k][l.legs[k][s]] = [u[o], u[o + 1], u[o + 2]];
+            out.forces_world_n[k][l.legs[k][s]] =
+                [u[o] * force_n, u[o + 1] * force_n, u[o + 2] * force_n];
         }
     }
 }

@@ -265,6 +265,9 @@ fn shipped_config_is_the_cyberdog2_default_and_schema_is_strict() {
     let bad = text.replace("alpha_force = 4e-5", "alpha_force = 0.0");
     let err = MpcParams::from_toml_str(&bad).unwrap_err().to_string();
     assert!(err.contains("alpha_force"), "{err}");
+    let bad = text.replace("force_scale_n = 30.0", "force_scale_n = 0.0");
+    let err = MpcParams::from_toml_str(&bad).unwrap_err().to_string();
+    assert!(err.contains("force_scale_n"), "{err}");
     let missing = text.replace("f_max_n = 150.0\n", "");
     assert!(MpcParams::from_toml_str(&missing).is_err());
 }
@@ -313,4 +316,56 @@ fn windows_with_equal_stance_counts_share_a_solver_and_match_a_fresh_one() {
     let fz: f64 = o1.forces_world_n[0].iter().map(|f| f[2]).sum();
     assert!(fz > 40.0, "stance legs carry the body: {fz} N");
     assert_forces_within(&o1, &o2, 0.2, "other leg pair");
+}
+
+#[test]
+fn qp_scaling_changes_iterations_not_the_answer() {
+    // The same trot request with unit scaling and with the shipped scaling: forces agree to the
+    // solver tolerance and so does the predicted trajectory (force_n is undone on the way out).
+    let mut x0 = [0.0; 12];
+    x0[5] = 0.24;
+    x0[9] = 0.3;
+    x0[6] = 0.2;
+    let mut inp = MpcProblemInput::standing(10, 0.03, 0.4, x0);
+    for (k, r) in inp.x_ref.iter_mut().enumerate() {
+        r[3] = 0.015 * (k + 1) as f64;
+        r[5] = 0.25;
+        r[9] = 0.5;
+    }
+    for (k, c) in inp.contact.iter_mut().enumerate().take(10) {
+        *c = if (k / 4) % 2 == 0 {
+            [1, 0, 0, 1]
+        } else {
+            [0, 1, 1, 0]
+        };
+    }
+    for form in [Formulation::Sparse, Formulation::Condensed] {
+        let mut shipped = MpcParams::cyberdog2_defaults();
+        shipped.formulation = form;
+        assert!(shipped.force_scale_n != 1.0 && shipped.friction_row_scale != 1.0);
+        let mut unit = shipped.clone();
+        unit.force_scale_n = 1.0;
+        unit.friction_row_scale = 1.0;
+        let (mut a, mut b) = (MpcOutput::default(), MpcOutput::default());
+        assert_eq!(
+            MpcSolver::new(shipped).unwrap().solve(&inp, &mut a),
+            MpcStatus::Solved
+        );
+        assert_eq!(
+            MpcSolver::new(unit).unwrap().solve(&inp, &mut b),
+            MpcStatus::Solved
+        );
+        assert_forces_within(&a, &b, 0.3, &format!("{form:?}"));
+        // Weight carried: the scaled answer is in newtons, not in force units.
+        let fz: f64 = a.forces_world_n[0].iter().map(|f| f[2]).sum();
+        assert!(
+            (fz / (M * GRAVITY_M_S2) - 1.0).abs() < 0.3,
+            "{form:?}: sum fz {fz}"
+        );
+        for (pa, pb) in a.predicted_x.iter().zip(&b.predicted_x).take(10) {
+            for (x, y) in pa.iter().zip(pb) {
+                assert!((x - y).abs() < 1e-3, "{form:?}: predicted {x} vs {y}");
+            }
+        }
+    }
 }
