@@ -2,6 +2,7 @@
 //! See README.md for the formulation and the clarabel settings.
 
 pub mod bench;
+pub mod head;
 pub mod model;
 pub mod params;
 pub mod problem;

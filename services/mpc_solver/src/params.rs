@@ -60,6 +60,9 @@ pub struct MpcParams {
     /// Factor on every friction-pyramid row (in scaled force units); numerics only, measured
     /// (README.md "Scaling"). The f_max row is always normalised to f_z / f_max <= 1.
     pub friction_row_scale: f64,
+    /// Sparse form: how many leading steps are condensed (their states substituted, see
+    /// `head.rs`); 0..=4. Fewer KKT rows, a small dense block in P; same QP (README, "Head").
+    pub condensed_head_steps: usize,
     /// How many clarabel solvers (one per distinct stance-pattern sequence) are kept for
     /// update-in-place; a miss rebuilds one (allocates). >= 1.
     pub solver_cache_size: usize,
@@ -129,6 +132,7 @@ impl MpcParams {
             max_step_fraction: 0.999,
             force_scale_n: 30.0,
             friction_row_scale: 7.5,
+            condensed_head_steps: 2,
             static_regularization_constant: 1e-8,
             equilibrate: true,
             solver_cache_size: 64,
@@ -196,6 +200,11 @@ impl MpcParams {
                 && self.static_regularization_constant < 1e-2,
             "static_regularization_constant",
             "in [0, 1e-2)",
+        )?;
+        check(
+            self.condensed_head_steps <= crate::head::MAX_HEAD_STEPS,
+            "condensed_head_steps",
+            "0..=4",
         )?;
         check(
             (1..=256).contains(&self.solver_cache_size),

@@ -13,6 +13,7 @@
 // Matrix code indexes several arrays with the same row/column index: kept as index loops.
 #![allow(clippy::needless_range_loop)]
 
+use crate::head::Head;
 use crate::model::{NX, Stage};
 use crate::problem::{MAX_HORIZON, MpcProblemInput};
 use faer::linalg::matmul::matmul;
@@ -229,7 +230,7 @@ impl CostLimits {
     }
 }
 
-fn mat_vec(a: &[[f64; NX]; NX], x: &[f64]) -> [f64; NX] {
+pub(crate) fn mat_vec(a: &[[f64; NX]; NX], x: &[f64]) -> [f64; NX] {
     let mut y = [0.0; NX];
     for (yi, row) in y.iter_mut().zip(a) {
         *yi = row.iter().zip(x).map(|(r, v)| r * v).sum();
@@ -237,57 +238,81 @@ fn mat_vec(a: &[[f64; NX]; NX], x: &[f64]) -> [f64; NX] {
     y
 }
 
-/// Sparse form: z = [x_1..x_N, u_0..u_{N-1} (stance only)]; cost sum (x-xref)'W(x-xref) + alpha|u|^2
-/// (written as 1/2 z'Pz + q'z, the constant dropped).
+/// Sparse form: z = [x_{m+1}..x_N, u_0..u_{N-1} (stance only)], the first m = `head.steps`
+/// states condensed into `head` (m = 0: every state is a variable); cost
+/// sum (x-xref)'W(x-xref) + alpha|u|^2 written as 1/2 z'Pz + q'z (the constant dropped), forces
+/// scaled by `sc`. Row block b holds x_{m+b+1} - a x_{m+b} - b u_{m+b} = c (+ a_m free_m).
 pub fn build_sparse(
     l: &Layout,
     stages: &[Stage],
     input: &MpcProblemInput,
     cost: &CostLimits,
     sc: &QpScaling,
+    head: &Head,
     qp: &mut QpData,
 ) {
     let n = l.horizon;
-    let nxv = n * NX;
+    let m = head.steps;
+    let nxv = (n - m) * NX;
+    let (hf, s) = (head.n_force, sc.force_n);
     qp.clear();
     qp.n_var = nxv + l.n_force;
     qp.n_eq = nxv;
     qp.n_ineq = l.n_feet() * ROWS_PER_FOOT;
-    // P diagonal and q.
-    for j in 0..qp.n_var {
-        qp.p_colptr.push(j);
+    // P and q: states diagonal, head forces a dense block, the other forces diagonal.
+    for j in 0..nxv {
+        qp.p_colptr.push(qp.p_rowval.len());
         qp.p_rowval.push(j);
-        if j < nxv {
-            let i = j % NX;
-            qp.p_nzval.push(2.0 * cost.weights[i]);
-            qp.q.push(-2.0 * cost.weights[i] * input.x_ref[j / NX][i]);
+        let (k, i) = (j / NX + m, j % NX);
+        qp.p_nzval.push(2.0 * cost.weights[i]);
+        qp.q.push(-2.0 * cost.weights[i] * input.x_ref[k][i]);
+    }
+    let alpha = 2.0 * cost.alpha * s * s;
+    for f in 0..l.n_force {
+        qp.p_colptr.push(qp.p_rowval.len());
+        if f < hf {
+            for g in 0..=f {
+                qp.p_rowval.push(nxv + g);
+                let diag = if g == f { alpha } else { 0.0 };
+                qp.p_nzval.push(2.0 * s * s * head.hessian[g][f] + diag);
+            }
+            qp.q.push(2.0 * s * head.gradient[f]);
         } else {
-            qp.p_nzval.push(2.0 * cost.alpha * sc.force_n * sc.force_n);
+            qp.p_rowval.push(nxv + f);
+            qp.p_nzval.push(alpha);
             qp.q.push(0.0);
         }
     }
-    qp.p_colptr.push(qp.n_var);
-    // A: state columns. Row block k holds x_{k+1} - a_k x_k - b_k u_k = c_k (+ a_0 x0).
-    for j in 1..=n {
+    qp.p_colptr.push(qp.p_rowval.len());
+    // A: state columns x_t, t = m+1..N.
+    for t in m + 1..=n {
         for i in 0..NX {
             qp.a_colptr.push(qp.a_rowval.len());
-            qp.push_a((j - 1) * NX + i, 1.0);
-            if j < n {
+            qp.push_a((t - m - 1) * NX + i, 1.0);
+            if t < n {
                 for &r in A_PATTERN[i] {
-                    qp.push_a(j * NX + r, -stages[j].a[r][i]);
+                    qp.push_a((t - m) * NX + r, -stages[t].a[r][i]);
                 }
             }
         }
     }
-    // A: force columns (dynamics entries, then friction rows).
+    // A: force columns (dynamics entries, then friction rows). Head forces act on x_{m+1}
+    // through a_m gamma_m, whose rows stay inside b_pattern (test in head.rs).
     let mut foot = 0;
     for k in 0..n {
-        for s in 0..l.count[k] {
-            let leg = l.legs[k][s];
+        for st in 0..l.count[k] {
+            let leg = l.legs[k][st];
             for comp in 0..3 {
                 qp.a_colptr.push(qp.a_rowval.len());
-                for r in b_pattern(comp) {
-                    qp.push_a(k * NX + r, -stages[k].b[r][3 * leg + comp] * sc.force_n);
+                if k >= m {
+                    for r in b_pattern(comp) {
+                        qp.push_a((k - m) * NX + r, -stages[k].b[r][3 * leg + comp] * s);
+                    }
+                } else if m < n {
+                    let c = l.force_offset[k] + 3 * st + comp;
+                    for r in b_pattern(comp) {
+                        qp.push_a(r, -head.coupling[r][c] * s);
+                    }
                 }
                 qp.push_friction(nxv + foot * ROWS_PER_FOOT, comp, input.mu, sc);
             }
@@ -296,11 +321,13 @@ pub fn build_sparse(
     }
     qp.a_colptr.push(qp.a_rowval.len());
     // b.
-    let ax0 = mat_vec(&stages[0].a, &input.x0);
-    for k in 0..n {
+    if m < n {
+        let a_free = mat_vec(&stages[m].a, &head.free[m]);
         for i in 0..NX {
-            let extra = if k == 0 { ax0[i] } else { 0.0 };
-            qp.b.push(stages[k].c[i] + extra);
+            qp.b.push(stages[m].c[i] + a_free[i]);
+        }
+        for k in m + 1..n {
+            qp.b.extend_from_slice(&stages[k].c);
         }
     }
     qp.push_friction_rhs(l.n_feet());

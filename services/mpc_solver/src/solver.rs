@@ -1,5 +1,6 @@
 //! The clarabel MPC solver with a cache of solvers per stance-pattern sequence (update in place).
 
+use crate::head::Head;
 use crate::model::{RigidBody, Stage, discretise};
 use crate::params::{Formulation, MpcParams, MpcParamsValidateError};
 use crate::problem::{MAX_HORIZON, MpcOutput, MpcProblemInput, MpcStatus, OUTPUT_STEPS};
@@ -56,6 +57,7 @@ pub struct MpcSolver {
     stages: [Stage; MAX_HORIZON],
     qp: QpData,
     cond: Condensed,
+    head: Box<Head>,
     cache: Vec<CacheEntry>,
     clock: u64,
     counters: SolverCounters,
@@ -98,6 +100,7 @@ impl MpcSolver {
             stages: [Stage::default(); MAX_HORIZON],
             qp: QpData::with_max_capacity(),
             cond: Condensed::with_max_capacity(),
+            head: Box::default(),
             clock: 0,
             counters: SolverCounters::default(),
         })
@@ -126,7 +129,10 @@ impl MpcSolver {
         let stages = &self.stages[..input.horizon];
         match self.params.formulation {
             Formulation::Sparse => {
-                build_sparse(&layout, stages, input, &cost, &scaling, &mut self.qp);
+                let m = self.params.condensed_head_steps;
+                self.head.build(m, &layout, stages, input, &cost.weights);
+                let head = &self.head;
+                build_sparse(&layout, stages, input, &cost, &scaling, head, &mut self.qp);
             }
             Formulation::Condensed => {
                 self.cond.build(&layout, stages, input, &cost);
@@ -162,11 +168,17 @@ impl MpcSolver {
         let x = &sol.x;
         match self.params.formulation {
             Formulation::Sparse => {
-                let nxv = input.horizon * 12;
-                write_forces(&layout, &x[nxv..], scaling.force_n, out);
+                let m = self.head.steps;
+                let nxv = (input.horizon - m) * 12;
+                let u = &x[nxv..];
+                write_forces(&layout, u, scaling.force_n, out);
                 out.predicted_x = [[0.0; 12]; MAX_HORIZON];
                 for (k, row) in out.predicted_x[..input.horizon].iter_mut().enumerate() {
-                    row.copy_from_slice(&x[k * 12..(k + 1) * 12]);
+                    if k < m {
+                        *row = self.head.state(k + 1, u, scaling.force_n);
+                    } else {
+                        row.copy_from_slice(&x[(k - m) * 12..(k - m + 1) * 12]);
+                    }
                 }
             }
             Formulation::Condensed => {

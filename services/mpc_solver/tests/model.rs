@@ -2,10 +2,12 @@
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 use faer::Mat;
+use mpc_solver::MpcProblemInput;
+use mpc_solver::head::Head;
 use mpc_solver::model::{
     GRAVITY_M_S2, NX, RigidBody, Stage, continuous, discretise, discretise_expm, expm,
 };
-use mpc_solver::qp::{A_PATTERN, b_pattern};
+use mpc_solver::qp::{A_PATTERN, Layout, b_pattern};
 use proptest::prelude::*;
 
 fn body() -> RigidBody {
@@ -161,6 +163,43 @@ proptest! {
             for i in 0..NX {
                 if !pat.contains(&i) {
                     prop_assert!(st.b[i][col] == 0.0 && ex.b[i][col].abs() < 1e-15);
+                }
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    /// The head forces enter the dynamics rows of x_{m+1} through a_m gamma_m; those rows must
+    /// stay inside `b_pattern`, or the fixed sparsity pattern (update in place) would be wrong.
+    #[test]
+    fn head_coupling_stays_inside_the_force_pattern(
+        yaws in proptest::array::uniform5(-3.2f64..3.2),
+        masks in proptest::array::uniform5(1u8..16),
+        m in 1usize..=4,
+    ) {
+        let b = body();
+        let r = feet();
+        let mut inp = MpcProblemInput::standing(5, 0.03, 0.4, [0.0; 12]);
+        for k in 0..5 {
+            for leg in 0..4 {
+                inp.contact[k][leg] = (masks[k] >> leg) & 1;
+            }
+        }
+        let l = Layout::of(&inp);
+        let mut stages = [Stage::default(); 5];
+        for (st, &yaw) in stages.iter_mut().zip(&yaws) {
+            discretise(&b, yaw, &r, 0.03, st);
+        }
+        let mut head = Head::default();
+        head.build(m, &l, &stages, &inp, &[1.0; NX]);
+        prop_assert_eq!(head.steps, m);
+        for c in 0..head.n_force {
+            let pat = b_pattern(c % 3);
+            for i in 0..NX {
+                if !pat.contains(&i) {
+                    prop_assert!(head.coupling[i][c].abs() < 1e-15, "row {} col {}", i, c);
                 }
             }
         }

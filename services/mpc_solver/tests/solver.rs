@@ -369,3 +369,52 @@ fn qp_scaling_changes_iterations_not_the_answer() {
         }
     }
 }
+
+#[test]
+fn condensing_the_head_changes_the_kkt_not_the_answer() {
+    // A trot request with a push, solved with 0..=4 leading steps condensed, at horizons 10, 3
+    // and 2 (at 2, m >= horizon condenses every state: no dynamics rows at all).
+    for horizon in [10, 3, 2] {
+        let mut x0 = [0.0; 12];
+        x0[5] = 0.24;
+        x0[9] = 0.3;
+        x0[7] = -0.3;
+        let mut inp = MpcProblemInput::standing(horizon, 0.03, 0.4, x0);
+        for (k, r) in inp.x_ref.iter_mut().enumerate().take(horizon) {
+            r[3] = 0.015 * (k + 1) as f64;
+            r[5] = 0.25;
+            r[9] = 0.5;
+        }
+        for (k, c) in inp.contact.iter_mut().enumerate().take(horizon) {
+            *c = match k % 4 {
+                0 => [1, 1, 1, 1],
+                1 | 2 => [1, 0, 0, 1],
+                _ => [0, 1, 1, 0],
+            };
+        }
+        let mut outs = Vec::new();
+        for m in 0..=4 {
+            // Tight tolerances: the comparison tests the substitution, not clarabel's stopping.
+            let mut p = MpcParams::cyberdog2_defaults();
+            p.condensed_head_steps = m;
+            p.tol_gap_abs = 1e-9;
+            p.tol_feas = 1e-9;
+            let mut out = MpcOutput::default();
+            assert_eq!(
+                MpcSolver::new(p).unwrap().solve(&inp, &mut out),
+                MpcStatus::Solved
+            );
+            outs.push(out);
+        }
+        for (m, o) in outs.iter().enumerate().skip(1) {
+            let what = format!("horizon {horizon}, head {m}");
+            assert_forces_within(&outs[0], o, 1e-3, &what);
+            for k in 0..horizon {
+                for i in 0..12 {
+                    let (a, b) = (outs[0].predicted_x[k][i], o.predicted_x[k][i]);
+                    assert!((a - b).abs() < 1e-5, "{what}: x[{k}][{i}] {a} vs {b}");
+                }
+            }
+        }
+    }
+}
