@@ -318,30 +318,40 @@ fn windows_with_equal_stance_counts_share_a_solver_and_match_a_fresh_one() {
     assert_forces_within(&o1, &o2, 0.2, "other leg pair");
 }
 
-#[test]
-fn qp_scaling_changes_iterations_not_the_answer() {
-    // The same trot request with unit scaling and with the shipped scaling: forces agree to the
-    // solver tolerance and so does the predicted trajectory (force_n is undone on the way out).
+/// A trot at 0.25 m towards 0.5 m/s after a push (pitch rate, roll rate), with a four-foot
+/// step every fourth step (transition windows) and the pairs alternating in between.
+fn pushed_trot(horizon: usize) -> MpcProblemInput {
     let mut x0 = [0.0; 12];
     x0[5] = 0.24;
-    x0[9] = 0.3;
     x0[6] = 0.2;
-    let mut inp = MpcProblemInput::standing(10, 0.03, 0.4, x0);
-    for (k, r) in inp.x_ref.iter_mut().enumerate() {
+    x0[7] = -0.3;
+    x0[9] = 0.3;
+    let mut inp = MpcProblemInput::standing(horizon, 0.03, 0.4, x0);
+    for (k, r) in inp.x_ref.iter_mut().enumerate().take(horizon) {
         r[3] = 0.015 * (k + 1) as f64;
         r[5] = 0.25;
         r[9] = 0.5;
     }
-    for (k, c) in inp.contact.iter_mut().enumerate().take(10) {
-        *c = if (k / 4) % 2 == 0 {
-            [1, 0, 0, 1]
-        } else {
-            [0, 1, 1, 0]
+    for (k, c) in inp.contact.iter_mut().enumerate().take(horizon) {
+        *c = match k % 4 {
+            0 => [1, 1, 1, 1],
+            1 | 2 => [1, 0, 0, 1],
+            _ => [0, 1, 1, 0],
         };
     }
+    inp
+}
+
+#[test]
+fn qp_scaling_changes_iterations_not_the_answer() {
+    // The same trot request with unit scaling and with the shipped scaling, solved to tight
+    // tolerances: same forces and same predicted trajectory (force_n is undone on the way out).
+    let inp = pushed_trot(10);
     for form in [Formulation::Sparse, Formulation::Condensed] {
         let mut shipped = MpcParams::cyberdog2_defaults();
         shipped.formulation = form;
+        shipped.tol_gap_abs = 1e-9;
+        shipped.tol_feas = 1e-9;
         assert!(shipped.force_scale_n != 1.0 && shipped.friction_row_scale != 1.0);
         let mut unit = shipped.clone();
         unit.force_scale_n = 1.0;
@@ -355,16 +365,14 @@ fn qp_scaling_changes_iterations_not_the_answer() {
             MpcSolver::new(unit).unwrap().solve(&inp, &mut b),
             MpcStatus::Solved
         );
-        assert_forces_within(&a, &b, 0.3, &format!("{form:?}"));
-        // Weight carried: the scaled answer is in newtons, not in force units.
+        assert_forces_within(&a, &b, 1e-2, &format!("{form:?}"));
+        // In newtons, not in force units (30 N): the push recovery asks 0.5-2 m g, not 1/30.
         let fz: f64 = a.forces_world_n[0].iter().map(|f| f[2]).sum();
-        assert!(
-            (fz / (M * GRAVITY_M_S2) - 1.0).abs() < 0.3,
-            "{form:?}: sum fz {fz}"
-        );
+        let ratio = fz / (M * GRAVITY_M_S2);
+        assert!((0.5..2.0).contains(&ratio), "{form:?}: sum fz {fz}");
         for (pa, pb) in a.predicted_x.iter().zip(&b.predicted_x).take(10) {
             for (x, y) in pa.iter().zip(pb) {
-                assert!((x - y).abs() < 1e-3, "{form:?}: predicted {x} vs {y}");
+                assert!((x - y).abs() < 1e-4, "{form:?}: predicted {x} vs {y}");
             }
         }
     }
@@ -375,23 +383,7 @@ fn condensing_the_head_changes_the_kkt_not_the_answer() {
     // A trot request with a push, solved with 0..=4 leading steps condensed, at horizons 10, 3
     // and 2 (at 2, m >= horizon condenses every state: no dynamics rows at all).
     for horizon in [10, 3, 2] {
-        let mut x0 = [0.0; 12];
-        x0[5] = 0.24;
-        x0[9] = 0.3;
-        x0[7] = -0.3;
-        let mut inp = MpcProblemInput::standing(horizon, 0.03, 0.4, x0);
-        for (k, r) in inp.x_ref.iter_mut().enumerate().take(horizon) {
-            r[3] = 0.015 * (k + 1) as f64;
-            r[5] = 0.25;
-            r[9] = 0.5;
-        }
-        for (k, c) in inp.contact.iter_mut().enumerate().take(horizon) {
-            *c = match k % 4 {
-                0 => [1, 1, 1, 1],
-                1 | 2 => [1, 0, 0, 1],
-                _ => [0, 1, 1, 0],
-            };
-        }
+        let inp = pushed_trot(horizon);
         let mut outs = Vec::new();
         for m in 0..=4 {
             // Tight tolerances: the comparison tests the substitution, not clarabel's stopping.
