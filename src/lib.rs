@@ -147,6 +147,33 @@ pub const SERVICES: [&str; 6] = [
     "sim",
 ];
 
+/// Counter `index` of `service` in a `stairdog status --once` text (the
+/// `name [c0, c1, ...]` lines); `None` if the service or the index is not there.
+pub fn status_counter(status: &str, service: &str, index: usize) -> Option<u64> {
+    let line = status
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(service) && l.contains('['))?;
+    let inner = line.split('[').nth(1)?.split(']').next()?;
+    inner.split(',').nth(index)?.trim().parse().ok()
+}
+
+/// Waits until the simulator's clock (its `SIM_TIME_MS` counter, index 3) reaches
+/// `sim_time_ms`: a wait in simulated time, which a loaded machine cannot shorten.
+pub fn wait_sim_time(prefix: &str, sim_time_ms: u64, timeout: Duration) -> String {
+    let t0 = Instant::now();
+    let mut last = String::new();
+    while t0.elapsed() < timeout {
+        if let Ok(s) = status_once(prefix) {
+            if status_counter(&s, "sim", 3).is_some_and(|t| t >= sim_time_ms) {
+                return s;
+            }
+            last = s;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    panic!("sim time below {sim_time_ms} ms after {timeout:?}; last status:\n{last}");
+}
+
 /// Waits until `stairdog status` lists every service as running with a non-zero rate.
 pub fn wait_all_running(prefix: &str, timeout: Duration) -> String {
     let t0 = Instant::now();
@@ -188,4 +215,23 @@ pub fn sim_json(args: &[&str]) -> (serde_json::Value, String) {
     let v =
         serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {stderr}"));
     (v, stderr)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::status_counter;
+
+    #[test]
+    fn status_counters_are_read_by_service_and_index() {
+        let s = "service               pid state\n\
+                 sim                 19243 running  493.2\n\
+                 counters (service-specific, see each service's main.rs `mod counter`):\n\
+                 mpc_solver       [0, 0, 0, 0, 0, 0, 0, 0]\n\
+                 sim              [0, 812, 811, 1620, 0, 0, 0, 0]\n";
+        assert_eq!(status_counter(s, "sim", 3), Some(1620));
+        assert_eq!(status_counter(s, "sim", 1), Some(812));
+        assert_eq!(status_counter(s, "mpc_solver", 0), Some(0));
+        assert_eq!(status_counter(s, "sim", 8), None);
+        assert_eq!(status_counter(s, "estimator", 0), None);
+    }
 }

@@ -4,7 +4,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
-use stairdog::{pids_with_arg, repo_root, sim_json, target_bin, unique_prefix, wait_all_running};
+use stairdog::{
+    pids_with_arg, repo_root, sim_json, target_bin, unique_prefix, wait_all_running, wait_sim_time,
+};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -87,10 +89,10 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
-    // Wait until every service ticks (a cold start can take seconds), let it stand up (about
-    // 1.1 s of sim time), then kill the driver hard.
+    // Wait until every service ticks (a cold start can take seconds) and the robot has had 3 s
+    // of simulated time to stand up (it stands in about 1.1 s), then kill the driver hard.
     wait_all_running(&prefix, Duration::from_secs(60));
-    std::thread::sleep(Duration::from_secs(3));
+    let before_kill = wait_sim_time(&prefix, 3000, Duration::from_secs(60));
     let driver = pids_with_arg(&prefix)
         .into_iter()
         .find(|p| {
@@ -113,7 +115,7 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
     // It had stood, then sank to the ground (lying height ~0.09 m) without a hard impact.
     assert!(
         v["stand_time_s"].as_f64().is_some(),
-        "never stood before the kill: {v}"
+        "never stood before the kill: {v}\nstatus before the kill:\n{before_kill}\nstderr:\n{stderr}"
     );
     assert!(
         f(&v, "final_height_m") < 0.16,
