@@ -42,15 +42,7 @@ impl LegMassModel {
     /// The leg's mass model from the robot description.
     pub fn new(robot: &RobotParams, leg: Leg) -> Self {
         let side = leg.side_sign();
-        let (abad, thigh, shank) = if side > 0.0 {
-            (robot.abad, robot.thigh, robot.shank)
-        } else {
-            (
-                robot.abad.mirrored_y(),
-                robot.thigh.mirrored_y(),
-                robot.shank.mirrored_y(),
-            )
-        };
+        let [abad, thigh, shank] = robot.leg_links(leg);
         let l1 = robot.geometry.abad_link_m;
         let rotor = robot.rotor.mass_kg;
         Self {

@@ -421,6 +421,17 @@ impl RobotParams {
         [self.limits.abad_rad, hip, self.limits.knee_rad]
     }
 
+    /// The abad, thigh and shank bodies of `leg` in its own link frames: as stored for the left
+    /// legs, mirrored through the x-z plane for the right ones.
+    pub fn leg_links(&self, leg: Leg) -> [RigidBodyParams; 3] {
+        let links = [self.abad, self.thigh, self.shank];
+        if leg.side_sign() > 0.0 {
+            links
+        } else {
+            links.map(|l| l.mirrored_y())
+        }
+    }
+
     /// The abad axis location (hip-frame origin) in the body frame.
     pub fn hip_position_body_m(&self, leg: Leg) -> Vector3<f64> {
         Vector3::new(
@@ -680,6 +691,16 @@ mod tests {
         let (a, b) = (p.thigh.inertia_matrix_kg_m2(), m.inertia_matrix_kg_m2());
         let s = Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, 1.0));
         assert!((s * a * s - b).norm() < 1e-15);
+        // Left legs use the stored links, right legs their mirror images.
+        let stored = [p.abad, p.thigh, p.shank];
+        assert_eq!(p.leg_links(Leg::FL), stored);
+        assert_eq!(p.leg_links(Leg::RL), stored);
+        for leg in [Leg::FR, Leg::RR] {
+            for (l, st) in p.leg_links(leg).iter().zip(&stored) {
+                assert_eq!(l.com_m[1], -st.com_m[1], "{leg:?}");
+                assert_eq!(l.mirrored_y(), *st, "{leg:?}");
+            }
+        }
         assert!((p.rotor.reflected_inertia_kg_m2() - 2.871e-3).abs() < 1e-5);
     }
 

@@ -204,15 +204,7 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
     let s = leg.side_sign();
     let g = &p.geometry;
     let a = &p.actuator;
-    let (abad_b, thigh_b, shank_b) = if s > 0.0 {
-        (p.abad, p.thigh, p.shank)
-    } else {
-        (
-            p.abad.mirrored_y(),
-            p.thigh.mirrored_y(),
-            p.shank.mirrored_y(),
-        )
-    };
+    let [abad_b, thigh_b, shank_b] = p.leg_links(leg);
     let hip_range = if leg.is_front() {
         p.limits.front_hip_rad
     } else {
