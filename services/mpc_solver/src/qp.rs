@@ -239,7 +239,7 @@ pub(crate) fn mat_vec(a: &[[f64; NX]; NX], x: &[f64]) -> [f64; NX] {
 }
 
 /// Sparse form: z = [x_{m+1}..x_N, u_0..u_{N-1} (stance only)], the first m = `head.steps`
-/// states condensed into `head` (m = 0: every state is a variable); cost
+/// states condensed by `Head::build` (m = 0: every state is a variable); cost
 /// sum (x-xref)'W(x-xref) + alpha|u|^2 written as 1/2 z'Pz + q'z (the constant dropped), forces
 /// scaled by `sc`. Row block b holds x_{m+b+1} - a x_{m+b} - b u_{m+b} = c (+ a_m free_m).
 pub fn build_sparse(
@@ -251,10 +251,13 @@ pub fn build_sparse(
     head: &Head,
     qp: &mut QpData,
 ) {
+    let cond = &head.cond;
     let n = l.horizon;
     let m = head.steps;
     let nxv = (n - m) * NX;
-    let (hf, s) = (head.n_force, sc.force_n);
+    // The head's forces come first in the force vector; cond holds their condensed cost,
+    // 2 (Gamma'W Gamma + alpha I) and 2 Gamma'W (free - xref), in physical units.
+    let (hf, s) = (if m > 0 { cond.cols } else { 0 }, sc.force_n);
     qp.clear();
     qp.n_var = nxv + l.n_force;
     qp.n_eq = nxv;
@@ -273,10 +276,9 @@ pub fn build_sparse(
         if f < hf {
             for g in 0..=f {
                 qp.p_rowval.push(nxv + g);
-                let diag = if g == f { alpha } else { 0.0 };
-                qp.p_nzval.push(2.0 * s * s * head.hessian[g][f] + diag);
+                qp.p_nzval.push(s * s * cond.hessian[f * hf + g]);
             }
-            qp.q.push(2.0 * s * head.gradient[f]);
+            qp.q.push(s * cond.gradient[f]);
         } else {
             qp.p_rowval.push(nxv + f);
             qp.p_nzval.push(alpha);
@@ -297,7 +299,7 @@ pub fn build_sparse(
         }
     }
     // A: force columns (dynamics entries, then friction rows). Head forces act on x_{m+1}
-    // through a_m gamma_m, whose rows stay inside b_pattern (test in head.rs).
+    // through a_m gamma_m, whose rows stay inside b_pattern (property test in tests/model.rs).
     let mut foot = 0;
     for k in 0..n {
         for st in 0..l.count[k] {
@@ -322,7 +324,7 @@ pub fn build_sparse(
     qp.a_colptr.push(qp.a_rowval.len());
     // b.
     if m < n {
-        let a_free = mat_vec(&stages[m].a, &head.free[m]);
+        let a_free = mat_vec(&stages[m].a, &head.free_last);
         for i in 0..NX {
             qp.b.push(stages[m].c[i] + a_free[i]);
         }
@@ -333,12 +335,13 @@ pub fn build_sparse(
     qp.push_friction_rhs(l.n_feet());
 }
 
-/// Dense condensing workspace: X = free + Gamma U (states 1..N stacked, column-major Gamma).
+/// Dense condensing workspace: X = free + Gamma U (states 1..n stacked, column-major Gamma),
+/// n = the horizon (the condensed form) or its first steps (the sparse form's head, `head.rs`).
 #[derive(Debug, Clone)]
 pub struct Condensed {
-    /// Free response (U = 0), 12N.
+    /// Free response (U = 0), 12 per condensed step.
     pub free: Vec<f64>,
-    /// Gamma, 12N x n_force, column-major.
+    /// Gamma, rows x cols, column-major.
     pub gamma: Vec<f64>,
     /// sqrt(W) Gamma, same shape.
     weighted: Vec<f64>,
@@ -346,22 +349,27 @@ pub struct Condensed {
     pub hessian: Vec<f64>,
     /// Gradient 2 Gamma' W (free - xref).
     pub gradient: Vec<f64>,
-    /// Rows of Gamma (12N).
+    /// Rows of Gamma (12 per condensed step).
     pub rows: usize,
-    /// Columns of Gamma (n_force).
+    /// Columns of Gamma (the forces of the condensed steps).
     pub cols: usize,
 }
 
 impl Condensed {
     /// Workspace for the largest horizon.
     pub fn with_max_capacity() -> Self {
-        let r = MAX_HORIZON * NX;
+        Self::with_capacity(MAX_HORIZON)
+    }
+
+    /// Workspace for condensing up to `steps` steps (four feet in each).
+    pub fn with_capacity(steps: usize) -> Self {
+        let (r, f) = (steps * NX, steps * 12);
         Self {
             free: vec![0.0; r],
-            gamma: vec![0.0; r * MAX_FORCES],
-            weighted: vec![0.0; r * MAX_FORCES],
-            hessian: vec![0.0; MAX_FORCES * MAX_FORCES],
-            gradient: vec![0.0; MAX_FORCES],
+            gamma: vec![0.0; r * f],
+            weighted: vec![0.0; r * f],
+            hessian: vec![0.0; f * f],
+            gradient: vec![0.0; f],
             rows: 0,
             cols: 0,
         }
@@ -375,9 +383,26 @@ impl Condensed {
         input: &MpcProblemInput,
         cost: &CostLimits,
     ) {
-        let n = l.horizon;
+        self.build_first(l.horizon, l, stages, input, cost);
+    }
+
+    /// Condense only the first `steps` (<= horizon) steps: states x_1..x_steps as functions of
+    /// the forces of steps 0..steps-1, and the cost of those states and forces.
+    pub fn build_first(
+        &mut self,
+        steps: usize,
+        l: &Layout,
+        stages: &[Stage],
+        input: &MpcProblemInput,
+        cost: &CostLimits,
+    ) {
+        let n = steps.min(l.horizon);
         let rows = n * NX;
-        let cols = l.n_force;
+        let cols = if n < l.horizon {
+            l.force_offset[n]
+        } else {
+            l.n_force
+        };
         self.rows = rows;
         self.cols = cols;
         let mut x = input.x0;

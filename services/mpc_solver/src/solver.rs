@@ -130,7 +130,7 @@ impl MpcSolver {
         match self.params.formulation {
             Formulation::Sparse => {
                 let m = self.params.condensed_head_steps;
-                self.head.build(m, &layout, stages, input, &cost.weights);
+                self.head.build(m, &layout, stages, input, &cost);
                 let head = &self.head;
                 build_sparse(&layout, stages, input, &cost, &scaling, head, &mut self.qp);
             }
@@ -173,12 +173,12 @@ impl MpcSolver {
                 let u = &x[nxv..];
                 write_forces(&layout, u, scaling.force_n, out);
                 out.predicted_x = [[0.0; 12]; MAX_HORIZON];
-                for (k, row) in out.predicted_x[..input.horizon].iter_mut().enumerate() {
-                    if k < m {
-                        *row = self.head.state(k + 1, u, scaling.force_n);
-                    } else {
-                        row.copy_from_slice(&x[(k - m) * 12..(k - m + 1) * 12]);
-                    }
+                if m > 0 {
+                    let cond = &self.head.cond;
+                    cond.predict(u, scaling.force_n, &mut out.predicted_x);
+                }
+                for (k, row) in out.predicted_x[m..input.horizon].iter_mut().enumerate() {
+                    row.copy_from_slice(&x[k * 12..(k + 1) * 12]);
                 }
             }
             Formulation::Condensed => {

@@ -2,12 +2,12 @@
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 use faer::Mat;
-use mpc_solver::MpcProblemInput;
 use mpc_solver::head::Head;
 use mpc_solver::model::{
     GRAVITY_M_S2, NX, RigidBody, Stage, continuous, discretise, discretise_expm, expm,
 };
-use mpc_solver::qp::{A_PATTERN, Layout, b_pattern};
+use mpc_solver::qp::{A_PATTERN, CostLimits, Layout, b_pattern};
+use mpc_solver::{MpcParams, MpcProblemInput};
 use proptest::prelude::*;
 
 fn body() -> RigidBody {
@@ -193,9 +193,11 @@ proptest! {
             discretise(&b, yaw, &r, 0.03, st);
         }
         let mut head = Head::default();
-        head.build(m, &l, &stages, &inp, &[1.0; NX]);
+        let cost = CostLimits::from_params(&MpcParams::cyberdog2_defaults());
+        head.build(m, &l, &stages, &inp, &cost);
         prop_assert_eq!(head.steps, m);
-        for c in 0..head.n_force {
+        prop_assert_eq!(head.cond.cols, l.force_offset[m]);
+        for c in 0..head.cond.cols {
             let pat = b_pattern(c % 3);
             for i in 0..NX {
                 if !pat.contains(&i) {
