@@ -160,45 +160,54 @@ pub fn status_counter(status: &str, service: &str, index: usize) -> Option<u64> 
 /// Waits until the simulator's clock (its `SIM_TIME_MS` counter, index 3) reaches
 /// `sim_time_ms`: a wait in simulated time, which a loaded machine cannot shorten.
 pub fn wait_sim_time(prefix: &str, sim_time_ms: u64, timeout: Duration) -> String {
+    wait_status(prefix, timeout, Duration::from_millis(100), |s| {
+        status_counter(s, "sim", 3).is_some_and(|t| t >= sim_time_ms)
+    })
+    .unwrap_or_else(|last| {
+        panic!("sim time below {sim_time_ms} ms after {timeout:?}; last status:\n{last}")
+    })
+}
+
+/// Polls `stairdog status --once` every `every` until `ready` holds for its text (returned) or
+/// `timeout` passes (the last text seen is the error).
+fn wait_status(
+    prefix: &str,
+    timeout: Duration,
+    every: Duration,
+    ready: impl Fn(&str) -> bool,
+) -> Result<String, String> {
     let t0 = Instant::now();
     let mut last = String::new();
     while t0.elapsed() < timeout {
         if let Ok(s) = status_once(prefix) {
-            if status_counter(&s, "sim", 3).is_some_and(|t| t >= sim_time_ms) {
-                return s;
+            if ready(&s) {
+                return Ok(s);
             }
             last = s;
         }
-        std::thread::sleep(Duration::from_millis(100));
+        std::thread::sleep(every);
     }
-    panic!("sim time below {sim_time_ms} ms after {timeout:?}; last status:\n{last}");
+    Err(last)
 }
 
 /// Waits until `stairdog status` lists every service as running with a non-zero rate.
 pub fn wait_all_running(prefix: &str, timeout: Duration) -> String {
-    let t0 = Instant::now();
-    let mut last = String::new();
-    while t0.elapsed() < timeout {
-        if let Ok(s) = status_once(prefix) {
-            let ok = SERVICES.iter().all(|name| {
-                s.lines().any(|l| {
-                    let f: Vec<&str> = l.split_whitespace().collect();
-                    // The MPC runs only when the planner asks (force control); the rest tick at 500 Hz.
-                    let min_rate = if *name == "mpc_solver" { 0.0 } else { 100.0 };
-                    f.len() >= 4
-                        && f[0] == *name
-                        && f[2] == "running"
-                        && f[3].parse::<f64>().is_ok_and(|r| r >= min_rate)
-                })
-            });
-            if ok {
-                return s;
-            }
-            last = s;
-        }
-        std::thread::sleep(Duration::from_millis(200));
-    }
-    panic!("not all services running after {timeout:?}; last status:\n{last}");
+    let all_running = |s: &str| {
+        SERVICES.iter().all(|name| {
+            s.lines().any(|l| {
+                let f: Vec<&str> = l.split_whitespace().collect();
+                // The MPC runs only when the planner asks (force control); the rest tick at 500 Hz.
+                let min_rate = if *name == "mpc_solver" { 0.0 } else { 100.0 };
+                f.len() >= 4
+                    && f[0] == *name
+                    && f[2] == "running"
+                    && f[3].parse::<f64>().is_ok_and(|r| r >= min_rate)
+            })
+        })
+    };
+    wait_status(prefix, timeout, Duration::from_millis(200), all_running).unwrap_or_else(|last| {
+        panic!("not all services running after {timeout:?}; last status:\n{last}")
+    })
 }
 
 /// Runs `stairdog sim ARGS --json` to its end; returns the summary and stderr. A failed run or

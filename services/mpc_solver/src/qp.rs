@@ -208,24 +208,22 @@ impl QpScaling {
     }
 }
 
-/// Cost and limits shared by both forms.
+/// Cost weights shared by both forms (the force bound travels in `QpScaling`, which writes
+/// the f_max rows).
 #[derive(Debug, Clone, Copy)]
 pub struct CostLimits {
     /// State weights.
     pub weights: [f64; NX],
     /// Force weight.
     pub alpha: f64,
-    /// Normal-force bound.
-    pub f_max_n: f64,
 }
 
 impl CostLimits {
-    /// The cost and bounds of a parameter set.
+    /// The cost of a parameter set.
     pub fn from_params(p: &crate::params::MpcParams) -> Self {
         Self {
             weights: p.weights,
             alpha: p.alpha_force,
-            f_max_n: p.f_max_n,
         }
     }
 }
