@@ -66,8 +66,13 @@ pub struct BenchReport {
     pub solves: usize,
     /// clarabel form used ("sparse" / "condensed").
     pub formulation: String,
-    /// clarabel.
+    /// clarabel, every solve.
     pub clarabel: SolverStats,
+    /// clarabel, only the solves that updated a cached solver in place (the steady state).
+    pub clarabel_steady: SolverStats,
+    /// clarabel, only the solves that first built a solver for their sparsity pattern (the
+    /// first sight of each pattern, all in the scenario's first cycle; allocates).
+    pub clarabel_builds: SolverStats,
     /// quadprog on the condensed form.
     pub reference: SolverStats,
     /// clarabel p50 / reference p50.
@@ -136,6 +141,8 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let mut scenario = TrotScenario::new(p, cfg.horizon, cfg.dt_s, cfg.seed);
     let (mut out_c, mut out_r) = (MpcOutput::default(), MpcOutput::default());
     let mut t_c = Vec::with_capacity(cfg.solves);
+    let (mut t_steady, mut t_build) = (Vec::with_capacity(cfg.solves), Vec::new());
+    let (mut it_steady, mut it_build, mut fail_steady, mut fail_build) = (0u64, 0u64, 0usize, 0usize);
     let mut t_r = Vec::with_capacity(cfg.solves);
     let (mut it_c, mut it_r, mut fail_c, mut fail_r) = (0u64, 0u64, 0usize, 0usize);
     let (mut sum_ratio, mut n_ratio, mut max_viol) = (0.0, 0usize, 0.0f64);
@@ -145,11 +152,22 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let mut answers = Vec::with_capacity(cfg.solves);
     for i in 0..cfg.solves {
         let inp = scenario.request(i);
+        let builds_before = solver.counters().cache_misses;
         let t0 = Instant::now();
         let st_c = solver.solve(&inp, &mut out_c);
-        t_c.push(t0.elapsed().as_secs_f64() * 1e6);
+        let us = t0.elapsed().as_secs_f64() * 1e6;
+        t_c.push(us);
         it_c += u64::from(out_c.iterations);
         fail_c += usize::from(!st_c.is_usable());
+        if solver.counters().cache_misses > builds_before {
+            t_build.push(us);
+            it_build += u64::from(out_c.iterations);
+            fail_build += usize::from(!st_c.is_usable());
+        } else {
+            t_steady.push(us);
+            it_steady += u64::from(out_c.iterations);
+            fail_steady += usize::from(!st_c.is_usable());
+        }
         if st_c.is_usable() {
             sum_ratio += out_c.forces_world_n[0].iter().map(|f| f[2]).sum::<f64>() / mg;
             n_ratio += 1;
@@ -195,6 +213,8 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         ratio_p50: clarabel.p50_us / reference_stats.p50_us.max(1e-9),
         ratio_p99: clarabel.p99_us / reference_stats.p99_us.max(1e-9),
         clarabel,
+        clarabel_steady: stats(t_steady, it_steady, fail_steady),
+        clarabel_builds: stats(t_build, it_build, fail_build),
         reference: reference_stats,
         max_force_diff_n: diffs_sorted.last().copied().unwrap_or(0.0),
         p99_force_diff_n: percentile(&diffs_sorted, 0.99),
