@@ -142,7 +142,8 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let (mut out_c, mut out_r) = (MpcOutput::default(), MpcOutput::default());
     let mut t_c = Vec::with_capacity(cfg.solves);
     let (mut t_steady, mut t_build) = (Vec::with_capacity(cfg.solves), Vec::new());
-    let (mut it_steady, mut it_build, mut fail_steady, mut fail_build) = (0u64, 0u64, 0usize, 0usize);
+    let (mut it_steady, mut it_build, mut fail_steady, mut fail_build) =
+        (0u64, 0u64, 0usize, 0usize);
     let mut t_r = Vec::with_capacity(cfg.solves);
     let (mut it_c, mut it_r, mut fail_c, mut fail_r) = (0u64, 0u64, 0usize, 0usize);
     let (mut sum_ratio, mut n_ratio, mut max_viol) = (0.0, 0usize, 0.0f64);

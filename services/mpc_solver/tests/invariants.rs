@@ -128,9 +128,15 @@ fn closed_loop_trot_carries_weight_and_matches_reference() {
         // The stance-pattern cache serves most solves by update-in-place.
         assert!(rep.cache_hits > rep.cache_misses, "{rep:?}");
         // The steady-state and build statistics split the same solves.
-        assert_eq!(rep.clarabel_builds.solves as u64, rep.cache_misses, "{rep:?}");
+        assert_eq!(
+            rep.clarabel_builds.solves as u64, rep.cache_misses,
+            "{rep:?}"
+        );
         assert_eq!(rep.clarabel_steady.solves as u64, rep.cache_hits, "{rep:?}");
-        assert_eq!(rep.clarabel_steady.solves + rep.clarabel_builds.solves, solves);
+        assert_eq!(
+            rep.clarabel_steady.solves + rep.clarabel_builds.solves,
+            solves
+        );
         assert!(rep.clarabel_steady.max_us <= rep.clarabel.max_us);
     }
 }
