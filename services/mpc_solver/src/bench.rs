@@ -104,20 +104,43 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[idx.min(sorted.len() - 1)]
 }
 
-fn stats(mut times_us: Vec<f64>, iterations: u64, failures: usize) -> SolverStats {
-    times_us.sort_by(f64::total_cmp);
-    let n = times_us.len();
-    SolverStats {
-        p50_us: percentile(&times_us, 0.5),
-        p99_us: percentile(&times_us, 0.99),
-        max_us: times_us.last().copied().unwrap_or(0.0),
-        mean_iterations: if n > 0 {
-            iterations as f64 / n as f64
-        } else {
-            0.0
-        },
-        failures,
-        solves: n,
+/// Per-solve times, iterations and failures of one solver (or one subset of its solves).
+#[derive(Default)]
+struct Tally {
+    times_us: Vec<f64>,
+    iterations: u64,
+    failures: usize,
+}
+
+impl Tally {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            times_us: Vec::with_capacity(n),
+            ..Self::default()
+        }
+    }
+
+    fn add(&mut self, us: f64, iterations: u32, usable: bool) {
+        self.times_us.push(us);
+        self.iterations += u64::from(iterations);
+        self.failures += usize::from(!usable);
+    }
+
+    fn stats(mut self) -> SolverStats {
+        self.times_us.sort_by(f64::total_cmp);
+        let (t, n) = (&self.times_us, self.times_us.len());
+        SolverStats {
+            p50_us: percentile(t, 0.5),
+            p99_us: percentile(t, 0.99),
+            max_us: t.last().copied().unwrap_or(0.0),
+            mean_iterations: if n > 0 {
+                self.iterations as f64 / n as f64
+            } else {
+                0.0
+            },
+            failures: self.failures,
+            solves: n,
+        }
     }
 }
 
@@ -140,12 +163,11 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let mg = p.mass_kg * crate::model::GRAVITY_M_S2;
     let mut scenario = TrotScenario::new(p, cfg.horizon, cfg.dt_s, cfg.seed);
     let (mut out_c, mut out_r) = (MpcOutput::default(), MpcOutput::default());
-    let mut t_c = Vec::with_capacity(cfg.solves);
-    let (mut t_steady, mut t_build) = (Vec::with_capacity(cfg.solves), Vec::new());
-    let (mut it_steady, mut it_build, mut fail_steady, mut fail_build) =
-        (0u64, 0u64, 0usize, 0usize);
-    let mut t_r = Vec::with_capacity(cfg.solves);
-    let (mut it_c, mut it_r, mut fail_c, mut fail_r) = (0u64, 0u64, 0usize, 0usize);
+    let (mut all_c, mut steady_c) = (
+        Tally::with_capacity(cfg.solves),
+        Tally::with_capacity(cfg.solves),
+    );
+    let (mut builds_c, mut tally_r) = (Tally::default(), Tally::with_capacity(cfg.solves));
     let (mut sum_ratio, mut n_ratio, mut max_viol) = (0.0, 0usize, 0.0f64);
     // Pass 1: clarabel alone in the closed loop (as in its own process: no other solver
     // between two solves to evict its data from the caches). Requests and answers are kept.
@@ -157,18 +179,10 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         let t0 = Instant::now();
         let st_c = solver.solve(&inp, &mut out_c);
         let us = t0.elapsed().as_secs_f64() * 1e6;
-        t_c.push(us);
-        it_c += u64::from(out_c.iterations);
-        fail_c += usize::from(!st_c.is_usable());
-        if solver.counters().cache_misses > builds_before {
-            t_build.push(us);
-            it_build += u64::from(out_c.iterations);
-            fail_build += usize::from(!st_c.is_usable());
-        } else {
-            t_steady.push(us);
-            it_steady += u64::from(out_c.iterations);
-            fail_steady += usize::from(!st_c.is_usable());
-        }
+        let built = solver.counters().cache_misses > builds_before;
+        all_c.add(us, out_c.iterations, st_c.is_usable());
+        let subset = if built { &mut builds_c } else { &mut steady_c };
+        subset.add(us, out_c.iterations, st_c.is_usable());
         if st_c.is_usable() {
             sum_ratio += out_c.forces_world_n[0].iter().map(|f| f[2]).sum::<f64>() / mg;
             n_ratio += 1;
@@ -189,9 +203,11 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     for (inp, answer) in requests.iter().zip(&answers) {
         let t1 = Instant::now();
         let st_r = reference.solve(inp, &mut out_r);
-        t_r.push(t1.elapsed().as_secs_f64() * 1e6);
-        it_r += u64::from(out_r.iterations);
-        fail_r += usize::from(!st_r.is_usable());
+        tally_r.add(
+            t1.elapsed().as_secs_f64() * 1e6,
+            out_r.iterations,
+            st_r.is_usable(),
+        );
         if let (Some(f_c), true) = (answer, st_r.is_usable()) {
             let d = f_c
                 .iter()
@@ -202,8 +218,8 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
             diffs.push(d);
         }
     }
-    let clarabel = stats(t_c, it_c, fail_c);
-    let reference_stats = stats(t_r, it_r, fail_r);
+    let clarabel = all_c.stats();
+    let reference_stats = tally_r.stats();
     let mut diffs_sorted = diffs.clone();
     diffs_sorted.sort_by(f64::total_cmp);
     let counters = solver.counters();
@@ -214,8 +230,8 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         ratio_p50: clarabel.p50_us / reference_stats.p50_us.max(1e-9),
         ratio_p99: clarabel.p99_us / reference_stats.p99_us.max(1e-9),
         clarabel,
-        clarabel_steady: stats(t_steady, it_steady, fail_steady),
-        clarabel_builds: stats(t_build, it_build, fail_build),
+        clarabel_steady: steady_c.stats(),
+        clarabel_builds: builds_c.stats(),
         reference: reference_stats,
         max_force_diff_n: diffs_sorted.last().copied().unwrap_or(0.0),
         p99_force_diff_n: percentile(&diffs_sorted, 0.99),
