@@ -1,4 +1,4 @@
-//! Process-level test of the MPC solver process: `stairdog bench-mpc --live` drives it over
+//! Process-level tests of `stairdog bench-mpc`. `--live` drives the MPC solver process over
 //! shared memory at 100 Hz with the benchmark's closed loop. Timing is not asserted (shared,
 //! noisy machine); what is asserted: every request is accounted for, every answer is usable and
 //! answers the request it was sent for, the loop stays upright, and no shm file is left.
@@ -51,4 +51,46 @@ fn live_bench_refuses_bad_arguments() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("error"), "{args:?}: {err}");
     }
+}
+
+/// The in-process benchmark (`stairdog bench-mpc` without `--live`): the readable table and
+/// the JSON object carry the fields the issue asks for; timing values are not asserted.
+#[test]
+fn in_process_bench_prints_a_table_and_the_json_fields() {
+    let bin = stairdog::target_bin("stairdog").unwrap();
+    let run = |extra: &[&str]| {
+        let out = Command::new(&bin)
+            .args(["bench-mpc", "--solves", "600"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let table = run(&[]);
+    for row in [
+        "clarabel ",
+        "quiet-host blocks",
+        "reference (quadprog)",
+        "blocks (",
+    ] {
+        assert!(table.contains(row), "no {row:?} in\n{table}");
+    }
+    let v: serde_json::Value = serde_json::from_str(&run(&["--json"])).unwrap();
+    for solver in ["clarabel", "reference", "clarabel_quiet_host"] {
+        for field in ["p50_us", "p99_us", "max_us", "mean_iterations"] {
+            assert!(
+                v[solver][field].as_f64().unwrap() > 0.0,
+                "{solver}.{field}: {v}"
+            );
+        }
+        assert_eq!(v[solver]["failures"], 0, "{v}");
+    }
+    assert_eq!(v["clarabel"]["solves"], 600);
+    assert!(v["ratio_p50"].as_f64().unwrap() > 0.0 && v["ratio_p99"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["blocks"].as_array().unwrap().len(), 2, "500 + 100: {v}");
 }

@@ -78,17 +78,27 @@ pub fn run(a: &BenchArgs, shutdown: &Arc<AtomicBool>) -> Result<()> {
     } else {
         if !a.json {
             eprintln!(
-                "bench-mpc: horizon {}, {} solves per solver (clarabel, then the reference)...",
-                a.horizon, a.solves
+                "bench-mpc: horizon {}, {} solves per solver (clarabel, then the reference, in blocks of {})...",
+                a.horizon,
+                a.solves,
+                mpc_solver::bench::BLOCK_SOLVES
             );
         }
-        serde_json::to_value(mpc_solver::run_benchmark(&mpc_solver::BenchConfig {
+        let report = mpc_solver::run_benchmark(&mpc_solver::BenchConfig {
             horizon: a.horizon,
             solves: a.solves,
             dt_s: 0.03,
             seed: a.seed,
             params,
-        }))?
+        });
+        if !a.json {
+            print!("{}", report.summary());
+            if let Some(e) = &report.error {
+                bail!("benchmark did not run: {e}");
+            }
+            return Ok(());
+        }
+        serde_json::to_value(report)?
     };
     if a.json {
         println!("{v}");

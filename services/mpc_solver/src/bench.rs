@@ -1,8 +1,11 @@
 //! Benchmark (not a test): a synthetic closed-loop trot with gait changes, a stair-like pitch
 //! reference, a turning segment and pushes, solved by clarabel and by the quadprog reference on
-//! identical requests. Timing is wall time per `solve` call (including QP assembly). clarabel
-//! runs the closed loop first, alone; the reference then solves the recorded requests, so
-//! neither solver's timing includes the other evicting its data from the caches.
+//! identical requests. Timing is wall time per `solve` call (including QP assembly). The run
+//! alternates in blocks of `BLOCK_SOLVES` requests: clarabel runs a block of the closed loop
+//! alone, then the reference solves that block's recorded requests. Within a block neither
+//! solver's timing includes the other evicting its data from the caches (only a block's first
+//! solve follows the other solver), and both solvers see the same phases of a shared host,
+//! whose speed varies by tens of percent over seconds (README.md, "Benchmark").
 
 use crate::params::MpcParams;
 use crate::problem::MpcOutput;
@@ -40,6 +43,13 @@ impl BenchConfig {
     }
 }
 
+/// Requests per block (see the module doc): 0.2 % of the solves follow the other solver.
+pub const BLOCK_SOLVES: usize = 500;
+
+/// A block's reference median within this factor of the fastest block's counts as a quiet
+/// host phase for `clarabel_quiet_host`.
+pub const QUIET_HOST_FACTOR: f64 = 1.1;
+
 /// Timing and outcome of one solver.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct SolverStats {
@@ -55,6 +65,19 @@ pub struct SolverStats {
     pub failures: usize,
     /// Solves attempted.
     pub solves: usize,
+}
+
+/// One block of the run (see `BenchReport::blocks`).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct BlockStats {
+    /// Requests in the block.
+    pub solves: usize,
+    /// clarabel median.
+    pub clarabel_p50_us: f64,
+    /// clarabel 99th percentile.
+    pub clarabel_p99_us: f64,
+    /// Reference median.
+    pub reference_p50_us: f64,
 }
 
 /// Result of `run_benchmark`.
@@ -75,6 +98,14 @@ pub struct BenchReport {
     pub clarabel_builds: SolverStats,
     /// quadprog on the condensed form.
     pub reference: SolverStats,
+    /// clarabel, only the blocks in which the reference's median was within
+    /// `QUIET_HOST_FACTOR` of its fastest block's: the solver with the host's slow phases
+    /// left out, chosen by the other solver's timing, never by clarabel's. Reported beside
+    /// `clarabel`, not instead of it.
+    pub clarabel_quiet_host: SolverStats,
+    /// Per block of `BLOCK_SOLVES` requests, in run order: both solvers' medians and clarabel's
+    /// 99th percentile (us). The reference's median tracks the host's speed.
+    pub blocks: Vec<BlockStats>,
     /// clarabel p50 / reference p50.
     pub ratio_p50: f64,
     /// clarabel p99 / reference p99.
@@ -126,9 +157,16 @@ impl Tally {
         self.failures += usize::from(!usable);
     }
 
-    fn stats(mut self) -> SolverStats {
-        self.times_us.sort_by(f64::total_cmp);
-        let (t, n) = (&self.times_us, self.times_us.len());
+    fn extend(&mut self, other: &Tally) {
+        self.times_us.extend_from_slice(&other.times_us);
+        self.iterations += other.iterations;
+        self.failures += other.failures;
+    }
+
+    fn stats(&self) -> SolverStats {
+        let mut t = self.times_us.clone();
+        t.sort_by(f64::total_cmp);
+        let (t, n) = (&t, t.len());
         SolverStats {
             p50_us: percentile(t, 0.5),
             p99_us: percentile(t, 0.99),
@@ -163,65 +201,93 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let mg = p.mass_kg * crate::model::GRAVITY_M_S2;
     let mut scenario = TrotScenario::new(p, cfg.horizon, cfg.dt_s, cfg.seed);
     let (mut out_c, mut out_r) = (MpcOutput::default(), MpcOutput::default());
-    let (mut all_c, mut steady_c) = (
-        Tally::with_capacity(cfg.solves),
-        Tally::with_capacity(cfg.solves),
-    );
-    let (mut builds_c, mut tally_r) = (Tally::default(), Tally::with_capacity(cfg.solves));
+    let (mut steady_c, mut builds_c) = (Tally::with_capacity(cfg.solves), Tally::default());
     let (mut sum_ratio, mut n_ratio, mut max_viol) = (0.0, 0usize, 0.0f64);
-    // Pass 1: clarabel alone in the closed loop (as in its own process: no other solver
-    // between two solves to evict its data from the caches). Requests and answers are kept.
-    let mut requests = Vec::with_capacity(cfg.solves);
-    let mut answers = Vec::with_capacity(cfg.solves);
-    for i in 0..cfg.solves {
-        let inp = scenario.request(i);
-        let builds_before = solver.counters().cache_misses;
-        let t0 = Instant::now();
-        let st_c = solver.solve(&inp, &mut out_c);
-        let us = t0.elapsed().as_secs_f64() * 1e6;
-        let built = solver.counters().cache_misses > builds_before;
-        all_c.add(us, out_c.iterations, st_c.is_usable());
-        let subset = if built { &mut builds_c } else { &mut steady_c };
-        subset.add(us, out_c.iterations, st_c.is_usable());
-        if st_c.is_usable() {
-            sum_ratio += out_c.forces_world_n[0].iter().map(|f| f[2]).sum::<f64>() / mg;
-            n_ratio += 1;
-            for f in &out_c.forces_world_n[0] {
-                max_viol = max_viol.max(f[0].abs().max(f[1].abs()) - inp.mu * f[2]);
-            }
-            scenario.advance(i, &out_c.forces_world_n[0]);
-        } else {
-            // Keep the loop going on the reference's answer (untimed here).
-            reference.solve(&inp, &mut out_r);
-            scenario.advance(i, &out_r.forces_world_n[0]);
-        }
-        answers.push(st_c.is_usable().then_some(out_c.forces_world_n[0]));
-        requests.push(inp);
-    }
-    // Pass 2: the reference on the same requests, timed the same way.
+    let mut requests = Vec::with_capacity(BLOCK_SOLVES);
+    let mut answers = Vec::with_capacity(BLOCK_SOLVES);
     let mut diffs = Vec::with_capacity(cfg.solves);
-    for (inp, answer) in requests.iter().zip(&answers) {
-        let t1 = Instant::now();
-        let st_r = reference.solve(inp, &mut out_r);
-        tally_r.add(
-            t1.elapsed().as_secs_f64() * 1e6,
-            out_r.iterations,
-            st_r.is_usable(),
+    // (clarabel, reference) per block, in run order.
+    let mut blocks: Vec<(Tally, Tally)> = Vec::with_capacity(cfg.solves / BLOCK_SOLVES + 1);
+    for start in (0..cfg.solves).step_by(BLOCK_SOLVES) {
+        let end = (start + BLOCK_SOLVES).min(cfg.solves);
+        let (mut block_c, mut block_r) = (
+            Tally::with_capacity(end - start),
+            Tally::with_capacity(end - start),
         );
-        if let (Some(f_c), true) = (answer, st_r.is_usable()) {
-            let d = f_c
-                .iter()
-                .flatten()
-                .zip(out_r.forces_world_n[0].iter().flatten())
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            diffs.push(d);
+        requests.clear();
+        answers.clear();
+        // clarabel alone in the closed loop (as in its own process); requests and answers kept.
+        for i in start..end {
+            let inp = scenario.request(i);
+            let builds_before = solver.counters().cache_misses;
+            let t0 = Instant::now();
+            let st_c = solver.solve(&inp, &mut out_c);
+            let us = t0.elapsed().as_secs_f64() * 1e6;
+            let built = solver.counters().cache_misses > builds_before;
+            block_c.add(us, out_c.iterations, st_c.is_usable());
+            let subset = if built { &mut builds_c } else { &mut steady_c };
+            subset.add(us, out_c.iterations, st_c.is_usable());
+            if st_c.is_usable() {
+                sum_ratio += out_c.forces_world_n[0].iter().map(|f| f[2]).sum::<f64>() / mg;
+                n_ratio += 1;
+                for f in &out_c.forces_world_n[0] {
+                    max_viol = max_viol.max(f[0].abs().max(f[1].abs()) - inp.mu * f[2]);
+                }
+                scenario.advance(i, &out_c.forces_world_n[0]);
+            } else {
+                // Keep the loop going on the reference's answer (untimed here).
+                reference.solve(&inp, &mut out_r);
+                scenario.advance(i, &out_r.forces_world_n[0]);
+            }
+            answers.push(st_c.is_usable().then_some(out_c.forces_world_n[0]));
+            requests.push(inp);
+        }
+        // The reference on the same requests, timed the same way.
+        for (inp, answer) in requests.iter().zip(&answers) {
+            let t1 = Instant::now();
+            let st_r = reference.solve(inp, &mut out_r);
+            let us = t1.elapsed().as_secs_f64() * 1e6;
+            block_r.add(us, out_r.iterations, st_r.is_usable());
+            if let (Some(f_c), true) = (answer, st_r.is_usable()) {
+                let d = f_c
+                    .iter()
+                    .flatten()
+                    .zip(out_r.forces_world_n[0].iter().flatten())
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                diffs.push(d);
+            }
+        }
+        blocks.push((block_c, block_r));
+    }
+    let (mut all_c, mut all_r, mut quiet_c) =
+        (Tally::default(), Tally::default(), Tally::default());
+    let block_stats: Vec<BlockStats> = blocks
+        .iter()
+        .map(|(c, r)| {
+            let (c, r) = (c.stats(), r.stats());
+            BlockStats {
+                solves: c.solves,
+                clarabel_p50_us: c.p50_us,
+                clarabel_p99_us: c.p99_us,
+                reference_p50_us: r.p50_us,
+            }
+        })
+        .collect();
+    let fastest = block_stats
+        .iter()
+        .map(|b| b.reference_p50_us)
+        .fold(f64::INFINITY, f64::min);
+    for ((c, r), b) in blocks.iter().zip(&block_stats) {
+        all_c.extend(c);
+        all_r.extend(r);
+        if b.reference_p50_us <= QUIET_HOST_FACTOR * fastest {
+            quiet_c.extend(c);
         }
     }
     let clarabel = all_c.stats();
-    let reference_stats = tally_r.stats();
-    let mut diffs_sorted = diffs.clone();
-    diffs_sorted.sort_by(f64::total_cmp);
+    let reference_stats = all_r.stats();
+    diffs.sort_by(f64::total_cmp);
     let counters = solver.counters();
     Ok(BenchReport {
         horizon: cfg.horizon,
@@ -233,8 +299,10 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         clarabel_steady: steady_c.stats(),
         clarabel_builds: builds_c.stats(),
         reference: reference_stats,
-        max_force_diff_n: diffs_sorted.last().copied().unwrap_or(0.0),
-        p99_force_diff_n: percentile(&diffs_sorted, 0.99),
+        clarabel_quiet_host: quiet_c.stats(),
+        blocks: block_stats,
+        max_force_diff_n: diffs.last().copied().unwrap_or(0.0),
+        p99_force_diff_n: percentile(&diffs, 0.99),
         mean_sum_fz_over_mg: if n_ratio > 0 {
             sum_ratio / n_ratio as f64
         } else {
@@ -245,4 +313,72 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         cache_misses: counters.cache_misses,
         error: None,
     })
+}
+
+impl BenchReport {
+    /// A readable table of the report (what `stairdog bench-mpc` prints without `--json`).
+    pub fn summary(&self) -> String {
+        use std::fmt::Write;
+        let mut s = String::new();
+        if let Some(e) = &self.error {
+            let _ = writeln!(s, "bench-mpc could not run: {e}");
+            return s;
+        }
+        let _ = writeln!(
+            s,
+            "horizon {}, {} solves, {} form, blocks of {BLOCK_SOLVES}",
+            self.horizon, self.solves, self.formulation
+        );
+        let _ = writeln!(
+            s,
+            "{:<22} {:>9} {:>9} {:>9} {:>10} {:>8} {:>7}",
+            "", "p50 us", "p99 us", "max us", "iterations", "failures", "solves"
+        );
+        let rows = [
+            ("clarabel", &self.clarabel),
+            ("  updated in place", &self.clarabel_steady),
+            ("  solver builds", &self.clarabel_builds),
+            ("  quiet-host blocks", &self.clarabel_quiet_host),
+            ("reference (quadprog)", &self.reference),
+        ];
+        for (name, st) in rows {
+            let _ = writeln!(
+                s,
+                "{name:<22} {:>9.0} {:>9.0} {:>9.0} {:>10.2} {:>8} {:>7}",
+                st.p50_us, st.p99_us, st.max_us, st.mean_iterations, st.failures, st.solves
+            );
+        }
+        let _ = writeln!(
+            s,
+            "clarabel / reference: p50 {:.2}, p99 {:.2}",
+            self.ratio_p50, self.ratio_p99
+        );
+        let _ = writeln!(
+            s,
+            "first-step forces vs reference: max {:.3} N, p99 {:.3} N; mean sum f_z / m g {:.3}; \
+             largest friction violation {:.2e} N",
+            self.max_force_diff_n,
+            self.p99_force_diff_n,
+            self.mean_sum_fz_over_mg,
+            self.max_friction_violation_n
+        );
+        let _ = writeln!(
+            s,
+            "solver cache: {} updates in place, {} builds",
+            self.cache_hits, self.cache_misses
+        );
+        let _ = write!(s, "blocks (reference p50 -> clarabel p50 / p99, us):");
+        for (i, b) in self.blocks.iter().enumerate() {
+            if i % 5 == 0 {
+                let _ = write!(s, "\n ");
+            }
+            let _ = write!(
+                s,
+                " {:>4.0} -> {:>4.0} / {:>5.0} |",
+                b.reference_p50_us, b.clarabel_p50_us, b.clarabel_p99_us
+            );
+        }
+        s.push('\n');
+        s
+    }
 }

@@ -12,7 +12,7 @@ pub mod scenario;
 pub mod solver;
 pub mod wire;
 
-pub use bench::{BenchConfig, BenchReport, SolverStats, run_benchmark};
+pub use bench::{BLOCK_SOLVES, BenchConfig, BenchReport, BlockStats, SolverStats, run_benchmark};
 pub use params::{Formulation, MpcParams, MpcParamsLoadError, MpcParamsValidateError};
 pub use problem::{MAX_HORIZON, MpcInputError, MpcOutput, MpcProblemInput, MpcStatus};
 pub use reference::ReferenceSolver;

@@ -4,8 +4,8 @@
 
 use mpc_solver::TrotScenario;
 use mpc_solver::{
-    BenchConfig, Formulation, MAX_HORIZON, MpcOutput, MpcParams, MpcProblemInput, MpcSolver,
-    ReferenceSolver, run_benchmark,
+    BLOCK_SOLVES, BenchConfig, Formulation, MAX_HORIZON, MpcOutput, MpcParams, MpcProblemInput,
+    MpcSolver, ReferenceSolver, run_benchmark,
 };
 use proptest::prelude::*;
 
@@ -117,7 +117,8 @@ proptest! {
 
 #[test]
 fn closed_loop_trot_carries_weight_and_matches_reference() {
-    for (horizon, solves) in [(10, 400), (16, 150)] {
+    // 700 solves: two blocks (500 + 200); 150: one short block.
+    for (horizon, solves) in [(10, 700), (16, 150)] {
         let rep = run_benchmark(&BenchConfig::new(horizon, solves));
         assert!(rep.error.is_none(), "{:?}", rep.error);
         assert_eq!(rep.clarabel.failures, 0, "{rep:?}");
@@ -138,6 +139,23 @@ fn closed_loop_trot_carries_weight_and_matches_reference() {
             solves
         );
         assert!(rep.clarabel_steady.max_us <= rep.clarabel.max_us);
+        // Blocks cover the run in order; the quiet-host subset is whole blocks, at least the
+        // fastest one, and never more than the run.
+        let sizes: Vec<usize> = rep.blocks.iter().map(|b| b.solves).collect();
+        assert_eq!(sizes.len(), solves.div_ceil(BLOCK_SOLVES), "{sizes:?}");
+        assert_eq!(sizes.iter().sum::<usize>(), solves);
+        assert!(sizes[..sizes.len() - 1].iter().all(|&n| n == BLOCK_SOLVES));
+        let quiet = rep.clarabel_quiet_host.solves;
+        assert!(
+            quiet <= solves && quiet >= *sizes.iter().min().unwrap(),
+            "{quiet}"
+        );
+        assert!(
+            rep.blocks
+                .iter()
+                .all(|b| b.reference_p50_us > 0.0 && b.clarabel_p50_us > 0.0)
+        );
+        assert!(rep.summary().contains("quiet-host blocks"));
     }
 }
 
