@@ -98,10 +98,10 @@ pub struct BenchReport {
     pub clarabel_builds: SolverStats,
     /// quadprog on the condensed form.
     pub reference: SolverStats,
-    /// clarabel, only the blocks in which the reference's median was within
-    /// `QUIET_HOST_FACTOR` of its fastest block's: the solver with the host's slow phases
-    /// left out, chosen by the other solver's timing, never by clarabel's. Reported beside
-    /// `clarabel`, not instead of it.
+    /// clarabel's updates in place (as `clarabel_steady`) in the blocks in which the
+    /// reference's median was within `QUIET_HOST_FACTOR` of its fastest block's: the steady
+    /// state with the host's slow phases left out, chosen by the other solver's timing, never
+    /// by clarabel's. Reported beside `clarabel`, not instead of it.
     pub clarabel_quiet_host: SolverStats,
     /// Per block of `BLOCK_SOLVES` requests, in run order: both solvers' medians and clarabel's
     /// 99th percentile (us). The reference's median tracks the host's speed.
@@ -201,19 +201,17 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     let mg = p.mass_kg * crate::model::GRAVITY_M_S2;
     let mut scenario = TrotScenario::new(p, cfg.horizon, cfg.dt_s, cfg.seed);
     let (mut out_c, mut out_r) = (MpcOutput::default(), MpcOutput::default());
-    let (mut steady_c, mut builds_c) = (Tally::with_capacity(cfg.solves), Tally::default());
+    let mut builds_c = Tally::default();
     let (mut sum_ratio, mut n_ratio, mut max_viol) = (0.0, 0usize, 0.0f64);
     let mut requests = Vec::with_capacity(BLOCK_SOLVES);
     let mut answers = Vec::with_capacity(BLOCK_SOLVES);
     let mut diffs = Vec::with_capacity(cfg.solves);
-    // (clarabel, reference) per block, in run order.
-    let mut blocks: Vec<(Tally, Tally)> = Vec::with_capacity(cfg.solves / BLOCK_SOLVES + 1);
+    // (clarabel, clarabel's updates in place, reference) per block, in run order.
+    let mut blocks: Vec<[Tally; 3]> = Vec::with_capacity(cfg.solves / BLOCK_SOLVES + 1);
     for start in (0..cfg.solves).step_by(BLOCK_SOLVES) {
         let end = (start + BLOCK_SOLVES).min(cfg.solves);
-        let (mut block_c, mut block_r) = (
-            Tally::with_capacity(end - start),
-            Tally::with_capacity(end - start),
-        );
+        let [mut block_c, mut steady_c, mut block_r] =
+            [(); 3].map(|_| Tally::with_capacity(end - start));
         requests.clear();
         answers.clear();
         // clarabel alone in the closed loop (as in its own process); requests and answers kept.
@@ -258,13 +256,12 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
                 diffs.push(d);
             }
         }
-        blocks.push((block_c, block_r));
+        blocks.push([block_c, steady_c, block_r]);
     }
-    let (mut all_c, mut all_r, mut quiet_c) =
-        (Tally::default(), Tally::default(), Tally::default());
+    let [mut all_c, mut steady_c, mut all_r, mut quiet_c] = [(); 4].map(|_| Tally::default());
     let block_stats: Vec<BlockStats> = blocks
         .iter()
-        .map(|(c, r)| {
+        .map(|[c, _, r]| {
             let (c, r) = (c.stats(), r.stats());
             BlockStats {
                 solves: c.solves,
@@ -278,11 +275,12 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         .iter()
         .map(|b| b.reference_p50_us)
         .fold(f64::INFINITY, f64::min);
-    for ((c, r), b) in blocks.iter().zip(&block_stats) {
+    for ([c, steady, r], b) in blocks.iter().zip(&block_stats) {
         all_c.extend(c);
+        steady_c.extend(steady);
         all_r.extend(r);
         if b.reference_p50_us <= QUIET_HOST_FACTOR * fastest {
-            quiet_c.extend(c);
+            quiet_c.extend(steady);
         }
     }
     let clarabel = all_c.stats();
@@ -337,8 +335,8 @@ impl BenchReport {
         let rows = [
             ("clarabel", &self.clarabel),
             ("  updated in place", &self.clarabel_steady),
+            ("    quiet-host blocks", &self.clarabel_quiet_host),
             ("  solver builds", &self.clarabel_builds),
-            ("  quiet-host blocks", &self.clarabel_quiet_host),
             ("reference (quadprog)", &self.reference),
         ];
         for (name, st) in rows {

@@ -139,15 +139,16 @@ fn closed_loop_trot_carries_weight_and_matches_reference() {
             solves
         );
         assert!(rep.clarabel_steady.max_us <= rep.clarabel.max_us);
-        // Blocks cover the run in order; the quiet-host subset is whole blocks, at least the
-        // fastest one, and never more than the run.
+        // Blocks cover the run in order; the quiet-host subset is the updates in place of
+        // whole blocks, at least of the fastest one.
         let sizes: Vec<usize> = rep.blocks.iter().map(|b| b.solves).collect();
         assert_eq!(sizes.len(), solves.div_ceil(BLOCK_SOLVES), "{sizes:?}");
         assert_eq!(sizes.iter().sum::<usize>(), solves);
         assert!(sizes[..sizes.len() - 1].iter().all(|&n| n == BLOCK_SOLVES));
         let quiet = rep.clarabel_quiet_host.solves;
+        let fewest = *sizes.iter().min().unwrap() as u64 - rep.cache_misses;
         assert!(
-            quiet <= solves && quiet >= *sizes.iter().min().unwrap(),
+            quiet <= rep.clarabel_steady.solves && quiet as u64 >= fewest,
             "{quiet}"
         );
         assert!(
