@@ -31,6 +31,9 @@ fn live_solver_process_answers_the_requests_it_gets() {
     let z = v["final_height_m"].as_f64().unwrap();
     assert!((z - 0.25).abs() < 0.05, "closed loop kept the height: {v}");
     assert!(v["round_trip"]["p50_us"].as_f64().unwrap() > 0.0);
+    assert!(v["wake_late"]["max_us"].as_f64().unwrap() >= 0.0, "{v}");
+    let late = v["late_answers_solve_us"].as_array().unwrap();
+    assert_eq!(late.len() as u64, n("stale_answers"), "{v}");
 }
 
 #[test]

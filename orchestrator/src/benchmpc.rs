@@ -129,7 +129,10 @@ fn percentiles_us(mut v: Vec<f64>) -> serde_json::Value {
 
 /// The closed loop of the benchmark scenario with the solver process in it: request i is sent
 /// at its period boundary (absolute time), the plant advances with the answer if it came back
-/// before the next boundary, else with the previous forces (counted as `behind`).
+/// before the next boundary, else with the previous forces (counted as `behind`). Beside it,
+/// the machine's floor in the same run: `wake_late` (this loop's wake-up lateness after each
+/// boundary) and the solver's own solve time of each late answer (a late answer whose solve
+/// took longer than the period was stalled, not slow: the solve is pure computation).
 fn live(
     a: &BenchArgs,
     params: &MpcParams,
@@ -185,6 +188,10 @@ fn live(
     let mut ticker = Ticker::new(period);
     let mut round_trip_us = Vec::with_capacity(a.solves);
     let mut solve_us = Vec::with_capacity(a.solves);
+    // The machine's floor in the same run: how late this loop woke after each period boundary
+    // (as cyclictest measures), and the solver's own solve time of every answer that came late.
+    let mut wake_late_us = Vec::with_capacity(a.solves);
+    let mut late_answer_solve_us = Vec::new();
     let (mut behind, mut unusable, mut wrong_answer) = (0usize, 0usize, 0usize);
     let mut forces = [[0.0; 3]; 4];
     for i in 0..a.solves {
@@ -194,7 +201,9 @@ fn live(
         if let Ok(Some(status)) = solver.0.try_wait() {
             bail!("mpc_solver exited after {i} requests ({status})");
         }
+        let boundary = ticker.next_deadline_ns();
         ticker.wait();
+        wake_late_us.push(now_ns().saturating_sub(boundary) as f64 / 1e3);
         let deadline = ticker.next_deadline_ns();
         let mut req = request_from_input(&scenario.request(i));
         req.header.tick = i as u64 + 1;
@@ -220,7 +229,10 @@ fn live(
                     }
                     break;
                 }
-                Received::New(_) => wrong_answer += 1,
+                Received::New(s) => {
+                    wrong_answer += 1;
+                    late_answer_solve_us.push(s.solve_time_us);
+                }
                 _ => {}
             }
         }
@@ -245,6 +257,8 @@ fn live(
         "stale_answers": wrong_answer,
         "round_trip": percentiles_us(round_trip_us),
         "solver_reported_solve": percentiles_us(solve_us),
+        "wake_late": percentiles_us(wake_late_us),
+        "late_answers_solve_us": late_answer_solve_us,
         "final_height_m": scenario.state()[5],
     }))
 }
