@@ -34,6 +34,10 @@ const THIGH_CAPSULE_RADIUS_M: f64 = 0.018;
 const SHANK_CAPSULE_RADIUS_M: f64 = 0.012;
 /// Terrain boxes are solid from this height (the floor) up to their tread.
 const STEP_FLOOR_Z_M: f64 = 0.0;
+/// Length of the upper floor after a ramp, or after a flight that does not come back down:
+/// long enough for any run (12 m at 0.5 m/s for 24 s), so a long walk does not step off the
+/// end of the world and read as a fall; `Terrain::ground_height_m` has it endless too.
+const UPPER_FLOOR_M: f64 = 40.0;
 
 pub fn foot_geom_name(leg: usize) -> String {
     format!("{}_foot", LEG_NAMES[leg])
@@ -145,7 +149,12 @@ fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
                 x += run_m;
             }
             let top = up.last().copied().unwrap_or(0.0);
-            terrain_box(&mut out, "landing", x, x + landing_m, top, *width_m);
+            let landing = if *down {
+                *landing_m
+            } else {
+                landing_m + UPPER_FLOOR_M
+            };
+            terrain_box(&mut out, "landing", x, x + landing, top, *width_m);
             x += landing_m;
             if *down {
                 let dn = stair_heights(*rise_m, *steps, *rise_jitter_m, rng);
@@ -190,7 +199,7 @@ fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
                 &mut out,
                 "plateau",
                 x0,
-                x0 + 3.0,
+                x0 + UPPER_FLOOR_M,
                 length_m * th.sin(),
                 *width_m,
             );
