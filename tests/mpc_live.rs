@@ -6,11 +6,12 @@
 
 use std::process::Command;
 
-#[test]
-fn live_solver_process_answers_the_requests_it_gets() {
+/// `stairdog bench-mpc <args>`, which must succeed; its standard output.
+fn bench_mpc(args: &[&str]) -> String {
     let bin = stairdog::target_bin("stairdog").unwrap();
     let out = Command::new(&bin)
-        .args(["bench-mpc", "--live", "--solves", "300", "--json"])
+        .arg("bench-mpc")
+        .args(args)
         .output()
         .unwrap();
     assert!(
@@ -18,7 +19,13 @@ fn live_solver_process_answers_the_requests_it_gets() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    String::from_utf8(out.stdout).unwrap()
+}
+
+#[test]
+fn live_solver_process_answers_the_requests_it_gets() {
+    let stdout = bench_mpc(&["--live", "--solves", "300", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let n = |k: &str| v[k].as_u64().unwrap();
     assert_eq!(n("requests"), 300);
     assert_eq!(n("answered") + n("behind"), 300, "{v}");
@@ -60,21 +67,7 @@ fn live_bench_refuses_bad_arguments() {
 /// the JSON object carry the fields the issue asks for; timing values are not asserted.
 #[test]
 fn in_process_bench_prints_a_table_and_the_json_fields() {
-    let bin = stairdog::target_bin("stairdog").unwrap();
-    let run = |extra: &[&str]| {
-        let out = Command::new(&bin)
-            .args(["bench-mpc", "--solves", "600"])
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8(out.stdout).unwrap()
-    };
-    let table = run(&[]);
+    let table = bench_mpc(&["--solves", "600"]);
     for row in [
         "clarabel ",
         "quiet-host blocks",
@@ -83,7 +76,8 @@ fn in_process_bench_prints_a_table_and_the_json_fields() {
     ] {
         assert!(table.contains(row), "no {row:?} in\n{table}");
     }
-    let v: serde_json::Value = serde_json::from_str(&run(&["--json"])).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&bench_mpc(&["--solves", "600", "--json"])).unwrap();
     for solver in ["clarabel", "reference", "clarabel_quiet_host"] {
         for field in ["p50_us", "p99_us", "max_us", "mean_iterations"] {
             assert!(
