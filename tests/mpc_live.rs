@@ -41,6 +41,12 @@ fn live_solver_process_answers_the_requests_it_gets() {
     assert!(v["wake_late"]["max_us"].as_f64().unwrap() >= 0.0, "{v}");
     let late = v["late_answers_solve_us"].as_array().unwrap();
     assert_eq!(late.len() as u64, n("stale_answers"), "{v}");
+    let budgets = v["behind_budget_us"].as_array().unwrap();
+    assert_eq!(budgets.len() as u64, n("behind"), "{v}");
+    assert!(
+        budgets.iter().all(|b| b.as_f64().unwrap() <= 10_000.0),
+        "{v}"
+    );
 }
 
 #[test]

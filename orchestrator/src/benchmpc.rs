@@ -131,8 +131,9 @@ fn percentiles_us(mut v: Vec<f64>) -> serde_json::Value {
 /// at its period boundary (absolute time), the plant advances with the answer if it came back
 /// before the next boundary, else with the previous forces (counted as `behind`). Beside it,
 /// the machine's floor in the same run: `wake_late` (this loop's wake-up lateness after each
-/// boundary) and the solver's own solve time of each late answer (a late answer whose solve
-/// took longer than the period was stalled, not slow: the solve is pure computation).
+/// boundary), the time each unanswered request had (`behind_budget_us`: less than the period
+/// when this loop woke late) and the solver's own solve time of each late answer (one that took
+/// longer than the period was stalled, not slow: the solve is pure computation).
 fn live(
     a: &BenchArgs,
     params: &MpcParams,
@@ -192,6 +193,9 @@ fn live(
     // (as cyclictest measures), and the solver's own solve time of every answer that came late.
     let mut wake_late_us = Vec::with_capacity(a.solves);
     let mut late_answer_solve_us = Vec::new();
+    // Per request behind: the time its answer had (next boundary minus the send time); a loop
+    // that woke late left its answer less than the period.
+    let mut behind_budget_us = Vec::new();
     let (mut behind, mut unusable, mut wrong_answer) = (0usize, 0usize, 0usize);
     let mut forces = [[0.0; 3]; 4];
     for i in 0..a.solves {
@@ -238,6 +242,7 @@ fn live(
         }
         if !answered {
             behind += 1;
+            behind_budget_us.push(deadline.saturating_sub(t0) as f64 / 1e3);
         }
         scenario.advance(i, &forces);
         if !a.json && (i + 1) % 1000 == 0 {
@@ -259,6 +264,7 @@ fn live(
         "solver_reported_solve": percentiles_us(solve_us),
         "wake_late": percentiles_us(wake_late_us),
         "late_answers_solve_us": late_answer_solve_us,
+        "behind_budget_us": behind_budget_us,
         "final_height_m": scenario.state()[5],
     }))
 }
