@@ -253,9 +253,10 @@ pub fn build_sparse(
     let n = l.horizon;
     let m = head.steps;
     let nxv = (n - m) * NX;
-    // The head's forces come first in the force vector; cond holds their condensed cost,
-    // 2 (Gamma'W Gamma + alpha I) and 2 Gamma'W (free - xref), in physical units.
-    let (hf, s) = (if m > 0 { cond.cols } else { 0 }, sc.force_n);
+    // The head's forces (cond.cols, 0 when m = 0) come first in the force vector; cond holds
+    // their condensed cost, 2 (Gamma'W Gamma + alpha I) and 2 Gamma'W (free - xref), in
+    // physical units.
+    let (hf, s) = (cond.cols, sc.force_n);
     qp.clear();
     qp.n_var = nxv + l.n_force;
     qp.n_eq = nxv;

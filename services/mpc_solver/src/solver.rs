@@ -173,10 +173,10 @@ impl MpcSolver {
                 let u = &x[nxv..];
                 write_forces(&layout, u, scaling.force_n, out);
                 out.predicted_x = [[0.0; 12]; MAX_HORIZON];
-                if m > 0 {
-                    let cond = &self.head.cond;
-                    cond.predict(u, scaling.force_n, &mut out.predicted_x);
-                }
+                // The condensed head's states x_1..x_m (none when m = 0).
+                self.head
+                    .cond
+                    .predict(u, scaling.force_n, &mut out.predicted_x);
                 for (k, row) in out.predicted_x[m..input.horizon].iter_mut().enumerate() {
                     row.copy_from_slice(&x[k * 12..(k + 1) * 12]);
                 }
