@@ -8,7 +8,7 @@ use crate::protocol::{
     CanFrame, FrameDecodeError, MotorCommand, MotorFeedback, MotorProtocol, MotorRequest,
 };
 use crate::safety::{
-    JointMode, JointTargets, SafetyInput, SafetyMemory, SafetyRequest, apply_safety,
+    JointMode, JointTargets, SafetyCauses, SafetyInput, SafetyMemory, SafetyRequest, apply_safety,
 };
 use crate::{MOTORS_PER_LEG, NUM_JOINTS, NUM_LEGS};
 
@@ -33,6 +33,21 @@ pub struct DriverCounters {
     pub cmd_joints_clamped: u64,
     /// Ticks in which at least one leg was unhealthy.
     pub unhealthy_leg_ticks: u64,
+    // Safety-layer entries: robot level, counted once per episode (a rising edge: the cause
+    // was not active at the previous `command` call and is active now), not per tick or joint.
+    // A joint that never had a good command damps as "not yet commanded": never counted.
+    /// Entries into "some joint is held" (`JointMode::Hold`: a command re-used 1..=hold_ticks
+    /// after it arrived, or the last good target repeated because the command is missing,
+    /// stale or non-finite for that joint).
+    pub safety_hold_entries: u64,
+    /// Entries into "some joint damps because its last good command is older than damp_ticks".
+    pub safety_damp_stale_entries: u64,
+    /// Entries into "some leg damps because it is unhealthy" (with a command to override).
+    pub safety_damp_unhealthy_entries: u64,
+    /// Times a Damp request became active (latched: once per episode).
+    pub safety_damp_request_entries: u64,
+    /// Times a Passive request became active (latched: once per episode).
+    pub safety_passive_request_entries: u64,
 }
 
 /// What the driver knows about the joints after one tick (joint convention).
@@ -92,6 +107,8 @@ pub struct DriverCore {
     cfg: DriverConfig,
     protocol: &'static dyn MotorProtocol,
     memory: SafetyMemory,
+    /// The safety causes of the previous `command` call (for the entry counters).
+    safety_causes: SafetyCauses,
     sensor: SensorOut,
     frames: BusFrames,
     startup: FrameSequence,
@@ -106,6 +123,7 @@ impl DriverCore {
             cfg,
             protocol,
             memory: SafetyMemory::default(),
+            safety_causes: SafetyCauses::default(),
             sensor: SensorOut::initial(),
             frames: [[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS],
             startup: FrameSequence {
@@ -226,6 +244,15 @@ impl DriverCore {
         s.joint_mode = out.modes;
         s.counters.cmd_joints_rejected += u64::from(out.rejected_joints);
         s.counters.cmd_joints_clamped += u64::from(out.clamped_joints);
+        let causes = out.causes();
+        let entered = causes.entered_since(&self.safety_causes);
+        self.safety_causes = causes;
+        let c = &mut s.counters;
+        c.safety_hold_entries += u64::from(entered.hold);
+        c.safety_damp_stale_entries += u64::from(entered.damp_stale);
+        c.safety_damp_unhealthy_entries += u64::from(entered.damp_unhealthy);
+        c.safety_damp_request_entries += u64::from(entered.damp_request);
+        c.safety_passive_request_entries += u64::from(entered.passive_request);
 
         for leg in 0..NUM_LEGS {
             for m in 0..MOTORS_PER_LEG {

@@ -379,3 +379,182 @@ fn bad_configs_are_rejected_naming_the_field() {
         .to_string();
     assert!(e.contains("missing.toml"), "{e}");
 }
+
+/// One tick with an explicit command age and request; the model answers the frames.
+fn tick(
+    core: &mut DriverCore,
+    model: &mut MotorModel,
+    cmd: Option<&JointTargets>,
+    age: u32,
+    req: SafetyRequest,
+) -> DriverCounters {
+    let (s, frames) = core.step(model.replies(), cmd, age, req);
+    let counters = s.counters;
+    let frames = *frames;
+    model.handle(&frames);
+    counters
+}
+
+/// As the shell's start-up sequence does: one tick without a command, so the motors have
+/// answered (every leg healthy) before the first command. A command that meets a leg with no
+/// reply yet is overridden because that leg is unhealthy, which counts as an unhealthy entry.
+fn warm_up(core: &mut DriverCore, model: &mut MotorModel) {
+    tick(core, model, None, u32::MAX, SafetyRequest::None);
+    assert_eq!(core.sensor().leg_healthy, [false; 4]);
+    tick(core, model, None, u32::MAX, SafetyRequest::None);
+    assert_eq!(core.sensor().leg_healthy, [true; 4]);
+}
+
+/// (hold, damp stale, damp unhealthy, damp request, passive request) entries.
+fn entries(c: &DriverCounters) -> [u64; 5] {
+    [
+        c.safety_hold_entries,
+        c.safety_damp_stale_entries,
+        c.safety_damp_unhealthy_entries,
+        c.safety_damp_request_entries,
+        c.safety_passive_request_entries,
+    ]
+}
+
+#[test]
+fn start_up_without_any_command_counts_no_safety_entry() {
+    let cfg = sim_config();
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    // No command ever, first with every leg unhealthy (no reply yet), then healthy.
+    let mut c = DriverCounters::default();
+    for _ in 0..cfg.safety.damp_ticks + 5 {
+        c = tick(&mut core, &mut model, None, u32::MAX, SafetyRequest::None);
+    }
+    assert!(
+        core.sensor()
+            .joint_mode
+            .iter()
+            .all(|m| *m == JointMode::Damp)
+    );
+    assert_eq!(core.sensor().leg_healthy, [true; 4]);
+    assert!(
+        c.unhealthy_leg_ticks > 0,
+        "the first tick had unhealthy legs"
+    );
+    assert_eq!(entries(&c), [0; 5]);
+    // The first command starts normal operation: still nothing.
+    let t = stand();
+    run(&mut core, &mut model, &t, 3);
+    assert_eq!(entries(&core.sensor().counters), [0; 5]);
+    // Contrast: a command before any motor answered is overridden by leg health, counted once.
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    run(&mut core, &mut model, &t, 3);
+    assert_eq!(core.sensor().leg_healthy, [true; 4]);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 1, 0, 0]);
+}
+
+#[test]
+fn stopped_commands_count_one_hold_then_one_stale_damp_entry_per_episode() {
+    let cfg = sim_config();
+    let (hold, damp) = (cfg.safety.hold_ticks, cfg.safety.damp_ticks);
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    let t = stand();
+    warm_up(&mut core, &mut model);
+    run(&mut core, &mut model, &t, 3);
+    assert_eq!(entries(&core.sensor().counters), [0; 5]);
+    for episode in 1..=2u64 {
+        // Commands stop: the shell passes the last one with its growing age.
+        for age in 1..=damp + 10 {
+            let c = tick(&mut core, &mut model, Some(&t), age, SafetyRequest::None);
+            let mode = core.sensor().joint_mode[0];
+            let stale = u64::from(age > damp);
+            assert_eq!(
+                entries(&c),
+                [episode, episode - 1 + stale, 0, 0, 0],
+                "episode {episode} age {age}"
+            );
+            let want = if age <= damp {
+                JointMode::Hold
+            } else {
+                JointMode::Damp
+            };
+            assert_eq!(mode, want, "age {age} (hold_ticks {hold})");
+        }
+        // Commands come back: no new entry.
+        run(&mut core, &mut model, &t, 5);
+        assert!(
+            core.sensor()
+                .joint_mode
+                .iter()
+                .all(|m| *m == JointMode::Command)
+        );
+        assert_eq!(
+            entries(&core.sensor().counters),
+            [episode, episode, 0, 0, 0]
+        );
+    }
+    // A single late tick is a short hold episode of its own, not a stale damp.
+    let c = tick(&mut core, &mut model, Some(&t), 1, SafetyRequest::None);
+    assert_eq!(entries(&c), [3, 2, 0, 0, 0]);
+    run(&mut core, &mut model, &t, 1);
+    assert_eq!(entries(&core.sensor().counters), [3, 2, 0, 0, 0]);
+}
+
+#[test]
+fn a_latched_request_counts_once_per_activation() {
+    let cfg = sim_config();
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    let t = stand();
+    warm_up(&mut core, &mut model);
+    run(&mut core, &mut model, &t, 3);
+    let mut c = DriverCounters::default();
+    // Damp while commands keep coming and while they stop: the request is the only cause.
+    for age in 0..cfg.safety.damp_ticks + 10 {
+        let a = if age < 5 { 0 } else { age };
+        c = tick(&mut core, &mut model, Some(&t), a, SafetyRequest::Damp);
+        assert_eq!(entries(&c), [0, 0, 0, 1, 0], "tick {age}");
+    }
+    assert!(
+        core.sensor()
+            .joint_mode
+            .iter()
+            .all(|m| *m == JointMode::Damp)
+    );
+    // Damp -> Passive -> lifted -> Damp again.
+    for _ in 0..5 {
+        c = tick(&mut core, &mut model, Some(&t), 0, SafetyRequest::Passive);
+    }
+    assert_eq!(entries(&c), [0, 0, 0, 1, 1]);
+    run(&mut core, &mut model, &t, 3);
+    for _ in 0..5 {
+        c = tick(&mut core, &mut model, Some(&t), 0, SafetyRequest::Damp);
+    }
+    assert_eq!(entries(&c), [0, 0, 0, 2, 1]);
+}
+
+#[test]
+fn an_unhealthy_leg_counts_once_per_episode() {
+    let cfg = sim_config();
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(&cfg);
+    let t = stand();
+    warm_up(&mut core, &mut model);
+    run(&mut core, &mut model, &t, 3);
+    assert_eq!(core.sensor().leg_healthy, [true; 4]);
+    // Leg 0 faults (three joints damp, many ticks); leg 2 joins while it still is.
+    model.fault[0][2] = FAULT_OVER_CURRENT;
+    run(&mut core, &mut model, &t, 10);
+    assert_eq!(core.sensor().joint_mode[0], JointMode::Damp);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 1, 0, 0]);
+    model.fault[2][0] = FAULT_OVER_CURRENT;
+    run(&mut core, &mut model, &t, 10);
+    assert_eq!(core.sensor().leg_healthy, [false, true, false, true]);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 1, 0, 0]);
+    // Both recover, then one faults again: a second entry.
+    model.fault = [[0; 3]; 4];
+    run(&mut core, &mut model, &t, 5);
+    assert_eq!(core.sensor().leg_healthy, [true; 4]);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 1, 0, 0]);
+    model.fault[3][1] = FAULT_OVER_CURRENT;
+    run(&mut core, &mut model, &t, 5);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 2, 0, 0]);
+}

@@ -39,9 +39,11 @@ pub enum SafetyRequest {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord)]
 #[repr(u8)]
 pub enum JointMode {
-    /// Following a fresh target.
+    /// Following a target that arrived for this tick (`cmd_age_ticks == 0`).
     Command = 0,
-    /// Repeating the last good target (fresh one missing, stale or invalid).
+    /// Re-using an older target: the latest command re-taken at an age of 1..=`hold_ticks`, or
+    /// the last good target repeated (the command is missing, older than `hold_ticks`, or this
+    /// joint's value is non-finite) while that target is at most `damp_ticks` old.
     Hold = 1,
     /// Damping.
     #[default]
@@ -185,6 +187,12 @@ pub struct SafetyInput<'a> {
 }
 
 /// One tick of outputs: always finite and within the config's ranges.
+///
+/// Every joint not in `JointMode::Command` has exactly one cause this tick, checked in this
+/// order: the request (`request != None`: all joints Damp / Passive, none of the joint counts
+/// below), never commanded (`uncommanded_joints`), unhealthy leg (`unhealthy_damped_joints`),
+/// held (`held_joints`), stale beyond `damp_ticks` (`stale_damped_joints`). So with no request,
+/// `Command` joints + the four counts = `NUM_JOINTS`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SafetyOutput {
     pub commands: [MotorCommand; NUM_JOINTS],
@@ -193,6 +201,61 @@ pub struct SafetyOutput {
     pub rejected_joints: u8,
     /// Joints of the taken command that needed clamping this tick.
     pub clamped_joints: u8,
+    /// The request applied this tick (overrides every joint unless `None`).
+    pub request: SafetyRequest,
+    /// Joints in `JointMode::Hold` (re-used older target, leg healthy, no request).
+    pub held_joints: u8,
+    /// Joints damping because their last good target is older than `damp_ticks` (only joints
+    /// that had a good target once; leg healthy, no request).
+    pub stale_damped_joints: u8,
+    /// Joints damping because their leg is unhealthy (only joints that had a good target
+    /// once; no request).
+    pub unhealthy_damped_joints: u8,
+    /// Joints damping because they never had a good target (start-up: not a safety stop;
+    /// whatever the leg health; no request).
+    pub uncommanded_joints: u8,
+}
+
+/// Robot-level causes active in one tick: why some joint does not follow a fresh command.
+/// The core keeps the previous tick's value to count entries (rising edges).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SafetyCauses {
+    /// Some joint is held (`held_joints > 0`).
+    pub hold: bool,
+    /// Some joint damps because its target went stale (`stale_damped_joints > 0`).
+    pub damp_stale: bool,
+    /// Some leg damps because it is unhealthy (`unhealthy_damped_joints > 0`).
+    pub damp_unhealthy: bool,
+    /// A Damp request is applied.
+    pub damp_request: bool,
+    /// A Passive request is applied.
+    pub passive_request: bool,
+}
+
+impl SafetyCauses {
+    /// The causes active now that were not active in `prev`.
+    pub fn entered_since(&self, prev: &Self) -> Self {
+        Self {
+            hold: self.hold && !prev.hold,
+            damp_stale: self.damp_stale && !prev.damp_stale,
+            damp_unhealthy: self.damp_unhealthy && !prev.damp_unhealthy,
+            damp_request: self.damp_request && !prev.damp_request,
+            passive_request: self.passive_request && !prev.passive_request,
+        }
+    }
+}
+
+impl SafetyOutput {
+    /// This tick's robot-level causes.
+    pub fn causes(&self) -> SafetyCauses {
+        SafetyCauses {
+            hold: self.held_joints > 0,
+            damp_stale: self.stale_damped_joints > 0,
+            damp_unhealthy: self.unhealthy_damped_joints > 0,
+            damp_request: self.request == SafetyRequest::Damp,
+            passive_request: self.request == SafetyRequest::Passive,
+        }
+    }
 }
 
 /// The safety layer: a pure function of config, memory and this tick's input.
@@ -207,6 +270,11 @@ pub fn apply_safety(
         modes: [JointMode::Damp; NUM_JOINTS],
         rejected_joints: 0,
         clamped_joints: 0,
+        request: input.request,
+        held_joints: 0,
+        stale_damped_joints: 0,
+        unhealthy_damped_joints: 0,
+        uncommanded_joints: 0,
     };
     // A command older than hold_ticks is not taken again, only held.
     let take = input
@@ -234,13 +302,32 @@ pub fn apply_safety(
         let age = mem.last_good_age_ticks[j];
         let healthy = input.leg_healthy[j / MOTORS_PER_LEG];
 
+        // The arms' order is the causes' order documented on `SafetyOutput`.
+        let damp = cfg.damping_command(j);
         let (mode, cmd) = match (input.request, mem.last_good[j]) {
             (SafetyRequest::Passive, _) => (JointMode::Passive, cfg.passive_command(j)),
-            (SafetyRequest::Damp, _) => (JointMode::Damp, cfg.damping_command(j)),
-            _ if !healthy => (JointMode::Damp, cfg.damping_command(j)),
-            (SafetyRequest::None, Some(c)) if accepted => (JointMode::Command, c),
-            (SafetyRequest::None, Some(c)) if age <= cfg.damp_ticks => (JointMode::Hold, c),
-            _ => (JointMode::Damp, cfg.damping_command(j)),
+            (SafetyRequest::Damp, _) => (JointMode::Damp, damp),
+            (SafetyRequest::None, None) => {
+                out.uncommanded_joints += 1;
+                (JointMode::Damp, damp)
+            }
+            _ if !healthy => {
+                out.unhealthy_damped_joints += 1;
+                (JointMode::Damp, damp)
+            }
+            // Only a command that arrived for this tick is followed as such; one re-taken at
+            // an age of 1..=hold_ticks is a re-used stale command (same output, held).
+            (SafetyRequest::None, Some(c)) if accepted && input.cmd_age_ticks == 0 => {
+                (JointMode::Command, c)
+            }
+            (SafetyRequest::None, Some(c)) if age <= cfg.damp_ticks => {
+                out.held_joints += 1;
+                (JointMode::Hold, c)
+            }
+            (SafetyRequest::None, Some(_)) => {
+                out.stale_damped_joints += 1;
+                (JointMode::Damp, damp)
+            }
         };
         out.modes[j] = mode;
         out.commands[j] = cmd;

@@ -152,9 +152,10 @@ fn stale_command_holds_then_damps_at_the_thresholds() {
             assert!(is_damping(&cfg, &out.commands[0]));
         }
     }
+    // Only the command of this tick is followed as such; re-taking it later is a hold.
     let expect: Vec<JointMode> = (0..=cfg.damp_ticks + 2)
         .map(|age| {
-            if age <= cfg.hold_ticks {
+            if age == 0 {
                 JointMode::Command
             } else if age <= cfg.damp_ticks {
                 JointMode::Hold
@@ -167,6 +168,155 @@ fn stale_command_holds_then_damps_at_the_thresholds() {
     // A fresh command recovers at once.
     let (out, _) = apply_safety(&cfg, &mem, &input(Some(&t), 0));
     assert_eq!(out.modes[0], JointMode::Command);
+}
+
+#[test]
+fn a_command_re_taken_after_its_tick_is_labelled_hold_with_the_same_output() {
+    let cfg = test_config();
+    let a = stand();
+    let mut b = stand();
+    b[0].q_rad = 0.2;
+    b[1].kp_nm_rad = 1e6; // clamped when taken
+    let (out, mem) = apply_safety(&cfg, &SafetyMemory::default(), &input(Some(&a), 0));
+    assert!(out.modes.iter().all(|m| *m == JointMode::Command));
+    // B arrives late (age 1): still taken, sanitized and remembered, but labelled Hold.
+    let (out, mem) = apply_safety(&cfg, &mem, &input(Some(&b), 1));
+    assert!(
+        out.modes.iter().all(|m| *m == JointMode::Hold),
+        "{:?}",
+        out.modes
+    );
+    assert_eq!(out.commands[0].q_rad, 0.2);
+    assert_eq!(out.commands[1].kp_nm_rad, cfg.kp_max_nm_rad);
+    assert_eq!(out.clamped_joints, 1);
+    assert_eq!(mem.last_good[0].unwrap().q_rad, 0.2);
+    assert_eq!(mem.last_good_age_ticks[0], 1);
+    assert_eq!(out.held_joints, 12);
+    // Nothing new: B is held until damp_ticks, then damps.
+    let mut mem = mem;
+    for age in 2..=cfg.damp_ticks + 1 {
+        let (out, m) = apply_safety(&cfg, &mem, &input(Some(&b), age));
+        mem = m;
+        let want = if age <= cfg.damp_ticks {
+            JointMode::Hold
+        } else {
+            JointMode::Damp
+        };
+        assert_eq!(out.modes[0], want, "age {age}");
+        if want == JointMode::Hold {
+            assert_eq!(out.commands[0].q_rad, 0.2);
+        } else {
+            assert!(is_damping(&cfg, &out.commands[0]));
+        }
+    }
+    // A command for this tick is followed again.
+    let (out, _) = apply_safety(&cfg, &mem, &input(Some(&a), 0));
+    assert!(out.modes.iter().all(|m| *m == JointMode::Command));
+}
+
+/// Per-tick cause counts: (held, stale damped, unhealthy damped, uncommanded).
+fn causes(out: &SafetyOutput) -> (u8, u8, u8, u8) {
+    (
+        out.held_joints,
+        out.stale_damped_joints,
+        out.unhealthy_damped_joints,
+        out.uncommanded_joints,
+    )
+}
+
+#[test]
+fn output_names_the_cause_per_joint() {
+    let cfg = test_config();
+    let t = stand();
+    // Never commanded: damping, but not a safety stop, healthy or not.
+    let mut inp = input(None, u32::MAX);
+    let (out, _) = apply_safety(&cfg, &SafetyMemory::default(), &inp);
+    assert_eq!(causes(&out), (0, 0, 0, 12));
+    assert_eq!(out.causes(), SafetyCauses::default());
+    inp.leg_healthy = [false; NUM_LEGS];
+    let (out, _) = apply_safety(&cfg, &SafetyMemory::default(), &inp);
+    assert_eq!(causes(&out), (0, 0, 0, 12));
+    assert_eq!(out.causes(), SafetyCauses::default());
+
+    // Fresh: nothing. Then the same command ages: held, then stale.
+    let (out, mut mem) = apply_safety(&cfg, &SafetyMemory::default(), &input(Some(&t), 0));
+    assert_eq!(causes(&out), (0, 0, 0, 0));
+    for age in 1..=cfg.damp_ticks + 2 {
+        let (out, m) = apply_safety(&cfg, &mem, &input(Some(&t), age));
+        mem = m;
+        let want = if age <= cfg.damp_ticks {
+            (12, 0, 0, 0)
+        } else {
+            (0, 12, 0, 0)
+        };
+        assert_eq!(causes(&out), want, "age {age}");
+        let c = out.causes();
+        assert_eq!((c.hold, c.damp_stale), (want.0 > 0, want.1 > 0));
+    }
+    // The command disappears altogether (None): still stale for joints that had one.
+    let (out, _) = apply_safety(&cfg, &mem, &input(None, u32::MAX));
+    assert_eq!(causes(&out), (0, 12, 0, 0));
+
+    // An unhealthy leg with a command to override: its three joints.
+    let mut inp = input(Some(&t), 0);
+    inp.leg_healthy = [true, false, true, true];
+    let (out, _) = apply_safety(&cfg, &SafetyMemory::default(), &inp);
+    assert_eq!(causes(&out), (0, 0, 3, 0));
+    assert!(out.causes().damp_unhealthy && !out.causes().hold);
+
+    // A non-finite joint of a fresh command is held.
+    let (_, mem) = apply_safety(&cfg, &SafetyMemory::default(), &input(Some(&t), 0));
+    let mut bad = t;
+    bad[4].q_rad = f64::NAN;
+    let (out, _) = apply_safety(&cfg, &mem, &input(Some(&bad), 0));
+    assert_eq!(causes(&out), (1, 0, 0, 0));
+
+    // Requests: the request is the cause, no joint count.
+    for (req, damp, passive) in [
+        (SafetyRequest::Damp, true, false),
+        (SafetyRequest::Passive, false, true),
+    ] {
+        let mut inp = input(Some(&t), 0);
+        inp.request = req;
+        inp.leg_healthy = [false; NUM_LEGS];
+        let (out, _) = apply_safety(&cfg, &mem, &inp);
+        assert_eq!(out.request, req);
+        assert_eq!(causes(&out), (0, 0, 0, 0));
+        let want = SafetyCauses {
+            damp_request: damp,
+            passive_request: passive,
+            ..SafetyCauses::default()
+        };
+        assert_eq!(out.causes(), want);
+    }
+}
+
+#[test]
+fn entered_since_is_the_rising_edge() {
+    let on = SafetyCauses {
+        hold: true,
+        damp_stale: true,
+        damp_unhealthy: true,
+        damp_request: true,
+        passive_request: true,
+    };
+    let off = SafetyCauses::default();
+    assert_eq!(on.entered_since(&off), on);
+    assert_eq!(on.entered_since(&on), off);
+    assert_eq!(off.entered_since(&on), off);
+    let prev = SafetyCauses { hold: true, ..off };
+    let now = SafetyCauses {
+        hold: true,
+        damp_stale: true,
+        ..off
+    };
+    assert_eq!(
+        now.entered_since(&prev),
+        SafetyCauses {
+            damp_stale: true,
+            ..off
+        }
+    );
 }
 
 #[test]
@@ -279,6 +429,22 @@ proptest! {
             };
             let (out, m) = apply_safety(&cfg, &mem, &inp);
             mem = m;
+            // Every joint off a fresh command has exactly one cause.
+            let count = |mode: JointMode| out.modes.iter().filter(|m| **m == mode).count();
+            prop_assert_eq!(usize::from(out.held_joints), count(JointMode::Hold));
+            prop_assert_eq!(out.request, request);
+            if request == SafetyRequest::None {
+                let damped = out.stale_damped_joints + out.unhealthy_damped_joints + out.uncommanded_joints;
+                prop_assert_eq!(usize::from(damped), count(JointMode::Damp));
+                prop_assert_eq!(count(JointMode::Passive), 0);
+            } else {
+                prop_assert_eq!(causes(&out), (0, 0, 0, 0));
+            }
+            for (j, m) in out.modes.iter().enumerate() {
+                if *m == JointMode::Command {
+                    prop_assert!(*present && *age == 0 && healthy[j / 3]);
+                }
+            }
             for (j, c) in out.commands.iter().enumerate() {
                 let [lo, hi] = cfg.limits(j);
                 prop_assert!(c.q_rad.is_finite() && (lo..=hi).contains(&c.q_rad));
