@@ -244,21 +244,46 @@ impl CanBus for LoopbackBus {
 mod tests {
     use super::*;
 
+    /// An interface name of valid length (Linux allows 15 bytes, IFNAMSIZ 16 with the NUL)
+    /// that no machine running these tests is expected to have.
+    const ABSENT_IFACE: &str = "sdnocan9z";
+
     #[test]
     fn missing_interface_is_a_clear_error_naming_it() {
-        // This machine has no CAN: either the interface is missing (ENODEV) or the kernel
-        // has no AF_CAN (EAFNOSUPPORT). Both must name the interface.
-        let err = match SocketCanBus::open("can7") {
-            Ok(_) => return, // a machine with a real can7: nothing to check here
+        // The test needs the name to be free: never pass silently on a machine that has it.
+        let sys = std::path::Path::new("/sys/class/net").join(ABSENT_IFACE);
+        assert!(
+            !sys.exists(),
+            "{} exists: this test needs an interface named `{ABSENT_IFACE}` to be absent",
+            sys.display()
+        );
+        // The name lookup comes before the socket, so a missing interface is ENODEV whether
+        // or not the kernel has AF_CAN.
+        let err = match SocketCanBus::open(ABSENT_IFACE) {
+            Ok(_) => panic!("opened `{ABSENT_IFACE}`, which does not exist"),
             Err(e) => e,
         };
         let msg = err.to_string();
-        assert!(msg.contains("`can7`"), "{msg}");
+        assert!(msg.contains(&format!("`{ABSENT_IFACE}`")), "{msg}");
         assert!(
-            matches!(
-                err,
-                CanBusError::InterfaceMissing { .. } | CanBusError::CanUnsupported { .. }
-            ),
+            matches!(&err, CanBusError::InterfaceMissing { iface } if iface == ABSENT_IFACE),
+            "unexpected variant: {err:?}"
+        );
+    }
+
+    #[test]
+    fn too_long_interface_name_is_a_missing_interface_naming_it() {
+        // 16 bytes: longer than any Linux interface name can be, so it can exist nowhere.
+        // There is no variant of its own: the name lookup (glibc if_nametoindex) answers ENODEV.
+        let name = "sdnocan9zsdnocan";
+        assert_eq!(name.len(), 16);
+        let err = match SocketCanBus::open(name) {
+            Ok(_) => panic!("opened `{name}`, a name longer than IFNAMSIZ allows"),
+            Err(e) => e,
+        };
+        assert!(err.to_string().contains(&format!("`{name}`")), "{err}");
+        assert!(
+            matches!(&err, CanBusError::InterfaceMissing { iface } if iface == name),
             "unexpected variant: {err:?}"
         );
     }
