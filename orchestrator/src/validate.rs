@@ -1,6 +1,6 @@
-//! `stairdog validate-estimation`: runs lockstep trot scenarios (flat, 10 deg slope) with the
-//! simulator recording the estimators' output per tick (`estimates.csv`) next to ground truth
-//! (`truth.csv`), joins the two on `tick` and scores the estimates against the targets.
+//! `stairdog validate-estimation`: runs lockstep trot scenarios (flat, 10 deg slope up and down)
+//! with the simulator recording the estimators' output per tick (`estimates.csv`) next to ground
+//! truth (`truth.csv`), joins the two on `tick` and scores the estimates against the targets.
 //!
 //! Tick alignment: truth row `k` is the state the sim published as sensor tick `k`, and the
 //! estimates row `k` holds the messages stamped `k` (computed from that sensor tick), so the two
@@ -8,13 +8,33 @@
 //!
 //! Conventions (all from ground truth, never from a controller):
 //! - a foot is *loaded* when its vertical contact force exceeds [`LOADED_N`] (the sim's own
-//!   contact bit uses 1 N, too sensitive for a touchdown reference);
+//!   contact bit uses 1 N, too sensitive for a touchdown reference); it *touches* anything at all
+//!   when the force exceeds [`PHYSICAL_CONTACT_N`] (that same 1 N);
 //! - the true support plane is the least-squares plane through the four feet's last loaded
 //!   positions (SPEC 2.2), moved from the foot-sphere centres down to the ground by the foot
 //!   radius along its normal; the true relative height is the trunk's vertical distance above it
 //!   (BodyState.rel_height_m is height above the ground: 0.25 m nominal);
-//! - "trotting" = ticks whose GaitState says trot, from [`TROT_SETTLE_S`] after the trot began
-//!   until it ends or the robot falls.
+//! - the *trot window* = ticks whose GaitState says trot, from [`TROT_SETTLE_S`] after the trot
+//!   began until the gait leaves trot or the truth log says `fallen` (the simulator's one
+//!   definition of a fall: height above the terrain, tilt, trunk touching the world).
+//!
+//! What is scored, over the trot window of every scenario, and why:
+//! - velocity and relative-height errors per tick (RMS);
+//! - touchdowns as events, per leg: a true touchdown is a load rise after a swing, an estimated
+//!   one a rising edge of the contact flag; they are matched one-to-one, nearest first, within
+//!   [`MATCH_WINDOW_TICKS`]. The latency percentiles are of the *absolute* latency, so a flag
+//!   raised before the foot lands cannot offset late ones; early and late matches are reported
+//!   apart. Event precision (matched / estimated touchdowns) and recall (matched / true
+//!   touchdowns) catch spurious and missed touchdowns, which per-tick precision/recall hardly
+//!   see (one wrong edge is a few wrong ticks);
+//! - a contact flag rising while the foot carries at most [`PHYSICAL_CONTACT_N`] (it touches
+//!   nothing), or an early-touchdown flag rising while it is not loaded, is a false early
+//!   touchdown (judged per minute of trot);
+//! - the slope estimate on every tick against the slope of the true support plane (not the
+//!   nominal ramp angle), ramp transitions included: that is where the estimate is hardest;
+//! - `all_pass` also needs every scenario to have trotted to the end of its data without a fall
+//!   and with at most [`MAX_MISSING_ESTIMATE_FRACTION`] of its trot ticks lacking an estimate:
+//!   a run cut short would otherwise be scored on its easy part only. `fail_reasons` says why.
 
 use crate::simcmd::{self, SimArgs};
 use anyhow::{Context, Result, bail};
@@ -25,22 +45,26 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
+mod input;
+mod table;
+mod touchdown;
+pub use input::{read_estimates, read_truth};
+use touchdown::{confusion, false_early_events, score_touchdowns};
+
 /// Vertical force above which a foot counts as truly loaded (N).
 pub const LOADED_N: f64 = 10.0;
+/// Vertical force above which a foot touches anything at all (N): the simulator's own contact
+/// threshold (`sim::CONTACT_FORCE_THRESHOLD_N`).
+pub const PHYSICAL_CONTACT_N: f64 = 1.0;
 /// Trotting ticks skipped after the trot begins (the stand -> trot transition), s.
 pub const TROT_SETTLE_S: f64 = 0.5;
 /// A truth touchdown needs at least this many unloaded ticks before it (filters impact bounce).
 pub const MIN_SWING_TICKS: usize = 10;
 /// An estimated touchdown is matched to a true one within this many ticks either side.
 pub const MATCH_WINDOW_TICKS: usize = 40;
-/// Slope error is scored this long after all four feet first stood on the ramp, s.
-pub const SLOPE_SETTLE_S: f64 = 1.0;
+/// A scenario fails when more than this fraction of its trot ticks lack an estimate.
+pub const MAX_MISSING_ESTIMATE_FRACTION: f64 = 0.005;
 const TICK_S: f64 = 0.002;
-/// Where the simulator's slope world puts the ramp (services/sim/src/main.rs, `--world slope`).
-const RAMP_START_X_M: f64 = 0.8;
-const RAMP_LENGTH_M: f64 = 3.0;
-/// Feet this close to either end of the ramp do not count as on it.
-const RAMP_MARGIN_M: f64 = 0.03;
 const SLOPE_DEG: f64 = 10.0;
 const TROT_VX_M_S: f64 = 0.5;
 /// GaitId codes (shm_types::GaitId) that count as trotting.
@@ -50,15 +74,32 @@ const TROT_GAITS: [u8; 2] = [
 ];
 
 /// Targets: (metric, limit, true = value must be <= limit, false = >= limit).
-const TARGETS: [(&str, f64, bool); 8] = [
+pub const TARGETS: [(&str, f64, bool); 12] = [
     ("velocity_rms_m_s", 0.05, true),
     ("rel_height_rms_flat_m", 0.01, true),
     ("rel_height_rms_slope_m", 0.01, true),
     ("touchdown_latency_p50_ticks", 2.0, true),
     ("touchdown_latency_p99_ticks", 5.0, true),
+    ("touchdown_event_precision", 0.98, false),
+    ("touchdown_event_recall", 0.98, false),
     ("contact_precision", 0.98, false),
     ("contact_recall", 0.98, false),
+    ("false_early_touchdowns_per_min", 1.0, true),
     ("slope_error_deg", 1.5, true),
+    ("slope_error_max_deg", 3.0, true),
+];
+
+/// Headline figures that are reported beside the targets but not judged.
+pub const REPORTED: [&str; 9] = [
+    "touchdown_early_p99_ticks",
+    "touchdown_late_p50_ticks",
+    "touchdown_late_p99_ticks",
+    "touchdowns_early",
+    "touchdowns_late",
+    "touchdowns_matched",
+    "touchdowns_missed",
+    "touchdowns_spurious",
+    "false_early_touchdowns",
 ];
 
 /// Flags of `stairdog validate-estimation`.
@@ -90,6 +131,8 @@ pub struct TruthRow {
     pub v_world_m_s: [f64; 3],
     pub fz_n: [f64; 4],
     pub foot_world_m: [[f64; 3]; 4],
+    /// The simulator's fall flag of this tick (truth.csv `fallen`).
+    pub fallen: bool,
 }
 
 /// One tick of estimates (the columns of estimates.csv used here); `None` = not published.
@@ -203,63 +246,6 @@ impl TrueSupportPlane {
         // The centres' plane, shifted by r along its unit normal: r * sqrt(1 + b^2 + c^2) vertically.
         Some([a - self.foot_radius_m * (1.0 + b * b + c * c).sqrt(), b, c])
     }
-
-    /// The last loaded positions (None until that foot was loaded once).
-    pub fn feet(&self) -> &[Option<[f64; 3]>; 4] {
-        &self.last_loaded
-    }
-}
-
-/// Touchdown matching of one leg: signed latencies (estimated minus true rising edge, ticks) of
-/// the matched true touchdowns, and how many true touchdowns had no estimated one near them.
-pub fn touchdown_latencies(truth_loaded: &[bool], est_contact: &[bool]) -> (Vec<i64>, usize) {
-    let rising =
-        |s: &[bool]| -> Vec<usize> { (1..s.len()).filter(|&t| s[t] && !s[t - 1]).collect() };
-    let est_edges = rising(est_contact);
-    let (mut lat, mut missed) = (Vec::new(), 0usize);
-    let mut unloaded_run = 0usize;
-    for t in 0..truth_loaded.len() {
-        if !truth_loaded[t] {
-            unloaded_run += 1;
-            continue;
-        }
-        let is_touchdown = t > 0 && !truth_loaded[t - 1] && unloaded_run >= MIN_SWING_TICKS;
-        unloaded_run = 0;
-        if !is_touchdown {
-            continue;
-        }
-        let nearest = est_edges
-            .iter()
-            .filter(|&&e| e.abs_diff(t) <= MATCH_WINDOW_TICKS)
-            .min_by_key(|&&e| (e.abs_diff(t), e))
-            .map(|&e| e as i64 - t as i64);
-        match nearest {
-            Some(l) => lat.push(l),
-            None => missed += 1,
-        }
-    }
-    (lat, missed)
-}
-
-/// Per-tick confusion counts of contact flags against truth: (true pos, false pos, false neg).
-pub fn confusion(truth_loaded: &[bool], est_contact: &[bool]) -> (u64, u64, u64) {
-    let (mut tp, mut fp, mut fneg) = (0, 0, 0);
-    for (&t, &e) in truth_loaded.iter().zip(est_contact) {
-        match (t, e) {
-            (true, true) => tp += 1,
-            (false, true) => fp += 1,
-            (true, false) => fneg += 1,
-            (false, false) => {}
-        }
-    }
-    (tp, fp, fneg)
-}
-
-/// Early-touchdown flags raised (rising edges) while the true foot was not loaded.
-pub fn false_early_events(truth_loaded: &[bool], early: &[bool]) -> u64 {
-    (0..early.len().min(truth_loaded.len()))
-        .filter(|&t| early[t] && (t == 0 || !early[t - 1]) && !truth_loaded[t])
-        .count() as u64
 }
 
 /// Rotates a world vector about z by `yaw` (aligns the estimator's odometry frame with truth).
@@ -268,156 +254,60 @@ fn rot_z(v: [f64; 3], yaw: f64) -> [f64; 3] {
     [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
 }
 
-// ---------------------------------------------------------------- CSV input
-
-/// Column name -> index, and the rows (unparsable fields as NaN).
-type Table = (HashMap<String, usize>, Vec<Vec<f64>>);
-
-fn read_table(path: &Path) -> Result<Table> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .with_context(|| format!("{} is empty", path.display()))?;
-    let cols = header
-        .split(',')
-        .enumerate()
-        .map(|(i, c)| (c.to_owned(), i))
-        .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
-        })
-        .collect();
-    Ok((cols, rows))
-}
-
-/// Column accessor that names the missing column.
-fn col(cols: &HashMap<String, usize>, name: &str, path: &Path) -> Result<usize> {
-    cols.get(name)
-        .copied()
-        .with_context(|| format!("{}: no column {name}", path.display()))
-}
-
-const LEGS: [&str; 4] = ["fr", "fl", "rr", "rl"];
-
-/// Reads truth.csv.
-pub fn read_truth(path: &Path) -> Result<Vec<TruthRow>> {
-    let (cols, rows) = read_table(path)?;
-    let c = |n: &str| col(&cols, n, path);
-    let base = [
-        c("tick")?,
-        c("x_m")?,
-        c("y_m")?,
-        c("z_m")?,
-        c("roll_rad")?,
-        c("pitch_rad")?,
-        c("yaw_rad")?,
-    ];
-    let v = [c("vx_m_s")?, c("vy_m_s")?, c("vz_m_s")?];
-    let mut fz = [0usize; 4];
-    let mut foot = [[0usize; 3]; 4];
-    for (leg, name) in LEGS.iter().enumerate() {
-        fz[leg] = c(&format!("fz_{name}_n"))?;
-        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
-            foot[leg][k] = c(&format!("foot_{axis}_{name}_m"))?;
-        }
-    }
-    let g = |r: &Vec<f64>, i: usize| r.get(i).copied().unwrap_or(f64::NAN);
-    Ok(rows
-        .iter()
-        .map(|r| TruthRow {
-            tick: g(r, base[0]) as u64,
-            p_m: [g(r, base[1]), g(r, base[2]), g(r, base[3])],
-            rpy_rad: [g(r, base[4]), g(r, base[5]), g(r, base[6])],
-            v_world_m_s: v.map(|i| g(r, i)),
-            fz_n: fz.map(|i| g(r, i)),
-            foot_world_m: foot.map(|f| f.map(|i| g(r, i))),
-        })
-        .collect())
-}
-
-/// Reads estimates.csv.
-pub fn read_estimates(path: &Path) -> Result<Vec<EstRow>> {
-    let (cols, rows) = read_table(path)?;
-    let c = |n: &str| col(&cols, n, path);
-    let (tick, body_ok, contact_ok, terrain_ok, gait_ok) = (
-        c("tick")?,
-        c("body_ok")?,
-        c("contact_ok")?,
-        c("terrain_ok")?,
-        c("gait_ok")?,
-    );
-    let v = [c("vx_m_s")?, c("vy_m_s")?, c("vz_m_s")?];
-    let (yaw, rel_h, slope, gait) = (
-        c("yaw_rad")?,
-        c("rel_height_m")?,
-        c("slope_rad")?,
-        c("gait")?,
-    );
-    let mut flag = [0usize; 4];
-    let mut early = [0usize; 4];
-    for (leg, name) in LEGS.iter().enumerate() {
-        flag[leg] = c(&format!("contact_{name}"))?;
-        early[leg] = c(&format!("early_{name}"))?;
-    }
-    let g = |r: &Vec<f64>, i: usize| r.get(i).copied().unwrap_or(f64::NAN);
-    let on = |r: &Vec<f64>, i: usize| g(r, i) == 1.0;
-    Ok(rows
-        .iter()
-        .map(|r| EstRow {
-            tick: g(r, tick) as u64,
-            body: on(r, body_ok).then(|| EstBody {
-                v_world_m_s: v.map(|i| g(r, i)),
-                yaw_rad: g(r, yaw),
-                rel_height_m: g(r, rel_h),
-            }),
-            contact: on(r, contact_ok).then(|| EstContact {
-                contact: flag.map(|i| on(r, i)),
-                early: early.map(|i| on(r, i)),
-            }),
-            slope_rad: on(r, terrain_ok).then(|| g(r, slope)),
-            gait: on(r, gait_ok).then(|| g(r, gait) as u8),
-        })
-        .collect())
-}
-
 // ---------------------------------------------------------------- scoring one run
 
-/// Raw material of the metrics from one run, poolable across runs.
+/// How a run's trot window ended.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum TrotEnd {
+    /// The gait never said trot.
+    #[default]
+    NoTrot,
+    /// The trot lasted until the run's data ended (the planned trot).
+    DataEnd,
+    /// Cut at this tick by a fall (truth.csv `fallen`).
+    Fall(u64),
+    /// Cut at this tick: the gait left trot (or no GaitState was published for it).
+    GaitLeftTrot(u64),
+}
+
+/// Raw material of the metrics from one run, poolable across runs (`merge`).
 #[derive(Debug, Clone, Default)]
 pub struct RunScore {
     pub trot_ticks: u64,
+    /// Trot ticks lacking a BodyState, ContactState or TerrainEstimate.
     pub missing_estimate_ticks: u64,
     pub vel_err_m_s: Vec<f64>,
     pub rel_height_err_m: Vec<f64>,
+    /// Signed latency (estimated minus true, ticks) of each matched true touchdown.
     pub latencies_ticks: Vec<i64>,
+    pub true_touchdowns: usize,
     pub missed_touchdowns: usize,
+    /// Estimated touchdowns (rising edges of the contact flags).
+    pub est_touchdowns: usize,
+    /// Estimated touchdowns with no true touchdown.
+    pub spurious_touchdowns: usize,
     pub confusion: (u64, u64, u64),
     pub false_early: u64,
-    /// Estimated minus true slope (deg), after `SLOPE_SETTLE_S` on the ramp.
+    /// Estimated slope minus the slope of the true support plane (deg), every trot tick.
     pub slope_err_deg: Vec<f64>,
     /// Slope of the truth feet plane over the same ticks (deg): checks the reference itself.
     pub truth_plane_slope_deg: Vec<f64>,
+    /// How the trot window ended (a fact of one run: `merge` keeps the receiver's).
+    pub trot_end: TrotEnd,
+    /// First tick from the start of the trot whose truth says `fallen` (one run: not merged).
+    pub first_fallen_tick: Option<u64>,
 }
 
-/// Scores one run: `truth` and `est` joined on tick; `true_slope_deg` = Some on the slope world.
-pub fn score_run(
-    truth: &[TruthRow],
-    est: &[EstRow],
-    true_slope_deg: Option<f64>,
-    foot_radius_m: f64,
-) -> RunScore {
+/// Scores one run: `truth` and `est` joined on tick.
+pub fn score_run(truth: &[TruthRow], est: &[EstRow], foot_radius_m: f64) -> RunScore {
     let by_tick: HashMap<u64, &EstRow> = est.iter().map(|e| (e.tick, e)).collect();
     let joined: Vec<(&TruthRow, Option<&EstRow>)> = truth
         .iter()
         .map(|t| (t, by_tick.get(&t.tick).copied()))
         .collect();
     let mut s = RunScore::default();
-    // Trot window: the first continuous trot, after the settle time, until a fall.
+    // Trot window: the first continuous trot, after the settle time, until the gait leaves trot
+    // or the truth says fallen (the simulator's fall, measured from the terrain under the trunk).
     let is_trot = |e: Option<&EstRow>| {
         e.and_then(|e| e.gait)
             .is_some_and(|g| TROT_GAITS.contains(&g))
@@ -425,102 +315,103 @@ pub fn score_run(
     let Some(start) = joined.iter().position(|(_, e)| is_trot(*e)) else {
         return s;
     };
-    let settle = (TROT_SETTLE_S / TICK_S).round() as usize;
-    let end = joined[start..]
+    s.first_fallen_tick = joined[start..]
         .iter()
-        .position(|(t, e)| {
-            !is_trot(*e) || t.p_m[2] < 0.12 || t.rpy_rad[0].abs() > 1.0 || t.rpy_rad[1].abs() > 1.0
-        })
-        .map_or(joined.len(), |n| start + n);
-    let first = start + settle;
+        .find(|(t, _)| t.fallen)
+        .map(|(t, _)| t.tick);
+    let cut = joined[start..]
+        .iter()
+        .position(|(t, e)| t.fallen || !is_trot(*e))
+        .map(|n| start + n);
+    s.trot_end = match cut {
+        None => TrotEnd::DataEnd,
+        Some(k) if joined[k].0.fallen => TrotEnd::Fall(joined[k].0.tick),
+        Some(k) => TrotEnd::GaitLeftTrot(joined[k].0.tick),
+    };
+    let end = cut.unwrap_or(joined.len());
+    let first = start + (TROT_SETTLE_S / TICK_S).round() as usize;
     if first >= end {
         return s;
     }
     // Support-plane truth is tracked from the start of the run, so it is warm in the window.
     let mut plane = TrueSupportPlane::new(foot_radius_m);
-    let mut planes = Vec::with_capacity(joined.len());
-    for (t, _) in &joined {
-        planes.push(
-            plane
-                .update(&t.fz_n, &t.foot_world_m)
-                .map(|p| (p, *plane.feet())),
-        );
-    }
+    let planes: Vec<Option<[f64; 3]>> = joined
+        .iter()
+        .map(|(t, _)| plane.update(&t.fz_n, &t.foot_world_m))
+        .collect();
     // Align the odometry frame's yaw with truth at the first estimate.
     let yaw0 = joined
         .iter()
         .find_map(|(t, e)| e.and_then(|e| e.body).map(|b| t.rpy_rad[2] - b.yaw_rad))
         .unwrap_or(0.0);
-    let window = &joined[first..end];
-    s.trot_ticks = window.len() as u64;
+    // Contact series over the whole run (events near the window's edges need the ticks around
+    // it); a tick without a ContactState has every flag low.
+    let mut fz: [Vec<f64>; 4] = Default::default();
     let mut loaded: [Vec<bool>; 4] = Default::default();
     let mut flag: [Vec<bool>; 4] = Default::default();
     let mut early: [Vec<bool>; 4] = Default::default();
-    let ramp_end_x =
-        RAMP_START_X_M + RAMP_LENGTH_M * true_slope_deg.unwrap_or(0.0).to_radians().cos();
-    let mut on_ramp_since: Option<usize> = None;
-    for (i, (t, e)) in window.iter().enumerate() {
-        let (body, contact) = (e.and_then(|e| e.body), e.and_then(|e| e.contact));
-        if body.is_none() || contact.is_none() {
+    for (t, e) in &joined {
+        let c = e.and_then(|e| e.contact).unwrap_or_default();
+        for leg in 0..4 {
+            fz[leg].push(t.fz_n[leg]);
+            loaded[leg].push(t.fz_n[leg] > LOADED_N);
+            flag[leg].push(c.contact[leg]);
+            early[leg].push(c.early[leg]);
+        }
+    }
+    s.trot_ticks = (end - first) as u64;
+    for (k, (t, e)) in joined.iter().enumerate().take(end).skip(first) {
+        let body = e.and_then(|e| e.body);
+        let slope = e.and_then(|e| e.slope_rad);
+        if body.is_none() || e.and_then(|e| e.contact).is_none() || slope.is_none() {
             s.missing_estimate_ticks += 1;
         }
         if let Some(b) = body {
             let v = rot_z(b.v_world_m_s, yaw0);
             s.vel_err_m_s.push(
                 (0..3)
-                    .map(|k| (v[k] - t.v_world_m_s[k]).powi(2))
+                    .map(|i| (v[i] - t.v_world_m_s[i]).powi(2))
                     .sum::<f64>()
                     .sqrt(),
             );
-            if let Some((abc, _)) = planes[first + i] {
+            if let Some(abc) = planes[k] {
                 let h_true = t.p_m[2] - (abc[0] + abc[1] * t.p_m[0] + abc[2] * t.p_m[1]);
                 s.rel_height_err_m.push(b.rel_height_m - h_true);
             }
         }
-        let c = contact.unwrap_or_default();
-        for leg in 0..4 {
-            loaded[leg].push(t.fz_n[leg] > LOADED_N);
-            flag[leg].push(c.contact[leg]);
-            early[leg].push(c.early[leg]);
-        }
-        if let (Some(slope_deg), Some((abc, feet))) = (true_slope_deg, planes[first + i]) {
-            let on_ramp = feet.iter().flatten().all(|p| {
-                p[0] > RAMP_START_X_M + RAMP_MARGIN_M && p[0] < ramp_end_x - RAMP_MARGIN_M
-            });
-            on_ramp_since = if on_ramp {
-                on_ramp_since.or(Some(i))
-            } else {
-                None
-            };
-            let settled =
-                on_ramp_since.is_some_and(|i0| (i - i0) as f64 * TICK_S >= SLOPE_SETTLE_S);
-            if let (true, Some(est_slope)) = (settled, e.and_then(|e| e.slope_rad)) {
-                s.slope_err_deg.push(est_slope.to_degrees() - slope_deg);
-                s.truth_plane_slope_deg
-                    .push(plane_slope_rad(abc).to_degrees());
-            }
+        if let (Some(abc), Some(est_slope)) = (planes[k], slope) {
+            let true_deg = plane_slope_rad(abc).to_degrees();
+            s.slope_err_deg.push(est_slope.to_degrees() - true_deg);
+            s.truth_plane_slope_deg.push(true_deg);
         }
     }
     for leg in 0..4 {
-        let (lat, missed) = touchdown_latencies(&loaded[leg], &flag[leg]);
-        s.latencies_ticks.extend(lat);
-        s.missed_touchdowns += missed;
-        let (tp, fp, fneg) = confusion(&loaded[leg], &flag[leg]);
+        let td = score_touchdowns(&loaded[leg], &flag[leg], first..end);
+        s.true_touchdowns += td.true_touchdowns;
+        s.missed_touchdowns += td.missed();
+        s.est_touchdowns += td.est_touchdowns;
+        s.spurious_touchdowns += td.spurious();
+        s.latencies_ticks.extend(td.latencies_ticks);
+        let (tp, fp, fneg) = confusion(&loaded[leg][first..end], &flag[leg][first..end]);
         s.confusion = (s.confusion.0 + tp, s.confusion.1 + fp, s.confusion.2 + fneg);
-        s.false_early += false_early_events(&loaded[leg], &early[leg]);
+        s.false_early += false_early_events(&fz[leg], &flag[leg], &early[leg], first..end);
     }
     s
 }
 
 impl RunScore {
-    /// Pools another run's samples into this one.
+    /// Pools another run's samples into this one (the per-run `trot_end` and
+    /// `first_fallen_tick` are not pooled).
     pub fn merge(&mut self, o: &RunScore) {
         self.trot_ticks += o.trot_ticks;
         self.missing_estimate_ticks += o.missing_estimate_ticks;
         self.vel_err_m_s.extend(&o.vel_err_m_s);
         self.rel_height_err_m.extend(&o.rel_height_err_m);
         self.latencies_ticks.extend(&o.latencies_ticks);
+        self.true_touchdowns += o.true_touchdowns;
         self.missed_touchdowns += o.missed_touchdowns;
+        self.est_touchdowns += o.est_touchdowns;
+        self.spurious_touchdowns += o.spurious_touchdowns;
         self.confusion = (
             self.confusion.0 + o.confusion.0,
             self.confusion.1 + o.confusion.1,
@@ -531,77 +422,214 @@ impl RunScore {
         self.truth_plane_slope_deg.extend(&o.truth_plane_slope_deg);
     }
 
+    /// The trot lasted until the run's data ended, after the settle time.
+    pub fn trot_complete(&self) -> bool {
+        self.trot_end == TrotEnd::DataEnd && self.trot_ticks > 0
+    }
+
+    /// Fraction of the trot ticks lacking an estimate (None: no trot ticks).
+    pub fn missing_estimate_fraction(&self) -> Option<f64> {
+        (self.trot_ticks > 0).then(|| self.missing_estimate_ticks as f64 / self.trot_ticks as f64)
+    }
+
     /// Every metric this score supports (null where it has no samples).
     pub fn stats(&self) -> Value {
         let (tp, fp, fneg) = self.confusion;
-        let ratio = |n: u64, d: u64| (d > 0).then(|| n as f64 / d as f64);
+        let ratio = |n: usize, d: usize| (d > 0).then(|| n as f64 / d as f64);
         let minutes = self.trot_ticks as f64 * TICK_S / 60.0;
         let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
         let lat = &self.latencies_ticks;
+        let abs: Vec<i64> = lat.iter().map(|l| l.abs()).collect();
+        let early: Vec<i64> = lat.iter().filter(|&&l| l < 0).map(|l| -l).collect();
+        let late: Vec<i64> = lat.iter().copied().filter(|&l| l >= 0).collect();
+        let est_matched = self.est_touchdowns - self.spurious_touchdowns;
         json!({
             "velocity_rms_m_s": rms(&self.vel_err_m_s),
             "rel_height_rms_m": rms(&self.rel_height_err_m),
             "rel_height_bias_m": mean(&self.rel_height_err_m),
-            "touchdown_latency_p50_ticks": percentile(lat, 50.0),
-            "touchdown_latency_p99_ticks": percentile(lat, 99.0),
+            "touchdown_latency_p50_ticks": percentile(&abs, 50.0),
+            "touchdown_latency_p99_ticks": percentile(&abs, 99.0),
             "touchdown_latency_min_ticks": lat.iter().min(),
             "touchdown_latency_max_ticks": lat.iter().max(),
+            "touchdown_early_p99_ticks": percentile(&early, 99.0),
+            "touchdown_late_p50_ticks": percentile(&late, 50.0),
+            "touchdown_late_p99_ticks": percentile(&late, 99.0),
+            "touchdowns_early": early.len(),
+            "touchdowns_late": late.len(),
+            "touchdowns_true": self.true_touchdowns,
+            "touchdowns_estimated": self.est_touchdowns,
             "touchdowns_matched": lat.len(),
             "touchdowns_missed": self.missed_touchdowns,
-            "contact_precision": ratio(tp, tp + fp),
-            "contact_recall": ratio(tp, tp + fneg),
+            "touchdowns_spurious": self.spurious_touchdowns,
+            "touchdown_event_precision": ratio(est_matched, self.est_touchdowns),
+            "touchdown_event_recall": ratio(lat.len(), self.true_touchdowns),
+            "contact_precision": ratio(tp as usize, (tp + fp) as usize),
+            "contact_recall": ratio(tp as usize, (tp + fneg) as usize),
             "contact_confusion_tp_fp_fn": [tp, fp, fneg],
             "false_early_touchdowns": self.false_early,
             "false_early_touchdowns_per_min": (minutes > 0.0).then(|| self.false_early as f64 / minutes),
             "trot_minutes": minutes,
             "slope_error_deg": rms(&self.slope_err_deg),
-            "slope_error_max_abs_deg": self.slope_err_deg.iter().map(|e| e.abs()).reduce(f64::max),
+            "slope_error_max_deg": self.slope_err_deg.iter().map(|e| e.abs()).reduce(f64::max),
             "slope_scored_ticks": self.slope_err_deg.len(),
             "truth_feet_plane_slope_deg": mean(&self.truth_plane_slope_deg),
+            "truth_feet_plane_slope_max_deg": self.truth_plane_slope_deg.iter().copied().reduce(f64::max),
         })
     }
 }
 
-/// The headline metrics with targets and pass/fail: contact and velocity metrics pooled over
-/// every run, relative height split flat / slope, slope error pooled over the slope runs.
-pub fn metrics(flat: &RunScore, slopes: &[&RunScore]) -> Value {
-    let mut slope = RunScore::default();
-    for s in slopes {
-        slope.merge(s);
+// ---------------------------------------------------------------- judging
+
+/// One scored scenario, as `metrics` judges it.
+#[derive(Debug, Clone, Copy)]
+pub struct Scenario<'a> {
+    pub name: &'a str,
+    /// A ramp world: its relative height counts as "slope", not "flat".
+    pub on_slope: bool,
+    /// The simulator's summary (summary.json plus what `stairdog sim` adds); `fell` is read.
+    pub summary: &'a Value,
+    pub score: &'a RunScore,
+}
+
+/// Formats a metric value for a fail reason.
+fn show(v: &Value) -> String {
+    match v.as_f64() {
+        None => "n/a (no samples)".to_owned(),
+        Some(_) if v.is_i64() || v.is_u64() => v.to_string(),
+        Some(f) => format!("{f:.4}"),
     }
-    let mut all = flat.clone();
-    all.merge(&slope);
-    let (a, f, sl) = (all.stats(), flat.stats(), slope.stats());
-    let mut m = json!({
-        "velocity_rms_m_s": a["velocity_rms_m_s"],
-        "rel_height_rms_flat_m": f["rel_height_rms_m"],
-        "rel_height_rms_slope_m": sl["rel_height_rms_m"],
-        "touchdown_latency_p50_ticks": a["touchdown_latency_p50_ticks"],
-        "touchdown_latency_p99_ticks": a["touchdown_latency_p99_ticks"],
-        "contact_precision": a["contact_precision"],
-        "contact_recall": a["contact_recall"],
-        "false_early_touchdowns_per_min": a["false_early_touchdowns_per_min"],
-        "slope_error_deg": sl["slope_error_deg"],
+}
+
+/// A scenario's run checks (fall, gaps, trot length) as a JSON object, and why it fails.
+fn scenario_checks(sc: &Scenario) -> (Value, Vec<String>) {
+    let s = sc.score;
+    let sim_fell = sc.summary["fell"].as_bool();
+    let fell = sim_fell != Some(false) || s.first_fallen_tick.is_some();
+    let missing = s.missing_estimate_fraction();
+    let missing_ok = missing.is_some_and(|f| f <= MAX_MISSING_ESTIMATE_FRACTION);
+    let complete = s.trot_complete();
+    let mut why = Vec::new();
+    let name = sc.name;
+    match sim_fell {
+        Some(true) => why.push(format!("{name}: the simulator's summary says it fell")),
+        Some(false) => {}
+        None => why.push(format!("{name}: the simulator's summary has no fell flag")),
+    }
+    if let Some(t) = s.first_fallen_tick {
+        why.push(format!("{name}: truth.csv says fallen from tick {t}"));
+    }
+    match missing {
+        Some(f) if !missing_ok => why.push(format!(
+            "{name}: {} of {} trot ticks ({:.2} %) lack an estimate (at most {} % allowed)",
+            s.missing_estimate_ticks,
+            s.trot_ticks,
+            100.0 * f,
+            100.0 * MAX_MISSING_ESTIMATE_FRACTION
+        )),
+        _ => {}
+    }
+    match s.trot_end {
+        TrotEnd::NoTrot => why.push(format!("{name}: the gait never trotted")),
+        TrotEnd::Fall(t) => why.push(format!("{name}: trot cut by a fall at tick {t}")),
+        TrotEnd::GaitLeftTrot(t) => why.push(format!(
+            "{name}: trot cut at tick {t}: the gait left trot (or was not published)"
+        )),
+        TrotEnd::DataEnd if s.trot_ticks == 0 => why.push(format!(
+            "{name}: the trot was shorter than the {TROT_SETTLE_S} s settle time"
+        )),
+        TrotEnd::DataEnd => {}
+    }
+    let trot_end = match s.trot_end {
+        TrotEnd::NoTrot => json!("no_trot"),
+        TrotEnd::DataEnd => json!("data_end"),
+        TrotEnd::Fall(t) => json!({ "fall_at_tick": t }),
+        TrotEnd::GaitLeftTrot(t) => json!({ "gait_left_trot_at_tick": t }),
+    };
+    let checks = json!({
+        "fell": fell,
+        "fell_in_sim_summary": sc.summary["fell"],
+        "first_fallen_tick": s.first_fallen_tick,
+        "missing_estimate_fraction": missing,
+        "trot_complete": complete,
+        "trot_end": trot_end,
+        "pass": {
+            "no_fall": !fell,
+            "missing_estimates": missing_ok,
+            "trot_complete": complete,
+        },
+        "all_pass": !fell && missing_ok && complete,
     });
+    (checks, why)
+}
+
+/// The headline metrics with targets and pass/fail, the per-scenario checks, `all_pass` and
+/// `fail_reasons`. Relative height is split flat / slope; everything else is pooled over every
+/// scenario. `all_pass` needs every target met and every scenario's checks passed.
+pub fn metrics(scenarios: &[Scenario]) -> Value {
+    let (mut all, mut flat, mut slope) = (
+        RunScore::default(),
+        RunScore::default(),
+        RunScore::default(),
+    );
+    for sc in scenarios {
+        all.merge(sc.score);
+        if sc.on_slope { &mut slope } else { &mut flat }.merge(sc.score);
+    }
+    let (a, f, sl) = (all.stats(), flat.stats(), slope.stats());
+    let mut m = serde_json::Map::new();
+    for (name, _, _) in TARGETS {
+        let v = match name {
+            "rel_height_rms_flat_m" => f["rel_height_rms_m"].clone(),
+            "rel_height_rms_slope_m" => sl["rel_height_rms_m"].clone(),
+            _ => a[name].clone(),
+        };
+        m.insert(name.into(), v);
+    }
+    for name in REPORTED {
+        m.insert(name.into(), a[name].clone());
+    }
     let mut targets = serde_json::Map::new();
     let mut pass = serde_json::Map::new();
+    let mut fail_reasons = Vec::new();
     for (name, limit, at_most) in TARGETS {
-        let mut t = serde_json::Map::new();
-        t.insert(if at_most { "max" } else { "min" }.into(), json!(limit));
-        targets.insert(name.into(), Value::Object(t));
+        let (op, key) = if at_most {
+            ("<=", "max")
+        } else {
+            (">=", "min")
+        };
+        targets.insert(name.into(), json!({ key: limit }));
         let ok = m[name]
             .as_f64()
             .is_some_and(|v| if at_most { v <= limit } else { v >= limit });
         pass.insert(name.into(), json!(ok));
+        if !ok {
+            fail_reasons.push(format!("{name} = {} (target {op} {limit})", show(&m[name])));
+        }
     }
-    // No target was set for false early touchdowns: reported, not judged.
-    targets.insert("false_early_touchdowns_per_min".into(), Value::Null);
-    pass.insert("false_early_touchdowns_per_min".into(), Value::Null);
-    let all_pass = pass.values().all(|v| v.as_bool() != Some(false));
+    let mut per_scenario = Vec::new();
+    for sc in scenarios {
+        let (mut checks, why) = scenario_checks(sc);
+        fail_reasons.extend(why);
+        let s = sc.score;
+        checks["name"] = json!(sc.name);
+        checks["trot_ticks"] = json!(s.trot_ticks);
+        checks["missing_estimate_ticks"] = json!(s.missing_estimate_ticks);
+        for k in ["mean_vx_m_s", "final_x_m", "deadline_misses"] {
+            checks[k] = sc.summary[k].clone();
+        }
+        checks["metrics"] = s.stats();
+        per_scenario.push(checks);
+    }
+    if scenarios.is_empty() {
+        fail_reasons.push("no scenario was run".to_owned());
+    }
+    let mut m = Value::Object(m);
     m["targets"] = Value::Object(targets);
     m["pass"] = Value::Object(pass);
-    m["all_pass"] = json!(all_pass);
+    m["all_pass"] = json!(fail_reasons.is_empty());
+    m["fail_reasons"] = json!(fail_reasons);
     m["pooled"] = a;
+    m["scenarios"] = Value::Array(per_scenario);
     m
 }
 
@@ -663,7 +691,7 @@ fn run_scenario(
     let summary = simcmd::run(&sim, shutdown.clone()).with_context(|| format!("{world} run"))?;
     let truth = read_truth(&dir.join("truth.csv"))?;
     let est = read_estimates(&dir.join("estimates.csv"))?;
-    Ok((summary, score_run(&truth, &est, slope, foot_radius_m)))
+    Ok((summary, score_run(&truth, &est, foot_radius_m)))
 }
 
 /// `stairdog validate-estimation`.
@@ -699,98 +727,31 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
             &dir,
             &shutdown,
         )?;
-        runs.push((name, dir, summary, score));
+        runs.push((name, world, dir, summary, score));
     }
-    let slopes: Vec<&RunScore> = runs[1..].iter().map(|r| &r.3).collect();
-    let mut m = metrics(&runs[0].3, &slopes);
+    let scenarios: Vec<Scenario> = runs
+        .iter()
+        .map(|(name, world, _, summary, score)| Scenario {
+            name,
+            on_slope: *world == "slope",
+            summary,
+            score,
+        })
+        .collect();
+    let mut m = metrics(&scenarios);
     m["seed"] = json!(a.seed);
     m["duration_s"] = json!(a.duration);
-    m["scenarios"] = Value::Array(
-        runs.iter()
-            .map(|(name, dir, sum, s)| {
-                json!({
-                    "name": name, "dir": dir.display().to_string(), "trot_ticks": s.trot_ticks,
-                    "missing_estimate_ticks": s.missing_estimate_ticks, "fell": sum["fell"],
-                    "mean_vx_m_s": sum["mean_vx_m_s"], "final_x_m": sum["final_x_m"],
-                    "deadline_misses": sum["deadline_misses"], "metrics": s.stats(),
-                })
-            })
-            .collect(),
-    );
+    if let Some(per) = m["scenarios"].as_array_mut() {
+        for (s, (_, _, dir, _, _)) in per.iter_mut().zip(&runs) {
+            s["dir"] = json!(dir.display().to_string());
+        }
+    }
     if a.json {
         println!("{m}");
     } else {
-        print_table(&m);
+        print!("{}", table::table(&m));
     }
     Ok(())
-}
-
-fn print_table(m: &Value) {
-    let num = |v: &Value| v.as_f64().map_or("n/a".to_owned(), |v| format!("{v:.4}"));
-    println!(
-        "stairdog validate-estimation: seed {}, {} s per scenario",
-        m["seed"], m["duration_s"]
-    );
-    for s in m["scenarios"].as_array().into_iter().flatten() {
-        println!(
-            "  {:<10} trot {:>5} ticks, missing estimates {}, fell {}, mean vx {} m/s, final x {} m, deadline misses {}\n             data in {}",
-            s["name"].as_str().unwrap_or("?"),
-            s["trot_ticks"],
-            s["missing_estimate_ticks"],
-            s["fell"],
-            num(&s["mean_vx_m_s"]),
-            num(&s["final_x_m"]),
-            s["deadline_misses"],
-            s["dir"].as_str().unwrap_or("?")
-        );
-    }
-    println!(
-        "  {:<32} {:>10} {:>9}  result  | {:>10} {:>10} {:>10}",
-        "metric", "value", "target", "flat", "slope_up", "slope_down"
-    );
-    let names = TARGETS
-        .iter()
-        .map(|t| t.0)
-        .chain(["false_early_touchdowns_per_min"]);
-    for name in names {
-        let t = match m["targets"][name].as_object().and_then(|o| o.iter().next()) {
-            Some((k, l)) => format!("{} {}", if k == "max" { "<=" } else { ">=" }, l),
-            None => "-".to_owned(),
-        };
-        let r = match m["pass"][name].as_bool() {
-            Some(true) => "PASS",
-            Some(false) => "FAIL",
-            None => "-",
-        };
-        // The per-scenario value of the same metric (relative height has one name per run).
-        let key = if name.starts_with("rel_height") {
-            "rel_height_rms_m"
-        } else {
-            name
-        };
-        let per: Vec<String> = m["scenarios"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .map(|s| format!("{:>10}", num(&s["metrics"][key])))
-            .collect();
-        println!(
-            "  {name:<32} {:>10} {t:>9}  {r:<6}  | {}",
-            num(&m[name]),
-            per.join(" ")
-        );
-    }
-    let p = &m["pooled"];
-    println!(
-        "  touchdowns matched {}, missed {}, latency min/max {}/{} ticks; contact tp/fp/fn {}; rel-height bias flat {} m",
-        p["touchdowns_matched"],
-        p["touchdowns_missed"],
-        p["touchdown_latency_min_ticks"],
-        p["touchdown_latency_max_ticks"],
-        p["contact_confusion_tp_fp_fn"],
-        num(&m["scenarios"][0]["metrics"]["rel_height_bias_m"])
-    );
-    println!("  all targets met: {}", m["all_pass"]);
 }
 
 #[cfg(test)]
