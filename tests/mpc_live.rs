@@ -1,7 +1,9 @@
 //! Process-level tests of `stairdog bench-mpc`. `--live` drives the MPC solver process over
-//! shared memory at 100 Hz with the benchmark's closed loop. Timing is not asserted (shared,
-//! noisy machine); what is asserted: every request is accounted for, every answer is usable and
-//! answers the request it was sent for, the loop stays upright, and no shm file is left.
+//! shared memory at 100 Hz with the benchmark's closed loop. Timing is asserted only with wide
+//! margins (shared, noisy machine): at most 1 % of the requests behind, and a median round trip
+//! under half the period (a solve takes ~1 ms). Also asserted: every request is accounted for,
+//! every answer is usable and echoes the tick of the request it answers, the loop stays upright,
+//! and no shm file is left.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use std::process::Command;
@@ -27,9 +29,25 @@ fn live_solver_process_answers_the_requests_it_gets() {
     let stdout = bench_mpc(&["--live", "--solves", "300", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     let n = |k: &str| v[k].as_u64().unwrap();
+    let period_us = v["period_ms"].as_f64().unwrap() * 1e3;
+    assert_eq!(period_us, 10_000.0, "the default period: {v}");
+    // Consistency of the report (true by construction).
     assert_eq!(n("requests"), 300);
     assert_eq!(n("answered") + n("behind"), 300, "{v}");
-    assert!(n("answered") > 0, "{v}");
+    // What can fail: the solver keeps up (at most 1 % behind) ...
+    assert!(
+        n("behind") <= 3,
+        "more than 1 % of 300 requests behind: {v}"
+    );
+    // ... in well under the period. Not `p50 < period`: a round trip is only recorded for an
+    // answer taken before the next boundary, so that would (almost) hold by construction.
+    let p50 = v["round_trip"]["p50_us"].as_f64().unwrap();
+    assert!(
+        p50 > 0.0 && p50 < period_us / 2.0,
+        "median round trip {p50} us: {v}"
+    );
+    // ... and each answer carries the tick of the request it answers (matched by request_seq).
+    assert_eq!(n("answers_tick_mismatch"), 0, "{v}");
     assert!(
         n("stale_answers") <= n("behind"),
         "a late answer is the only stale one: {v}"
@@ -37,14 +55,13 @@ fn live_solver_process_answers_the_requests_it_gets() {
     assert_eq!(n("unusable"), 0, "{v}");
     let z = v["final_height_m"].as_f64().unwrap();
     assert!((z - 0.25).abs() < 0.05, "closed loop kept the height: {v}");
-    assert!(v["round_trip"]["p50_us"].as_f64().unwrap() > 0.0);
     assert!(v["wake_late"]["max_us"].as_f64().unwrap() >= 0.0, "{v}");
     let late = v["late_answers_solve_us"].as_array().unwrap();
     assert_eq!(late.len() as u64, n("stale_answers"), "{v}");
     let budgets = v["behind_budget_us"].as_array().unwrap();
     assert_eq!(budgets.len() as u64, n("behind"), "{v}");
     assert!(
-        budgets.iter().all(|b| b.as_f64().unwrap() <= 10_000.0),
+        budgets.iter().all(|b| b.as_f64().unwrap() <= period_us),
         "{v}"
     );
 }

@@ -128,12 +128,16 @@ fn percentiles_us(mut v: Vec<f64>) -> serde_json::Value {
 }
 
 /// The closed loop of the benchmark scenario with the solver process in it: request i is sent
-/// at its period boundary (absolute time), the plant advances with the answer if it came back
-/// before the next boundary, else with the previous forces (counted as `behind`). Beside it,
-/// the machine's floor in the same run: `wake_late` (this loop's wake-up lateness after each
-/// boundary), the time each unanswered request had (`behind_budget_us`: less than the period
-/// when this loop woke late) and the solver's own solve time of each late answer (one that took
-/// longer than the period was stalled, not slow: the solve is pure computation).
+/// at its period boundary (absolute time), the plant advances with the answer if it was
+/// published before the next boundary, else with the previous forces (counted as `behind`; an
+/// answer published later is a stale one even when this loop, whose wait can return past the
+/// deadline, takes it in the same period). Beside it, the machine's floor in the same run:
+/// `wake_late` (this loop's wake-up lateness after each boundary), the time each unanswered
+/// request had (`behind_budget_us`: less than the period when this loop woke late) and the
+/// solver's own solve time of each late answer (one that took longer than the period was
+/// stalled, not slow: the solve is pure computation).
+/// `answers_tick_mismatch`: answers (matched by `request_seq`) whose header tick is not the tick
+/// of the request they answer; the solver echoes it, so it is 0.
 fn live(
     a: &BenchArgs,
     params: &MpcParams,
@@ -197,6 +201,8 @@ fn live(
     // that woke late left its answer less than the period.
     let mut behind_budget_us = Vec::new();
     let (mut behind, mut unusable, mut wrong_answer) = (0usize, 0usize, 0usize);
+    // Answers (matched by request_seq) whose header tick is not the tick of their request.
+    let mut tick_mismatch = 0usize;
     let mut forces = [[0.0; 3]; 4];
     for i in 0..a.solves {
         if shutdown.load(Ordering::SeqCst) {
@@ -221,6 +227,16 @@ fn live(
             let _ = bell.timed_wait(|_| {}, left);
             match solutions.receive() {
                 Received::New(s) if s.request_seq == seq => {
+                    if s.header.tick != req.header.tick {
+                        tick_mismatch += 1;
+                    }
+                    // Published after the boundary: late, even though this loop only took it
+                    // now (its wait can return past the deadline); counted as behind.
+                    if s.header.t_publish_ns > deadline {
+                        wrong_answer += 1;
+                        late_answer_solve_us.push(s.solve_time_us);
+                        break;
+                    }
                     round_trip_us.push(now_ns().saturating_sub(t0) as f64 / 1e3);
                     solve_us.push(s.solve_time_us);
                     answered = true;
@@ -260,6 +276,7 @@ fn live(
         "behind": behind,
         "unusable": unusable,
         "stale_answers": wrong_answer,
+        "answers_tick_mismatch": tick_mismatch,
         "round_trip": percentiles_us(round_trip_us),
         "solver_reported_solve": percentiles_us(solve_us),
         "wake_late": percentiles_us(wake_late_us),
