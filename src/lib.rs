@@ -234,7 +234,7 @@ mod tests {
     fn status_counters_are_read_by_service_and_index() {
         let s = "service               pid state\n\
                  sim                 19243 running  493.2\n\
-                 counters (service-specific, see each service's main.rs `mod counter`):\n\
+                 counters (service-specific, named in shm_types/src/counters.rs):\n\
                  mpc_solver       [0, 0, 0, 0, 0, 0, 0, 0]\n\
                  sim              [0, 812, 811, 1620, 0, 0, 0, 0]\n";
         assert_eq!(status_counter(s, "sim", 3), Some(1620));

@@ -43,12 +43,25 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
     );
     assert!((weight - 8.5 * 9.81).abs() < 3.0, "model weight {weight} N");
     assert_eq!(a["fell"], Value::Bool(false));
-    assert_eq!(a["deadline_misses"].as_u64(), Some(0), "{a}");
+    // Lockstep: no stage stalled; the chain-compute deadline figure is present (a number, its
+    // value is the host's timing and is not asserted here).
+    assert_eq!(a["lockstep_stalls"].as_u64(), Some(0), "{a}");
+    assert!(a["deadline_misses"].as_u64().is_some(), "{a}");
+    assert_eq!(a["safety_stops"].as_u64(), Some(0), "{a}");
     assert_eq!(a["ticks"].as_u64(), Some(2500));
 
-    // Determinism: the JSON differs only in wall time, the truth logs are byte-identical.
+    // Determinism: the JSON differs only in wall-clock figures, the truth logs are byte-identical.
     let strip = |mut v: Value| {
-        v.as_object_mut().map(|o| o.remove("wall_time_s"));
+        if let Some(o) = v.as_object_mut() {
+            for k in [
+                "wall_time_s",
+                "deadline_misses",
+                "chain_over_budget_ticks",
+                "chain_compute_max_us",
+            ] {
+                o.remove(k);
+            }
+        }
         v
     };
     assert_eq!(strip(a.clone()), strip(b.clone()));
@@ -121,6 +134,8 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
         f(&v, "final_height_m") < 0.16,
         "robot did not settle down: {v}"
     );
+    // Lying after having stood is a fall by the one rule (low over the ground, trunk on it).
+    assert_eq!(v["fell"], Value::Bool(true), "{v}");
     let impact = f(&v, "max_trunk_down_speed_low_m_s");
     assert!(impact < 1.0, "trunk came down at {impact} m/s");
     assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
@@ -180,4 +195,53 @@ fn bad_deployment_files_are_one_line_errors_naming_the_problem() {
     assert!(
         !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("/nonexistent.toml")
     );
+}
+
+#[test]
+fn a_restarted_service_keeps_its_earlier_counts_in_the_summary() {
+    // Kill the MPC solver 4 s into a lockstep trot: it is restarted, and the run's solve count
+    // must still cover the whole run (the newest instance alone has only the last part).
+    let prefix = unique_prefix("rst");
+    let child = Command::new(target_bin("stairdog").unwrap())
+        .args([
+            "sim",
+            "--mode",
+            "walk",
+            "--vx",
+            "0.3",
+            "--duration",
+            "8",
+            "--json",
+        ])
+        .args(["--prefix", &prefix])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_sim_time(&prefix, 4000, Duration::from_secs(60));
+    let pids: Vec<u32> = pids_with_arg(&prefix)
+        .into_iter()
+        .filter(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/comm"))
+                .is_ok_and(|c| c.trim() == "mpc_solver")
+        })
+        .collect();
+    assert_eq!(pids.len(), 1, "one mpc_solver of this run: {pids:?}");
+    let _ = Command::new("kill")
+        .args(["-KILL", &pids[0].to_string()])
+        .status();
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        v["restarts_by_service"]["mpc_solver"].as_u64(),
+        Some(1),
+        "{v}"
+    );
+    // The planner (never restarted) asks every 15 ticks once the trot runs (~2.3 s .. 8 s:
+    // ~380 requests); a count of the new instance alone would be ~4 s of them (~260 at most).
+    let solves = v["mpc_solves"].as_u64().unwrap();
+    assert!(solves >= 300, "solves {solves} over the whole run: {v}");
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
 }

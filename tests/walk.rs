@@ -102,8 +102,9 @@ fn stand_then_trot_on_flat_ground_tracks_the_speed() {
 }
 
 #[test]
-fn trot_onto_a_ten_degree_slope_keeps_going() {
-    // The slope starts at x = 0.8 m; at 0.5 m/s the robot reaches it about 1.6 s into the trot.
+fn trot_up_a_ten_degree_slope_crosses_it_standing() {
+    // The default slope world: a 3 m ramp from x = 0.8 m to 0.8 + 3 cos 10 deg = 3.75 m, then a
+    // plateau. At ~0.48 m/s from ~2.3 s the trunk passes the ramp's end after ~10 s.
     let (v, rows) = sim(
         "walkslope",
         &[
@@ -112,26 +113,35 @@ fn trot_onto_a_ten_degree_slope_keeps_going() {
             "--slope-deg",
             "10",
             "--duration",
-            "7",
+            "12",
             "--mode",
             "walk",
             "--vx",
             "0.5",
         ],
     );
+    // `fell` is judged on the height above the terrain, tilt and trunk contact, from the stand-up.
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
+    assert_eq!(v["trunk_contacts"].as_u64(), Some(0), "{v}");
+    let ramp_end_x_m = 0.8 + 3.0 * 10f64.to_radians().cos();
     let last = rows.last().expect("truth rows");
     assert!(
-        last.x_m > 1.2,
-        "stopped at x = {} m (slope starts at 0.8 m): {v}",
+        last.x_m > ramp_end_x_m + 0.25,
+        "trunk at x = {} m, the ramp ends at {ramp_end_x_m} m (the hind legs need to be off it too): {v}",
         last.x_m
     );
-    // On the slope the trunk climbs with the ground (tan 10 deg = 0.176 per metre).
-    let rise_m = (last.x_m - 0.8).max(0.0) * 10f64.to_radians().tan();
+    // Standing on the plateau, not lying on it: height above the ground under the trunk.
+    let h = v["final_height_above_ground_m"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
     assert!(
-        last.z_m > 0.25 + 0.5 * rise_m - 0.03,
-        "z {} m at x {} m",
-        last.z_m,
-        last.x_m
+        (h - 0.25).abs() <= 0.03,
+        "final height above the plateau {h} m: {v}"
+    );
+    let z_plateau = 3.0 * 10f64.to_radians().sin();
+    assert!(
+        (last.z_m - z_plateau - 0.25).abs() <= 0.03,
+        "world z {} m",
+        last.z_m
     );
 }

@@ -141,11 +141,11 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let end = sup.supervise(Some(ServiceId::Sim));
     sup.stop_all();
     let wall = t0.elapsed().as_secs_f64();
-    let counters = |id: ServiceId| sup.heartbeat_of(id).map(|h| h.counters).unwrap_or_default();
-    let driver = counters(ServiceId::CanDriver);
-    let planner = counters(ServiceId::GaitPlanner);
-    let mpc = counters(ServiceId::MpcSolver);
-    let restarts: u32 = sup.services.iter().map(|m| m.total_restarts).sum();
+    let driver = sup.counters_of(ServiceId::CanDriver);
+    let planner = sup.counters_of(ServiceId::GaitPlanner);
+    let mpc = sup.counters_of(ServiceId::MpcSolver);
+    let sim = sup.counters_of(ServiceId::Sim);
+    let restarts = sup.restarts();
     let _ = sup.finish();
     match end {
         SuperviseEnd::Finished(_) => {}
@@ -158,32 +158,116 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let summary: Map<String, Value> =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     let mut j = summary;
-    let lockstep_timeouts = j
-        .get("lockstep_timeouts")
-        .and_then(Value::as_u64)
-        .unwrap_or(0);
     j.insert("mode".into(), json!(a.mode));
     j.insert("wall_time_s".into(), json!(wall));
-    // Driver ticks whose command did not arrive in time, plus simulator ticks that timed out.
+    let lockstep = a.clock == ClockMode::Lockstep;
+    for (k, v) in counter_figures(lockstep, driver, planner, mpc, sim) {
+        j.insert(k.into(), v);
+    }
+    let missing: Vec<&str> = [
+        ("can_driver", driver.is_none()),
+        ("gait_planner", planner.is_none()),
+        ("mpc_solver", mpc.is_none()),
+        ("sim", sim.is_none()),
+    ]
+    .iter()
+    .filter(|(_, m)| *m)
+    .map(|(n, _)| *n)
+    .collect();
+    j.insert("services_without_heartbeat".into(), json!(missing));
     j.insert(
-        "deadline_misses".into(),
-        json!(driver[0] + lockstep_timeouts),
+        "restarts".into(),
+        json!(restarts.iter().map(|(_, n)| u64::from(*n)).sum::<u64>()),
     );
-    j.insert("mpc_fallback_ticks".into(), json!(planner[0]));
-    j.insert("mpc_lockstep_misses".into(), json!(planner[4]));
-    j.insert("mpc_solves".into(), json!(mpc[0]));
-    j.insert("mpc_unusable".into(), json!(mpc[1]));
-    j.insert("planner_invalid_input_ticks".into(), json!(planner[1]));
-    j.insert("driver_rejected_frames".into(), json!(driver[1]));
-    j.insert("safety_stops".into(), json!(0));
-    j.insert("restarts".into(), json!(restarts));
+    j.insert(
+        "restarts_by_service".into(),
+        Value::Object(restarts.into_iter().map(|(k, n)| (k, json!(n))).collect()),
+    );
     Ok(Value::Object(j))
 }
+
+/// The run's figures from the services' counters (every instance of each, summed); a figure
+/// whose service never sent a heartbeat is null, not 0.
+fn counter_figures(
+    lockstep: bool,
+    driver: Option<Counters>,
+    planner: Option<Counters>,
+    mpc: Option<Counters>,
+    sim: Option<Counters>,
+) -> Vec<(&'static str, Value)> {
+    use shm_types::counters::{driver as d, mpc as m, planner as p, sim as s};
+    let get = |c: Option<Counters>, i: usize| c.map(|c| c[i]);
+    let sum = |xs: &[Option<u64>]| -> Option<u64> { xs.iter().copied().sum() };
+    let over_budget = get(driver, d::CHAIN_OVER_BUDGET_TICKS);
+    let missed = get(driver, d::MISSED_COMMANDS);
+    // Lockstep waits for every stage, so nothing is late by the wall clock: its deadline figure
+    // is the chain's compute against the budget; its liveness waits that expired are stalls.
+    let (deadline_misses, stalls) = if lockstep {
+        (over_budget, sum(&[missed, get(sim, s::LOCKSTEP_TIMEOUTS)]))
+    } else {
+        (missed, None)
+    };
+    let stops = [
+        ("damp_stale_command", d::SAFETY_DAMP_STALE_ENTRIES),
+        ("damp_unhealthy_leg", d::SAFETY_DAMP_UNHEALTHY_ENTRIES),
+        ("damp_request", d::SAFETY_DAMP_REQUEST_ENTRIES),
+        ("passive_request", d::SAFETY_PASSIVE_REQUEST_ENTRIES),
+    ];
+    let by_cause: Map<String, Value> = stops
+        .iter()
+        .map(|(k, i)| ((*k).to_owned(), json!(get(driver, *i))))
+        .collect();
+    let stop_total = sum(&stops.map(|(_, i)| get(driver, i)));
+    vec![
+        ("deadline_misses", json!(deadline_misses)),
+        ("lockstep_stalls", json!(stalls)),
+        ("missed_commands", json!(missed)),
+        ("chain_over_budget_ticks", json!(over_budget)),
+        (
+            "chain_compute_max_us",
+            json!(get(driver, d::CHAIN_COMPUTE_MAX_US)),
+        ),
+        ("safety_stops", json!(stop_total)),
+        ("safety_stops_by_cause", Value::Object(by_cause)),
+        ("safety_holds", json!(get(driver, d::SAFETY_HOLD_ENTRIES))),
+        (
+            "mpc_fallback_ticks",
+            json!(get(planner, p::MPC_FALLBACK_TICKS)),
+        ),
+        (
+            "mpc_lockstep_misses",
+            json!(get(planner, p::MPC_LOCKSTEP_MISSES)),
+        ),
+        ("mpc_solves", json!(get(mpc, m::SOLVES))),
+        ("mpc_unusable", json!(get(mpc, m::UNUSABLE))),
+        (
+            "planner_invalid_input_ticks",
+            json!(get(planner, p::INVALID_INPUT_TICKS)),
+        ),
+        (
+            "driver_rejected_frames",
+            json!(get(driver, d::REJECTED_FRAMES)),
+        ),
+    ]
+}
+
+type Counters = [u64; shm_types::HEARTBEAT_COUNTERS];
 
 /// The human-readable form of a summary.
 pub fn print_readable(j: &Value) {
     let f = |k: &str| j.get(k).and_then(Value::as_f64).unwrap_or(f64::NAN);
     let u = |k: &str| j.get(k).and_then(Value::as_u64).unwrap_or(0);
+    // A figure with no data says so instead of printing a zero.
+    let num = |k: &str, fmt: &dyn Fn(f64) -> String| {
+        j.get(k)
+            .and_then(Value::as_f64)
+            .map_or_else(|| "no data".to_owned(), fmt)
+    };
+    let count = |k: &str| {
+        j.get(k)
+            .and_then(Value::as_u64)
+            .map_or_else(|| "no data".to_owned(), |v| v.to_string())
+    };
     let stand = j.get("stand_time_s").and_then(Value::as_f64);
     println!(
         "stairdog sim: {} world, seed {}, {} clock, mode {}",
@@ -200,11 +284,14 @@ pub fn print_readable(j: &Value) {
         f("sim_time_s") / f("wall_time_s")
     );
     match stand {
-        Some(t) => println!("  stood up at t = {t:.2} s (trunk within 0.25 +- 0.02 m for 0.5 s)"),
+        Some(t) => {
+            println!("  stood up at t = {t:.2} s (trunk 0.25 +- 0.02 m above the ground for 0.5 s)")
+        }
         None => println!("  never reached a stable 0.25 +- 0.02 m stand"),
     }
     println!(
-        "  final trunk height {:.3} m, roll {:+.3} rad, pitch {:+.3} rad, yaw {:+.3} rad",
+        "  final trunk height {:.3} m above the ground ({:.3} m world z), roll {:+.3} rad, pitch {:+.3} rad, yaw {:+.3} rad",
+        f("final_height_above_ground_m"),
         f("final_height_m"),
         f("final_roll_rad"),
         f("final_pitch_rad"),
@@ -216,24 +303,68 @@ pub fn print_readable(j: &Value) {
         f("weight_n"),
         100.0 * (f("foot_force_sum_n") / f("weight_n") - 1.0)
     );
+    if j.get("mean_vx_m_s").and_then(Value::as_f64).is_some() {
+        println!(
+            "  after t = {:.1} s: mean vx {} m/s, vy {} m/s, wz {} rad/s; distance {} m; heading drift {} deg",
+            f("metrics_after_s"),
+            num("mean_vx_m_s", &|v| format!("{v:+.3}")),
+            num("mean_vy_m_s", &|v| format!("{v:+.3}")),
+            num("mean_wz_rad_s", &|v| format!("{v:+.3}")),
+            num("distance_m", &|v| format!("{v:.2}")),
+            num("heading_drift_deg", &|v| format!("{v:+.1}")),
+        );
+    } else {
+        println!(
+            "  walking figures (speed, distance, drift after t = {:.1} s): no data, the run ended first",
+            f("metrics_after_s")
+        );
+    }
+    if stand.is_some() {
+        println!(
+            "  since the stand-up: max |roll| {} rad, |pitch| {} rad; trunk contacts {}, shin contacts {}, thigh contacts {}",
+            num("max_abs_roll_rad", &|v| format!("{v:.3}")),
+            num("max_abs_pitch_rad", &|v| format!("{v:.3}")),
+            count("trunk_contacts"),
+            count("shin_contacts"),
+            count("thigh_contacts"),
+        );
+    } else {
+        println!("  tilt, falls and body contacts since the stand-up: no data, it never stood");
+    }
+    let fell = match (j["fell"].as_bool(), j["fell_at_s"].as_f64()) {
+        (Some(true), Some(t)) => format!("yes, at t = {t:.2} s"),
+        (Some(true), None) => "yes".to_owned(),
+        _ => "no".to_owned(),
+    };
+    let deadline = if j["clock"].as_str() == Some("lockstep") {
+        format!(
+            "chain compute over budget {} ticks (max {} us), lockstep stalls {}",
+            count("deadline_misses"),
+            count("chain_compute_max_us"),
+            count("lockstep_stalls")
+        )
+    } else {
+        format!(
+            "deadline misses {} (chain compute over budget {} ticks)",
+            count("deadline_misses"),
+            count("chain_over_budget_ticks")
+        )
+    };
     println!(
-        "  after t = {:.1} s: mean vx {:+.3} m/s, vy {:+.3} m/s, wz {:+.3} rad/s; distance {:.2} m; heading drift {:+.1} deg; max |roll| {:.3}, |pitch| {:.3} rad",
-        f("metrics_after_s"),
-        f("mean_vx_m_s"),
-        f("mean_vy_m_s"),
-        f("mean_wz_rad_s"),
-        f("distance_m"),
-        f("heading_drift_deg"),
-        f("max_abs_roll_rad"),
-        f("max_abs_pitch_rad")
+        "  fell: {fell}; {deadline}; safety stops {}, holds {}",
+        count("safety_stops"),
+        count("safety_holds")
     );
     println!(
-        "  fell: {}; deadline misses {}; MPC solves {} (fallback ticks {}); frames rejected {}; restarts {}",
-        j["fell"].as_bool().unwrap_or(false),
-        u("deadline_misses"),
-        u("mpc_solves"),
-        u("mpc_fallback_ticks"),
-        u("driver_rejected_frames"),
+        "  MPC solves {} (fallback ticks {}); frames rejected {}; restarts {}",
+        count("mpc_solves"),
+        count("mpc_fallback_ticks"),
+        count("driver_rejected_frames"),
         u("restarts")
     );
+    if let Some(m) = j["services_without_heartbeat"].as_array()
+        && !m.is_empty()
+    {
+        println!("  no heartbeat ever from: {m:?}");
+    }
 }

@@ -119,7 +119,7 @@ fn print_table(
             None => println!("{:<16} {:>8} {:<9}", id.binary_name(), "-", "no-heartbeat"),
         }
     }
-    println!("counters (service-specific, see each service's main.rs `mod counter`):");
+    println!("counters (service-specific, named in shm_types/src/counters.rs):");
     for (i, id) in ids.iter().enumerate() {
         if let Some((hb, _)) = &last[i] {
             println!("{:<16} {:?}", id.binary_name(), hb.counters);

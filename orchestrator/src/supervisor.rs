@@ -11,7 +11,8 @@ use sd_runtime::{
     remove_domain_files,
 };
 use shm_types::{
-    HeartbeatV1, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId, Zeroed, topics,
+    HEARTBEAT_COUNTERS, HeartbeatV1, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId,
+    Zeroed, counters, topics,
 };
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader};
@@ -31,6 +32,9 @@ pub struct Managed {
     pub total_restarts: u32,
     heartbeat: LatestSubscriber<HeartbeatV1>,
     pub last_heartbeat: Option<(HeartbeatV1, Instant)>,
+    /// The last counters of every earlier instance (oldest first): a restart must not erase
+    /// what happened before it.
+    retired_counters: Vec<[u64; HEARTBEAT_COUNTERS]>,
     pub last_exit: Option<String>,
     stalled_reported: bool,
     extra_args: Vec<String>,
@@ -93,6 +97,7 @@ impl Supervisor {
                 total_restarts: 0,
                 heartbeat: LatestSubscriber::new(&node, &topics::heartbeat(id))?,
                 last_heartbeat: None,
+                retired_counters: Vec::new(),
                 last_exit: None,
                 stalled_reported: false,
                 extra_args: Vec::new(),
@@ -217,7 +222,9 @@ impl Supervisor {
         let m = &mut self.services[i];
         m.pid = pid;
         m.child = Some(child);
-        m.last_heartbeat = None;
+        if let Some((hb, _)) = m.last_heartbeat.take() {
+            m.retired_counters.push(hb.counters);
+        }
         m.stalled_reported = false;
         self.log(&format!("started {} (pid {pid})", name));
         Ok(())
@@ -441,12 +448,22 @@ impl Supervisor {
         remove_domain_files(&prefix).unwrap_or(0)
     }
 
-    /// The last heartbeat of a service, if any.
-    pub fn heartbeat_of(&self, id: ServiceId) -> Option<&HeartbeatV1> {
+    /// A service's counters over every instance of the run (summed, max'ed or newest, per
+    /// `shm_types::counters`); `None` when no instance ever sent a heartbeat. Counts of a killed
+    /// instance after its last heartbeat (at most 1 / HEARTBEAT_HZ) are lost.
+    pub fn counters_of(&self, id: ServiceId) -> Option<[u64; HEARTBEAT_COUNTERS]> {
+        let m = self.services.iter().find(|m| m.id == id)?;
+        let mut all = m.retired_counters.clone();
+        all.extend(m.last_heartbeat.as_ref().map(|(h, _)| h.counters));
+        (!all.is_empty()).then(|| counters::combine(id, &all))
+    }
+
+    /// Restarts of each service so far.
+    pub fn restarts(&self) -> Vec<(String, u32)> {
         self.services
             .iter()
-            .find(|m| m.id == id)
-            .and_then(|m| m.last_heartbeat.as_ref().map(|(h, _)| h))
+            .map(|m| (m.spec.name.clone(), m.total_restarts))
+            .collect()
     }
 }
 

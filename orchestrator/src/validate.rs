@@ -301,8 +301,12 @@ pub struct RunScore {
 /// Scores one run: `truth` and `est` joined on tick.
 pub fn score_run(truth: &[TruthRow], est: &[EstRow], foot_radius_m: f64) -> RunScore {
     let by_tick: HashMap<u64, &EstRow> = est.iter().map(|e| (e.tick, e)).collect();
+    // The state after the run's last step (truth row N) has no estimates by construction: the
+    // simulator stops before the chain could compute tick N. The data ends at the last estimate.
+    let last_est_tick = est.iter().map(|e| e.tick).max().unwrap_or(0);
     let joined: Vec<(&TruthRow, Option<&EstRow>)> = truth
         .iter()
+        .take_while(|t| t.tick <= last_est_tick)
         .map(|t| (t, by_tick.get(&t.tick).copied()))
         .collect();
     let mut s = RunScore::default();

@@ -22,12 +22,15 @@ mod messages;
 pub mod topics;
 mod validate;
 
+pub mod counters;
 pub use enums::*;
 pub use messages::*;
 pub use validate::{MessageRejectError, Validate, check_fresh, finite, in_range};
 
 /// Legs, in the project-wide order FR, FL, RR, RL.
 pub const NUM_LEGS: usize = 4;
+/// Service-specific counters in every heartbeat (meaning documented per service in `topics`).
+pub const HEARTBEAT_COUNTERS: usize = 16;
 /// Joints: index = 3 * leg + {0 abad, 1 hip, 2 knee}.
 pub const NUM_JOINTS: usize = 12;
 /// Largest MPC horizon a message can carry.
@@ -58,6 +61,13 @@ pub struct Header {
     pub t_publish_ns: u64,
     /// Per-publisher sequence number, +1 per message; a restart starts again at 1.
     pub seq: u64,
+    /// Step time (ns) spent on this tick's chain up to this message's publication: the compute
+    /// time carried by the input that triggered the producer, plus the producer's own step time
+    /// so far (waits excluded). The driver compares the command's value with the command budget,
+    /// so a slow chain is visible in lockstep too, where nothing runs late by the wall clock.
+    pub compute_ns: u64,
 }
 
-const _: () = assert!(core::mem::size_of::<Header>() == 32);
+/// Size of [`Header`] in bytes (every message starts with one).
+pub const HEADER_BYTES: usize = 40;
+const _: () = assert!(core::mem::size_of::<Header>() == HEADER_BYTES);

@@ -3,9 +3,9 @@
 
 use crate::validate::{MessageRejectError, Validate, finite, flat, in_range};
 use crate::{
-    DriverStatus, GaitFamily, GaitId, Header, MAX_FRAMES_PER_BUS, MAX_HORIZON, MPC_FORCE_STEPS,
-    MPC_STATES, MpcStatusCode, NUM_BUSES, NUM_JOINTS, NUM_LEGS, OperatorMode, SafetyAction,
-    ServiceId, ServiceState, Validity,
+    DriverStatus, GaitFamily, GaitId, HEARTBEAT_COUNTERS, Header, MAX_FRAMES_PER_BUS, MAX_HORIZON,
+    MPC_FORCE_STEPS, MPC_STATES, MpcStatusCode, NUM_BUSES, NUM_JOINTS, NUM_LEGS, OperatorMode,
+    SafetyAction, ServiceId, ServiceState, Validity,
 };
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -372,7 +372,7 @@ pub struct HeartbeatV1 {
     /// Received messages rejected by validation.
     pub rejected_inputs: u64,
     /// Service-specific counters (meaning documented per service in `topics`).
-    pub counters: [u64; 8],
+    pub counters: [u64; HEARTBEAT_COUNTERS],
     pub pid: u32,
     /// [`ServiceId`].
     pub service: u8,
@@ -480,17 +480,23 @@ pub struct GroundTruthV1 {
     pub foot_force_world_n: [[f64; 3]; NUM_LEGS],
     /// Total weight m g of the simulated model.
     pub weight_n: f64,
-    /// Ground height under each foot (for relative-height truth).
+    /// Foot-sphere centres in the world frame.
     pub foot_p_world_m: [[f64; 3]; NUM_LEGS],
-    /// Lockstep ticks that timed out waiting for the driver.
+    /// Height of the terrain straight below the trunk origin (ray cast into the world's geoms).
+    pub ground_under_trunk_z_m: f64,
+    /// Lockstep ticks that timed out waiting for the driver, since the sim started.
     pub lockstep_timeouts: u64,
-    /// Frames dropped / corrupted by fault injection.
+    /// Frames dropped / corrupted by fault injection, since the sim started.
     pub frames_dropped: u64,
     pub frames_corrupted: u64,
     pub foot_contact: [u8; NUM_LEGS],
-    /// 1 when some body other than a foot touches the ground (a fall or a shin on a stair edge).
-    pub body_contact: u8,
-    pub _pad: [u8; 3],
+    /// 1 when the trunk touches the world (a fall, or the belly on a stair nose).
+    pub trunk_contact: u8,
+    /// Bit `leg` set when that leg's thigh / shin (not the foot) touches the world.
+    pub thigh_contact_mask: u8,
+    pub shin_contact_mask: u8,
+    /// 1 when the robot is fallen by the one rule of a fall (`sim::fall`).
+    pub fallen: u8,
 }
 
 impl Validate for GroundTruthV1 {
@@ -568,31 +574,56 @@ macro_rules! layout {
 }
 layout!(
     SensorFrameV1,
-    32 + 48 * 8 + 10 * 8 + 16 + 24 + 36 + 4 + 2 + 6,
+    crate::HEADER_BYTES + 48 * 8 + 10 * 8 + 16 + 24 + 36 + 4 + 2 + 6,
     _pad,
     6
 );
-layout!(JointCommandV1, 32 + 60 * 8 + 8, _pad, 6);
-layout!(ContactStateV1, 32 + 16 * 8 + 16 + 1 + 7, _pad, 7);
-layout!(TerrainEstimateV1, 32 + 9 * 8 + 8, _pad, 6);
-layout!(BodyStateV1, 32 + 32 * 8 + 8, _pad, 7);
-layout!(GaitStateV1, 32 + 18 * 8 + 8, _pad, 1);
+layout!(JointCommandV1, crate::HEADER_BYTES + 60 * 8 + 8, _pad, 6);
+layout!(
+    ContactStateV1,
+    crate::HEADER_BYTES + 16 * 8 + 16 + 1 + 7,
+    _pad,
+    7
+);
+layout!(TerrainEstimateV1, crate::HEADER_BYTES + 9 * 8 + 8, _pad, 6);
+layout!(BodyStateV1, crate::HEADER_BYTES + 32 * 8 + 8, _pad, 7);
+layout!(GaitStateV1, crate::HEADER_BYTES + 18 * 8 + 8, _pad, 1);
 layout!(
     MpcRequestV1,
-    32 + (2 + 12 + 192 + 12) * 8 + 4 + 64 + 4,
+    crate::HEADER_BYTES + (2 + 12 + 192 + 12) * 8 + 4 + 64 + 4,
     _pad,
     4
 );
-layout!(MpcSolutionV1, 32 + 8 + (24 + 192 + 1) * 8 + 8 + 8, _pad, 7);
-layout!(OperatorCommandV1, 32 + 5 * 8 + 8, _pad, 6);
-layout!(HeartbeatV1, 32 + 14 * 8 + 8, _pad, 2);
-layout!(SafetyCommandV1, 32 + 8, _pad, 6);
-layout!(CanFrameBatchV1, 32 + 16 * 32 + 16 + 4 + 4, _pad, 4);
-layout!(ImuSampleV1, 32 + 10 * 8, accel_body_m_s2, 24);
+layout!(
+    MpcSolutionV1,
+    crate::HEADER_BYTES + 8 + (24 + 192 + 1) * 8 + 8 + 8,
+    _pad,
+    7
+);
+layout!(OperatorCommandV1, crate::HEADER_BYTES + 5 * 8 + 8, _pad, 6);
+layout!(
+    HeartbeatV1,
+    crate::HEADER_BYTES + (6 + HEARTBEAT_COUNTERS) * 8 + 8,
+    _pad,
+    2
+);
+layout!(SafetyCommandV1, crate::HEADER_BYTES + 8, _pad, 6);
+layout!(
+    CanFrameBatchV1,
+    crate::HEADER_BYTES + 16 * 32 + 16 + 4 + 4,
+    _pad,
+    4
+);
+layout!(
+    ImuSampleV1,
+    crate::HEADER_BYTES + 10 * 8,
+    accel_body_m_s2,
+    24
+);
 layout!(
     GroundTruthV1,
-    32 + (1 + 3 + 4 + 3 + 3 + 12 + 1 + 12 + 3) * 8 + 8,
-    _pad,
-    3
+    crate::HEADER_BYTES + (1 + 3 + 4 + 3 + 3 + 12 + 1 + 12 + 1 + 3) * 8 + 8,
+    fallen,
+    1
 );
 const _: () = assert!(core::mem::size_of::<CanFrameRaw>() == 16);

@@ -682,3 +682,17 @@ fn the_table_shows_every_judged_metric_and_the_fail_reasons() {
     }
     assert!(text.contains("FAIL") && text.contains("PASS"), "{text}");
 }
+
+#[test]
+fn the_truth_row_after_the_last_step_is_not_a_trot_cut() {
+    // The simulator writes the state after its last step (one truth row more than estimates):
+    // that is the end of the data, not the gait leaving trot.
+    let (mut truth, est) = good_trot();
+    let mut extra = *truth.last().unwrap();
+    extra.tick += 1;
+    truth.push(extra);
+    let s = score_run(&truth, &est, 0.019);
+    assert_eq!(s.trot_end, TrotEnd::DataEnd);
+    assert!(s.trot_complete());
+    assert_eq!(s.trot_ticks, 1750);
+}

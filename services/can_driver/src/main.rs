@@ -22,16 +22,7 @@ use std::cell::RefCell;
 use std::rc::Rc;
 use std::time::{Duration, Instant};
 
-mod counter {
-    pub const MISSED_COMMANDS: usize = 0;
-    pub const REJECTED_FRAMES: usize = 1;
-    pub const DAMPING_JOINTS: usize = 2;
-    pub const UNHEALTHY_LEG_TICKS: usize = 3;
-    pub const BUS_ERRORS: usize = 4;
-    pub const MISSED_TICKS: usize = 5;
-    pub const CMD_JOINTS_REJECTED: usize = 6;
-    pub const CMD_JOINTS_CLAMPED: usize = 7;
-}
+use shm_types::counters::driver as counter;
 
 /// Realtime: the command of tick k must arrive within this much of the tick start.
 const COMMAND_DEADLINE: Duration = Duration::from_micros(1600);
@@ -177,7 +168,8 @@ fn run() -> Result<()> {
             &replies[3][..n[3]],
         ]);
         let imu_now = imu.fresh(tick, if lockstep { 0 } else { 2 }, &mut shell.stats);
-        let msg = sensor_frame(tick, t_sensor_ns, sensor, imu_now.as_ref(), missed_commands);
+        let mut msg = sensor_frame(tick, t_sensor_ns, sensor, imu_now.as_ref(), missed_commands);
+        msg.header.compute_ns = now_ns().saturating_sub(t0);
         let rejected: u64 = sensor.counters.frames_rejected.iter().sum();
         shell.stats.counters[counter::REJECTED_FRAMES] = rejected;
         shell.stats.counters[counter::UNHEALTHY_LEG_TICKS] = sensor.counters.unhealthy_leg_ticks;
@@ -219,6 +211,7 @@ fn run() -> Result<()> {
             );
             let _ = cmd_doorbell.try_wait(|_| {});
         }
+        let t_cmd = now_ns();
         if !got_current && startup_left == 0 {
             missed_commands += 1;
             shell.stats.stale_inputs += 1;
@@ -256,6 +249,28 @@ fn run() -> Result<()> {
             core.sensor().counters.cmd_joints_rejected;
         shell.stats.counters[counter::CMD_JOINTS_CLAMPED] =
             core.sensor().counters.cmd_joints_clamped;
+        let dc = &core.sensor().counters;
+        for (i, v) in [
+            (counter::SAFETY_HOLD_ENTRIES, dc.safety_hold_entries),
+            (
+                counter::SAFETY_DAMP_STALE_ENTRIES,
+                dc.safety_damp_stale_entries,
+            ),
+            (
+                counter::SAFETY_DAMP_UNHEALTHY_ENTRIES,
+                dc.safety_damp_unhealthy_entries,
+            ),
+            (
+                counter::SAFETY_DAMP_REQUEST_ENTRIES,
+                dc.safety_damp_request_entries,
+            ),
+            (
+                counter::SAFETY_PASSIVE_REQUEST_ENTRIES,
+                dc.safety_passive_request_entries,
+            ),
+        ] {
+            shell.stats.counters[i] = v;
+        }
         send_all(
             &mut buses,
             &frames,
@@ -268,7 +283,19 @@ fn run() -> Result<()> {
                 ..Header::default()
             })?;
         }
-        shell.stats.record_step(now_ns().saturating_sub(t0));
+        let t_end = now_ns();
+        if got_current && let Some(c) = commands.latest() {
+            let chain_ns = c
+                .header
+                .compute_ns
+                .saturating_add(t_end.saturating_sub(t_cmd));
+            if chain_ns > COMMAND_DEADLINE.as_nanos() as u64 {
+                shell.stats.counters[counter::CHAIN_OVER_BUDGET_TICKS] += 1;
+            }
+            let max = &mut shell.stats.counters[counter::CHAIN_COMPUTE_MAX_US];
+            *max = (*max).max(chain_ns / 1000);
+        }
+        shell.stats.record_step(t_end.saturating_sub(t0));
         shell.heartbeat_if_due(false);
     }
 

@@ -14,11 +14,7 @@ use std::time::Duration;
 /// BodyState/GaitState may lag the sensor by one tick (k-1) by design; allow a few more.
 const MAX_FEEDBACK_AGE_TICKS: u64 = 5;
 
-mod counter {
-    pub const CONTACTS: usize = 0;
-    pub const EARLY_TOUCHDOWNS: usize = 1;
-    pub const PLANE_FRESH_FEET: usize = 2;
-}
+use shm_types::counters::contact as counter;
 
 #[derive(Parser, Debug)]
 #[command(about = "stairdog contact and terrain estimator process")]
@@ -115,8 +111,11 @@ fn run() -> Result<()> {
             out.legs.iter().filter(|l| l.early_touchdown).count() as u64;
         stats.counters[counter::PLANE_FRESH_FEET] = u64::from(out.plane.fresh_feet);
         let (contact_msg, terrain_msg) = to_messages(out, &s.header);
+        let (mut contact_msg, mut terrain_msg) = (contact_msg, terrain_msg);
+        terrain_msg.header.compute_ns = stats.chain_compute_ns(s.header.compute_ns);
         // Terrain first: the estimator is triggered by ContactState and reads Terrain of the same tick.
         terrain_pub.publish(terrain_msg)?;
+        contact_msg.header.compute_ns = stats.chain_compute_ns(s.header.compute_ns);
         contact_pub.publish(contact_msg)?;
         Ok(Flow::Continue)
     })?;

@@ -11,12 +11,7 @@ use std::time::Duration;
 
 const MAX_GAIT_AGE_TICKS: u64 = 5;
 
-mod counter {
-    pub const INVALID_IMU_TICKS: usize = 0;
-    pub const REJECTED_UPDATES: usize = 1;
-    pub const STANCE_LEGS: usize = 2;
-    pub const INVALID_OUTPUT_TICKS: usize = 3;
-}
+use shm_types::counters::estimator as counter;
 
 #[derive(Parser, Debug)]
 #[command(about = "stairdog state estimator process (odometry with relative height)")]
@@ -69,7 +64,9 @@ fn run() -> Result<()> {
         stats.counters[counter::INVALID_IMU_TICKS] = u64::from(out.invalid_imu_ticks);
         stats.counters[counter::REJECTED_UPDATES] = u64::from(out.rejected_updates);
         stats.counters[counter::STANCE_LEGS] = u64::from(out.status.stance_legs);
-        let msg = to_message(out, &s.header);
+        let mut msg = to_message(out, &s.header);
+        // The chain's compute comes through the trigger (ContactState), not the sensor frame.
+        msg.header.compute_ns = stats.chain_compute_ns(c.header.compute_ns);
         if msg.validity == Validity::Invalid.as_u8() {
             stats.counters[counter::INVALID_OUTPUT_TICKS] += 1;
         }

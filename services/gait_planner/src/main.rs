@@ -13,20 +13,12 @@ use gait_planner::{
     TerrainInput,
 };
 use robot::RobotParams;
+use sd_runtime::clock::now_ns;
 use sd_runtime::{ClockMode, Flow, LatestSubscriber, ServiceArgs, Shell, Wake};
 use shm_types::*;
 use std::time::{Duration, Instant};
 
-mod counter {
-    pub const MPC_FALLBACK_TICKS: usize = 0;
-    pub const INVALID_INPUT_TICKS: usize = 1;
-    pub const MPC_REQUESTS: usize = 2;
-    pub const MPC_ACCEPTED: usize = 3;
-    pub const MPC_LOCKSTEP_MISSES: usize = 4;
-    pub const IK_FAILURES: usize = 5;
-    pub const EARLY_TOUCHDOWNS: usize = 6;
-    pub const TORQUE_CLAMPS: usize = 7;
-}
+use shm_types::counters::planner as counter;
 
 #[derive(Parser, Debug)]
 #[command(about = "stairdog gait planner and leg controller process")]
@@ -99,6 +91,7 @@ fn run() -> Result<()> {
         }
         // MPC: apply the answer to the pending request once it is there (lockstep: wait for it).
         if let Some(req_tick) = pending_request {
+            let wait_start = now_ns();
             let deadline = Instant::now() + Duration::from_millis(if lockstep { 1000 } else { 0 });
             loop {
                 if let Some(sol) = newest_solution(&mut solutions, stats) {
@@ -109,6 +102,8 @@ fn run() -> Result<()> {
                 }
                 let _ = mpc_doorbell.timed_wait(|_| {}, Duration::from_millis(2));
             }
+            // Waiting for the MPC process is not this stage's compute.
+            stats.step_wait_ns += now_ns().saturating_sub(wait_start);
             if applied.request_tick >= req_tick {
                 pending_request = None;
             } else if lockstep {
@@ -121,7 +116,15 @@ fn run() -> Result<()> {
         input.mpc = applied;
 
         let out = planner.step(&input);
-        let (cmd, gait, req) = to_messages(out, &b.header);
+        let (mut cmd, mut gait, mut req) = to_messages(out, &b.header);
+        let compute_ns = stats.chain_compute_ns(b.header.compute_ns);
+        gait.header.compute_ns = compute_ns;
+        if let Some(r) = &mut req {
+            r.header.compute_ns = compute_ns;
+        }
+        if let Some(c) = &mut cmd {
+            c.header.compute_ns = compute_ns;
+        }
         let c = &out.counters;
         stats.counters[counter::MPC_FALLBACK_TICKS] = c.mpc_fallback_ticks;
         stats.counters[counter::INVALID_INPUT_TICKS] = c.invalid_input_ticks;

@@ -10,14 +10,7 @@ use shm_types::{MpcRequestV1, MpcSolutionV1, MpcStatusCode, ServiceId, Zeroed, t
 use std::time::Duration;
 
 /// Heartbeat counters of this service.
-mod counter {
-    pub const SOLVES: usize = 0;
-    pub const UNUSABLE: usize = 1;
-    pub const REJECTED_REQUESTS: usize = 2;
-    pub const LAST_ITERATIONS: usize = 3;
-    /// Requests never solved because a newer one arrived first (the solver fell behind).
-    pub const SKIPPED_REQUESTS: usize = 4;
-}
+use shm_types::counters::mpc as counter;
 
 #[derive(Parser, Debug)]
 #[command(about = "stairdog convex MPC solver process")]

@@ -251,6 +251,7 @@ impl Shell {
                 Wake::Timeout
             };
             let t0 = now_ns();
+            self.stats.begin_step(t0);
             let flow = step(wake, &mut self.stats);
             let flow = match flow {
                 Ok(f) => f,

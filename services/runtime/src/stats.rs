@@ -12,10 +12,14 @@ pub struct LoopStats {
     pub stale_inputs: u64,
     pub rejected_inputs: u64,
     /// Service-specific counters (meaning documented by each service).
-    pub counters: [u64; 8],
+    pub counters: [u64; shm_types::HEARTBEAT_COUNTERS],
     pub state: ServiceState,
     /// Step time above which a cycle counts as an overrun.
     pub budget_ns: u64,
+    /// CLOCK_MONOTONIC time the current step began (set by the loop before each step).
+    pub step_start_ns: u64,
+    /// Time of the current step spent waiting for another process (not compute), ns.
+    pub step_wait_ns: u64,
 }
 
 impl LoopStats {
@@ -28,10 +32,31 @@ impl LoopStats {
             overruns: 0,
             stale_inputs: 0,
             rejected_inputs: 0,
-            counters: [0; 8],
+            counters: [0; shm_types::HEARTBEAT_COUNTERS],
             state: ServiceState::Starting,
             budget_ns,
+            step_start_ns: 0,
+            step_wait_ns: 0,
         }
+    }
+
+    /// Marks the start of a step at `now_ns`.
+    pub fn begin_step(&mut self, now_ns: u64) {
+        self.step_start_ns = now_ns;
+        self.step_wait_ns = 0;
+    }
+
+    /// Compute time of the current step up to `now_ns`: elapsed minus waits.
+    pub fn step_compute_ns(&self, now_ns: u64) -> u64 {
+        now_ns
+            .saturating_sub(self.step_start_ns)
+            .saturating_sub(self.step_wait_ns)
+    }
+
+    /// `compute_ns` for a message derived from an input with `upstream_compute_ns`: the chain's
+    /// compute so far plus this step's (see `Header::compute_ns`).
+    pub fn chain_compute_ns(&self, upstream_compute_ns: u64) -> u64 {
+        upstream_compute_ns.saturating_add(self.step_compute_ns(crate::clock::now_ns()))
     }
 
     /// Records one step's duration.
@@ -64,6 +89,19 @@ impl LoopStats {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn step_compute_excludes_waits() {
+        let mut s = LoopStats::new(1000);
+        s.begin_step(10_000);
+        s.step_wait_ns = 300;
+        assert_eq!(s.step_compute_ns(11_000), 700);
+        // A new step forgets the previous step's waits.
+        s.begin_step(20_000);
+        assert_eq!(s.step_compute_ns(20_500), 500);
+        // Clock readings before the start never underflow.
+        assert_eq!(s.step_compute_ns(19_000), 0);
+    }
 
     #[test]
     fn overruns_and_max_are_tracked() {

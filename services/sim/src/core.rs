@@ -119,6 +119,13 @@ pub struct GroundTruth {
     pub motor_activity: [MotorActivity; NUM_JOINTS],
     /// m g of the whole model.
     pub weight_n: f64,
+    /// Terrain height straight below the trunk origin (ray cast into the terrain geoms only).
+    pub ground_under_trunk_z_m: f64,
+    /// The trunk touches the world.
+    pub trunk_contact: bool,
+    /// A thigh / shin (not its foot) touches the world, per leg.
+    pub thigh_contact: [bool; 4],
+    pub shin_contact: [bool; 4],
 }
 
 impl Default for GroundTruth {
@@ -136,6 +143,10 @@ impl Default for GroundTruth {
             tau_applied_nm: [0.0; NUM_JOINTS],
             motor_activity: [MotorActivity::Disabled; NUM_JOINTS],
             weight_n: 0.0,
+            ground_under_trunk_z_m: 0.0,
+            trunk_contact: false,
+            thigh_contact: [false; 4],
+            shin_contact: [false; 4],
         }
     }
 }
@@ -165,6 +176,8 @@ pub struct SimCore {
     activity: [MotorActivity; NUM_JOINTS],
     foot_geom: [usize; 4],
     foot_site: [usize; 4],
+    /// What each geom is, for classifying the contacts with the world.
+    geom_part: Vec<RobotPart>,
     rng: ChaCha8Rng,
     gyro_bias_rad_s: [f64; 3],
     accel_bias_m_s2: [f64; 3],
@@ -173,6 +186,18 @@ pub struct SimCore {
     mjcf: String,
     /// Motor index of each pending reply, per bus (scratch, fixed size).
     pending: [[u8; MAX_FRAMES_PER_BUS]; NUM_BUSES],
+}
+
+/// The robot part a geom belongs to (terrain geoms are `World`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RobotPart {
+    World,
+    Trunk,
+    Thigh(usize),
+    Shin(usize),
+    Foot(usize),
+    /// A robot geom of no part above (none today).
+    Other,
 }
 
 fn gauss(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
@@ -229,6 +254,7 @@ impl SimCore {
                 &mjcf::foot_site_name(leg),
             )?;
         }
+        let geom_part = classify_geoms(&model, &foot_geom)?;
         let gravity = model.opt().gravity;
         let g = (gravity[0].powi(2) + gravity[1].powi(2) + gravity[2].powi(2)).sqrt();
         let weight_n = model.body_mass().iter().sum::<f64>() * g;
@@ -260,6 +286,7 @@ impl SimCore {
             activity: [MotorActivity::Disabled; NUM_JOINTS],
             foot_geom,
             foot_site,
+            geom_part,
             rng,
             gyro_bias_rad_s,
             accel_bias_m_s2,
@@ -340,6 +367,25 @@ impl SimCore {
         let b = &self.data.qpos()[..NQ_FREE];
         let d = [p[0] - b[0], p[1] - b[1], p[2] - b[2]];
         rotate_inverse([b[3], b[4], b[5], b[6]], d)
+    }
+
+    /// Height of the terrain straight below `p_world_m` (the highest terrain surface under it);
+    /// the infinite floor (z = 0) if the ray finds nothing, e.g. from below the floor.
+    pub fn ground_below_m(&mut self, p_world_m: [f64; 3]) -> f64 {
+        let mut groups = [0u8; 6];
+        groups[mjcf::TERRAIN_GEOM_GROUP] = 1;
+        let (hit, dist) = self.data.ray(
+            &p_world_m,
+            &[0.0, 0.0, -1.0],
+            Some(&groups),
+            true,
+            None,
+            None,
+        );
+        match hit {
+            Some(_) if dist >= 0.0 => p_world_m[2] - dist,
+            _ => 0.0,
+        }
     }
 
     fn apply_request(&mut self, motor: usize, req: &MotorRequest, now_s: f64) {
@@ -528,7 +574,7 @@ impl SimCore {
         imu.accel_body_m_s2 = acc;
     }
 
-    fn fill_truth(&self, t: &mut GroundTruth) {
+    fn fill_truth(&mut self, t: &mut GroundTruth) {
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         t.base_pos_world_m.copy_from_slice(&qpos[..3]);
@@ -564,6 +610,21 @@ impl SimCore {
                 }
             }
         }
+        t.trunk_contact = false;
+        t.thigh_contact = [false; 4];
+        t.shin_contact = [false; 4];
+        for c in self.data.contact() {
+            // Robot geoms never collide with each other, so every contact is with the world.
+            for g in [c.geom1, c.geom2] {
+                match self.geom_part.get(g as usize) {
+                    Some(RobotPart::Trunk) => t.trunk_contact = true,
+                    Some(RobotPart::Thigh(l)) => t.thigh_contact[*l] = true,
+                    Some(RobotPart::Shin(l)) => t.shin_contact[*l] = true,
+                    _ => {}
+                }
+            }
+        }
+        t.ground_under_trunk_z_m = self.ground_below_m(t.base_pos_world_m);
         for leg in 0..4 {
             let f = t.foot_force_world_n[leg];
             t.foot_contact[leg] =
@@ -571,6 +632,42 @@ impl SimCore {
             t.foot_pos_world_m[leg] = self.data.site_xpos()[self.foot_site[leg]];
         }
     }
+}
+
+/// Each geom's robot part, from the body it hangs on (foot spheres by their geom id).
+fn classify_geoms(
+    model: &MjModel,
+    foot_geom: &[usize; 4],
+) -> Result<Vec<RobotPart>, SimSetupError> {
+    let body = |name: &str| lookup(model, MjtObjBase::mjOBJ_BODY, "body", name);
+    let trunk = body(mjcf::TRUNK_BODY)?;
+    let mut thigh = [0; 4];
+    let mut shank = [0; 4];
+    for leg in 0..4 {
+        thigh[leg] = body(&mjcf::link_body_name(leg, "thigh"))?;
+        shank[leg] = body(&mjcf::link_body_name(leg, "shank"))?;
+    }
+    Ok(model
+        .geom_bodyid()
+        .iter()
+        .enumerate()
+        .map(|(g, &b)| {
+            let b = b as usize;
+            if let Some(leg) = foot_geom.iter().position(|&f| f == g) {
+                RobotPart::Foot(leg)
+            } else if b == 0 {
+                RobotPart::World
+            } else if b == trunk {
+                RobotPart::Trunk
+            } else if let Some(leg) = thigh.iter().position(|&t| t == b) {
+                RobotPart::Thigh(leg)
+            } else if let Some(leg) = shank.iter().position(|&t| t == b) {
+                RobotPart::Shin(leg)
+            } else {
+                RobotPart::Other
+            }
+        })
+        .collect())
 }
 
 /// The generated model must have the layout the core indexes blindly: a free joint first, then

@@ -3,6 +3,7 @@
 
 pub mod config;
 pub mod core;
+pub mod fall;
 pub mod mjcf;
 pub mod motor;
 pub mod wire;

@@ -21,13 +21,7 @@ use sim::{Scenario, SimConfig, SimCore, SimModelParams, SimTickOutput, StartPose
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-mod counter {
-    pub const LOCKSTEP_TIMEOUTS: usize = 0;
-    pub const FRAMES_IN: usize = 1;
-    pub const FRAMES_OUT: usize = 2;
-    pub const SIM_TIME_MS: usize = 3;
-    pub const BUS_OVER_BUDGET_TICKS: usize = 4;
-}
+use shm_types::counters::sim as counter;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum World {
@@ -261,10 +255,16 @@ fn run() -> Result<()> {
     while !shell.shutdown_requested() && tick < max_ticks {
         // 1. Publish tick k: IMU, replies, truth.
         let t_sensor = now_ns();
+        let totals = TruthCounters {
+            lockstep_timeouts: shell.stats.counters[counter::LOCKSTEP_TIMEOUTS],
+            frames_dropped: recorder.summary().frames_dropped,
+            frames_corrupted: recorder.summary().frames_corrupted,
+        };
         if let Err(e) = publish_tick(
             tick,
             t_sensor,
             &out,
+            &totals,
             &mut imu_pub,
             &mut rx_pub,
             &mut truth_pub,
@@ -334,7 +334,7 @@ fn run() -> Result<()> {
         if out.bus_stats.iter().any(|b| b.over_budget) {
             shell.stats.counters[counter::BUS_OVER_BUDGET_TICKS] += 1;
         }
-        if let Err(e) = recorder.record(&out, false) {
+        if let Err(e) = recorder.record(&out) {
             sim_error = Some(anyhow::Error::from(e).context("writing the truth log"));
             break;
         }
@@ -379,10 +379,18 @@ fn wait_for_batch(
     }
 }
 
+/// Run totals carried by the ground-truth topic.
+struct TruthCounters {
+    lockstep_timeouts: u64,
+    frames_dropped: u64,
+    frames_corrupted: u64,
+}
+
 fn publish_tick(
     tick: u64,
     t_sensor_ns: u64,
     out: &SimTickOutput,
+    totals: &TruthCounters,
     imu_pub: &mut sd_runtime::LatestPublisher<ImuSampleV1>,
     rx_pub: &mut sd_runtime::LatestPublisher<CanFrameBatchV1>,
     truth_pub: &mut sd_runtime::LatestPublisher<GroundTruthV1>,
@@ -429,9 +437,18 @@ fn publish_tick(
     g.foot_force_world_n = t.foot_force_world_n;
     g.foot_p_world_m = t.foot_pos_world_m;
     g.weight_n = t.weight_n;
+    g.ground_under_trunk_z_m = t.ground_under_trunk_z_m;
+    g.lockstep_timeouts = totals.lockstep_timeouts;
+    g.frames_dropped = totals.frames_dropped;
+    g.frames_corrupted = totals.frames_corrupted;
+    let mask = |b: &[bool; NUM_LEGS]| (0..NUM_LEGS).map(|l| u8::from(b[l]) << l).sum::<u8>();
     for leg in 0..NUM_LEGS {
         g.foot_contact[leg] = u8::from(t.foot_contact[leg]);
     }
+    g.trunk_contact = u8::from(t.trunk_contact);
+    g.thigh_contact_mask = mask(&t.thigh_contact);
+    g.shin_contact_mask = mask(&t.shin_contact);
+    g.fallen = u8::from(t.fallen());
     // IMU and truth first: the driver is woken by the reply batch and reads the IMU of the same tick.
     imu_pub.publish(imu)?;
     truth_pub.publish(g)?;

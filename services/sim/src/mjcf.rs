@@ -24,6 +24,9 @@ pub const SENSOR_QUAT_ADR: usize = 0;
 pub const SENSOR_GYRO_ADR: usize = 4;
 pub const SENSOR_ACCEL_ADR: usize = 7;
 pub const SENSOR_DATA_LEN: usize = 10;
+/// Geom group of every terrain geom (robot geoms stay in group 0): ray casts for the ground
+/// under the trunk see only the world.
+pub const TERRAIN_GEOM_GROUP: usize = 3;
 
 /// Collision shape sizes not given by the public parameters (approximations of the shells).
 /// The belly reaches 9 cm below the hip axes, so the lying robot rests on it with the legs folded
@@ -41,6 +44,11 @@ const UPPER_FLOOR_M: f64 = 40.0;
 
 pub fn foot_geom_name(leg: usize) -> String {
     format!("{}_foot", LEG_NAMES[leg])
+}
+
+/// Body of a leg link: `link` is "abad", "thigh" or "shank".
+pub fn link_body_name(leg: usize, link: &str) -> String {
+    format!("{}_{link}", LEG_NAMES[leg])
 }
 
 pub fn foot_site_name(leg: usize) -> String {
@@ -319,7 +327,7 @@ pub fn build_mjcf(
     <!-- Terrain has priority so its friction (the scenario's) is the one used in every contact;
          robot geoms never collide with each other (contype/conaffinity). -->
     <default class="terrain">
-      <geom contype="0" conaffinity="1" condim="3" priority="1" friction="{mu} 0.005 0.0001"/>
+      <geom contype="0" conaffinity="1" condim="3" priority="1" group="{terrain_group}" friction="{mu} 0.005 0.0001"/>
     </default>
   </default>
   <worldbody>
@@ -346,5 +354,6 @@ pub fn build_mjcf(
         trunk_pos = v3(TRUNK_GEOM_POS_M),
         imu = IMU_SITE,
         imu_pos = v3(opts.imu_position_body_m),
+        terrain_group = TERRAIN_GEOM_GROUP,
     )
 }

@@ -6,11 +6,14 @@ use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1, Zer
 use sim::{GroundTruth, SimTickOutput};
 use std::io::Write;
 
-/// Trunk height below which (or tilt above which) the robot counts as fallen.
-const FALL_HEIGHT_M: f64 = 0.12;
-const FALL_TILT_RAD: f64 = 1.0;
+/// Nominal standing height of the trunk above the ground, and the band that counts as standing.
+const STAND_HEIGHT_M: f64 = 0.25;
+const STAND_BAND_M: f64 = 0.02;
+/// Standing must last this long to count as stood up.
+const STAND_HOLD_S: f64 = 0.5;
 
-/// What a run did, from ground truth.
+/// What a run did, from ground truth. A figure with no data (a window that never began) is
+/// `None` (null in JSON), never a zero that reads like a measurement.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
     pub scenario: String,
@@ -18,7 +21,10 @@ pub struct RunSummary {
     pub clock: String,
     pub ticks: u64,
     pub sim_time_s: f64,
+    /// World z of the trunk origin at the end.
     pub final_height_m: f64,
+    /// Trunk origin above the terrain straight below it at the end.
+    pub final_height_above_ground_m: f64,
     pub final_roll_rad: f64,
     pub final_pitch_rad: f64,
     pub final_yaw_rad: f64,
@@ -27,32 +33,43 @@ pub struct RunSummary {
     /// Sum of the vertical ground forces on the feet, mean over the last 0.5 s.
     pub foot_force_sum_n: f64,
     pub weight_n: f64,
-    /// First time the trunk reached 0.25 +- 0.02 m and stayed there for 0.5 s (None: never).
+    /// First time the trunk was 0.25 +- 0.02 m above the ground and stayed there for 0.5 s.
     pub stand_time_s: Option<f64>,
+    /// Fallen (`sim::fall`: low over the ground, tipped over, or trunk on the world) at any tick
+    /// from the stand-up on. A robot that never stood has not fallen (see `stand_time_s`).
     pub fell: bool,
-    /// Largest |roll| / |pitch| after `metrics_after_s`.
-    pub max_abs_roll_rad: f64,
-    pub max_abs_pitch_rad: f64,
+    /// Sim time of the first fallen tick after the stand-up.
+    pub fell_at_s: Option<f64>,
+    /// Largest |roll| / |pitch| from the stand-up on.
+    pub max_abs_roll_rad: Option<f64>,
+    pub max_abs_pitch_rad: Option<f64>,
     /// Mean body-frame velocities and yaw rate after `metrics_after_s`.
-    pub mean_vx_m_s: f64,
-    pub mean_vy_m_s: f64,
-    pub mean_wz_rad_s: f64,
+    pub mean_vx_m_s: Option<f64>,
+    pub mean_vy_m_s: Option<f64>,
+    pub mean_wz_rad_s: Option<f64>,
     /// Yaw change after `metrics_after_s` (deg), for straight-line walks.
-    pub heading_drift_deg: f64,
+    pub heading_drift_deg: Option<f64>,
     /// Horizontal distance travelled after `metrics_after_s`.
-    pub distance_m: f64,
-    /// Fastest downward trunk speed while the trunk was below 0.2 m (a hard landing shows here).
+    pub distance_m: Option<f64>,
+    /// Fastest downward trunk speed while the trunk was below 0.2 m above the ground (a hard
+    /// landing shows here).
     pub max_trunk_down_speed_low_m_s: f64,
     pub metrics_after_s: f64,
-    /// Lockstep ticks that timed out waiting for the driver (a deadline miss).
+    /// Lockstep ticks whose driver frames did not come within the liveness wait (a stalled
+    /// chain, not a deadline: see the driver's chain-compute count for that).
     pub lockstep_timeouts: u64,
     /// Ticks whose bus traffic exceeded the 2 ms wire budget on some bus.
     pub bus_over_budget_ticks: u64,
     pub frames_rejected: u64,
     pub frames_dropped: u64,
     pub frames_corrupted: u64,
-    /// Ticks where some body other than a foot touched the ground.
-    pub body_contact_ticks: u64,
+    /// From the stand-up on (None if the robot never stood): trunk contacts with the world (events = rising edges, and ticks),
+    /// thigh and shin contacts (events summed over the legs, and ticks with any).
+    pub trunk_contacts: Option<u64>,
+    pub trunk_contact_ticks: Option<u64>,
+    pub thigh_contacts: Option<u64>,
+    pub shin_contacts: Option<u64>,
+    pub shin_contact_ticks: Option<u64>,
 }
 
 /// Accumulates the summary and writes the truth log.
@@ -60,13 +77,14 @@ pub struct Recorder {
     s: RunSummary,
     log: Option<std::io::BufWriter<std::fs::File>>,
     stand_candidate_s: Option<f64>,
-    force_window: Vec<f64>,
+    force_window: std::collections::VecDeque<f64>,
     walk_samples: u64,
     sum_v: [f64; 3],
     yaw_start: Option<f64>,
     xy_start: Option<[f64; 2]>,
     prev_yaw: f64,
     yaw_unwrapped: f64,
+    prev_contact: (bool, [bool; 4], [bool; 4]),
 }
 
 /// Leg names in shm_types leg order, for column names.
@@ -83,12 +101,13 @@ fn foot_columns() -> String {
     cols.join(",")
 }
 
-fn rpy(q: &[f64; 4]) -> [f64; 3] {
-    let [w, x, y, z] = *q;
-    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-    [roll, pitch, yaw]
+fn mask(b: &[bool; 4]) -> u8 {
+    b.iter().enumerate().map(|(i, &c)| u8::from(c) << i).sum()
+}
+
+/// Rising edges from `prev` to `now`.
+fn entries(prev: &[bool; 4], now: &[bool; 4]) -> u64 {
+    prev.iter().zip(now).filter(|(p, n)| !**p && **n).count() as u64
 }
 
 impl Recorder {
@@ -105,7 +124,7 @@ impl Recorder {
                 let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(p)?);
                 writeln!(
                     w,
-                    "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts,{}",
+                    "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts,{},ground_z_m,height_above_ground_m,trunk_contact,thigh_contact_mask,shin_contact_mask,fallen",
                     foot_columns()
                 )?;
                 Some(w)
@@ -120,6 +139,7 @@ impl Recorder {
                 ticks: 0,
                 sim_time_s: 0.0,
                 final_height_m: 0.0,
+                final_height_above_ground_m: 0.0,
                 final_roll_rad: 0.0,
                 final_pitch_rad: 0.0,
                 final_yaw_rad: 0.0,
@@ -129,13 +149,14 @@ impl Recorder {
                 weight_n: 0.0,
                 stand_time_s: None,
                 fell: false,
-                max_abs_roll_rad: 0.0,
-                max_abs_pitch_rad: 0.0,
-                mean_vx_m_s: 0.0,
-                mean_vy_m_s: 0.0,
-                mean_wz_rad_s: 0.0,
-                heading_drift_deg: 0.0,
-                distance_m: 0.0,
+                fell_at_s: None,
+                max_abs_roll_rad: None,
+                max_abs_pitch_rad: None,
+                mean_vx_m_s: None,
+                mean_vy_m_s: None,
+                mean_wz_rad_s: None,
+                heading_drift_deg: None,
+                distance_m: None,
                 max_trunk_down_speed_low_m_s: 0.0,
                 metrics_after_s,
                 lockstep_timeouts: 0,
@@ -143,30 +164,38 @@ impl Recorder {
                 frames_rejected: 0,
                 frames_dropped: 0,
                 frames_corrupted: 0,
-                body_contact_ticks: 0,
+                trunk_contacts: None,
+                trunk_contact_ticks: None,
+                thigh_contacts: None,
+                shin_contacts: None,
+                shin_contact_ticks: None,
             },
             log,
             stand_candidate_s: None,
-            force_window: Vec::with_capacity(256),
+            force_window: std::collections::VecDeque::with_capacity(256),
             walk_samples: 0,
             sum_v: [0.0; 3],
             yaw_start: None,
             xy_start: None,
             prev_yaw: 0.0,
             yaw_unwrapped: 0.0,
+            prev_contact: (false, [false; 4], [false; 4]),
         })
     }
 
     /// Records one tick.
-    pub fn record(&mut self, out: &SimTickOutput, body_contact: bool) -> std::io::Result<()> {
+    pub fn record(&mut self, out: &SimTickOutput) -> std::io::Result<()> {
         let t: &GroundTruth = &out.truth;
         let s = &mut self.s;
         s.ticks = out.tick;
         s.sim_time_s = out.sim_time_s;
         s.weight_n = t.weight_n;
-        let [roll, pitch, yaw] = rpy(&t.base_quat_wxyz);
+        let [roll, pitch, yaw] = t.rpy_rad();
         let z = t.base_pos_world_m[2];
+        let h = t.height_above_ground_m();
+        let fallen = t.fallen();
         s.final_height_m = z;
+        s.final_height_above_ground_m = h;
         s.final_roll_rad = roll;
         s.final_pitch_rad = pitch;
         s.final_yaw_rad = yaw;
@@ -180,33 +209,50 @@ impl Recorder {
         if out.bus_stats.iter().any(|b| b.over_budget) {
             s.bus_over_budget_ticks += 1;
         }
-        s.body_contact_ticks += u64::from(body_contact);
         let fz: f64 = t.foot_force_world_n.iter().map(|f| f[2]).sum();
-        // Mean foot force over the last 0.5 s (250 ticks), ring-buffer style.
+        // Mean foot force over the last 0.5 s (250 ticks).
         if self.force_window.len() == 250 {
-            self.force_window.remove(0);
+            self.force_window.pop_front();
         }
-        self.force_window.push(fz);
+        self.force_window.push_back(fz);
         s.foot_force_sum_n = self.force_window.iter().sum::<f64>() / self.force_window.len() as f64;
-        // Stand detection: within 0.25 +- 0.02 m continuously for 0.5 s.
-        if (z - 0.25).abs() <= 0.02 {
+        // Stand detection: 0.25 +- 0.02 m above the ground continuously for 0.5 s.
+        if (h - STAND_HEIGHT_M).abs() <= STAND_BAND_M {
             let since = *self.stand_candidate_s.get_or_insert(out.sim_time_s);
-            if s.stand_time_s.is_none() && out.sim_time_s - since >= 0.5 {
+            if s.stand_time_s.is_none() && out.sim_time_s - since >= STAND_HOLD_S {
                 s.stand_time_s = Some(since);
             }
         } else {
             self.stand_candidate_s = None;
         }
-        if z < 0.2 {
+        if h < 0.2 {
             s.max_trunk_down_speed_low_m_s =
                 s.max_trunk_down_speed_low_m_s.max(-t.base_v_world_m_s[2]);
         }
-        if out.sim_time_s >= s.metrics_after_s {
-            if z < FALL_HEIGHT_M || roll.abs() > FALL_TILT_RAD || pitch.abs() > FALL_TILT_RAD {
+        // From the moment the robot has stood up: falls, tilt and body contacts.
+        if s.stand_time_s.is_some() {
+            if fallen && !s.fell {
                 s.fell = true;
+                s.fell_at_s = Some(out.sim_time_s);
             }
-            s.max_abs_roll_rad = s.max_abs_roll_rad.max(roll.abs());
-            s.max_abs_pitch_rad = s.max_abs_pitch_rad.max(pitch.abs());
+            s.max_abs_roll_rad = Some(s.max_abs_roll_rad.unwrap_or(0.0).max(roll.abs()));
+            s.max_abs_pitch_rad = Some(s.max_abs_pitch_rad.unwrap_or(0.0).max(pitch.abs()));
+            let (p_trunk, p_thigh, p_shin) = self.prev_contact;
+            let add = |c: &mut Option<u64>, n: u64| *c = Some(c.unwrap_or(0) + n);
+            add(
+                &mut s.trunk_contacts,
+                u64::from(t.trunk_contact && !p_trunk),
+            );
+            add(&mut s.trunk_contact_ticks, u64::from(t.trunk_contact));
+            add(&mut s.thigh_contacts, entries(&p_thigh, &t.thigh_contact));
+            add(&mut s.shin_contacts, entries(&p_shin, &t.shin_contact));
+            add(
+                &mut s.shin_contact_ticks,
+                u64::from(t.shin_contact.iter().any(|&c| c)),
+            );
+        }
+        self.prev_contact = (t.trunk_contact, t.thigh_contact, t.shin_contact);
+        if out.sim_time_s >= s.metrics_after_s {
             let (c, sn) = (yaw.cos(), yaw.sin());
             let v = t.base_v_world_m_s;
             self.sum_v[0] += c * v[0] + sn * v[1];
@@ -214,15 +260,16 @@ impl Recorder {
             self.sum_v[2] += t.base_omega_body_rad_s[2];
             self.walk_samples += 1;
             let n = self.walk_samples as f64;
-            s.mean_vx_m_s = self.sum_v[0] / n;
-            s.mean_vy_m_s = self.sum_v[1] / n;
-            s.mean_wz_rad_s = self.sum_v[2] / n;
+            s.mean_vx_m_s = Some(self.sum_v[0] / n);
+            s.mean_vy_m_s = Some(self.sum_v[1] / n);
+            s.mean_wz_rad_s = Some(self.sum_v[2] / n);
             match self.yaw_start {
                 None => {
                     self.yaw_start = Some(yaw);
                     self.prev_yaw = yaw;
                     self.yaw_unwrapped = yaw;
                     self.xy_start = Some([t.base_pos_world_m[0], t.base_pos_world_m[1]]);
+                    s.heading_drift_deg = Some(0.0);
                 }
                 Some(y0) => {
                     let mut d = yaw - self.prev_yaw;
@@ -230,22 +277,16 @@ impl Recorder {
                         - std::f64::consts::PI;
                     self.yaw_unwrapped += d;
                     self.prev_yaw = yaw;
-                    s.heading_drift_deg = (self.yaw_unwrapped - y0).to_degrees();
+                    s.heading_drift_deg = Some((self.yaw_unwrapped - y0).to_degrees());
                 }
             }
             if let Some([x0, y0]) = self.xy_start {
-                s.distance_m = (t.base_pos_world_m[0] - x0).hypot(t.base_pos_world_m[1] - y0);
+                s.distance_m = Some((t.base_pos_world_m[0] - x0).hypot(t.base_pos_world_m[1] - y0));
             }
         }
         if let Some(w) = &mut self.log {
             let v = t.base_v_world_m_s;
             let f = &t.foot_force_world_n;
-            let contacts: u8 = t
-                .foot_contact
-                .iter()
-                .enumerate()
-                .map(|(i, &c)| u8::from(c) << i)
-                .sum();
             write!(
                 w,
                 "{},{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{:.3},{:.3},{:.3},{:.3},{}",
@@ -264,13 +305,22 @@ impl Recorder {
                 f[1][2],
                 f[2][2],
                 f[3][2],
-                contacts
+                mask(&t.foot_contact)
             )?;
             // Foot-sphere centres: the points the contact/terrain estimator fits its plane through.
             for p in &t.foot_pos_world_m {
                 write!(w, ",{:.6},{:.6},{:.6}", p[0], p[1], p[2])?;
             }
-            writeln!(w)?;
+            writeln!(
+                w,
+                ",{:.6},{:.6},{},{},{},{}",
+                t.ground_under_trunk_z_m,
+                h,
+                u8::from(t.trunk_contact),
+                mask(&t.thigh_contact),
+                mask(&t.shin_contact),
+                u8::from(fallen)
+            )?;
         }
         Ok(())
     }
@@ -278,6 +328,11 @@ impl Recorder {
     /// Sets the lockstep miss count.
     pub fn set_lockstep_timeouts(&mut self, n: u64) {
         self.s.lockstep_timeouts = n;
+    }
+
+    /// The summary so far (counters for the ground-truth topic).
+    pub fn summary(&self) -> &RunSummary {
+        &self.s
     }
 
     /// Flushes the log and returns the summary.
@@ -397,3 +452,7 @@ impl EstimateRecorder {
         self.w.flush()
     }
 }
+
+#[cfg(test)]
+#[path = "record_tests.rs"]
+mod tests;

@@ -335,3 +335,57 @@ fn mit_protocol_drives_the_same_motors() {
         assert!(out.bus_stats[bus].wire_time_s < 6.0 * 131e-6);
     }
 }
+
+#[test]
+fn body_contacts_and_the_ground_under_the_trunk_are_measured() {
+    // Lying on its belly: the trunk touches the floor, which is fallen by the one rule.
+    let mut c = core("flat");
+    let mut out = SimTickOutput::default();
+    c.step([&[], &[], &[], &[]], &mut out);
+    assert!(
+        out.truth.trunk_contact,
+        "the lying robot rests on its belly"
+    );
+    assert!(out.truth.fallen());
+    assert_eq!(out.truth.ground_under_trunk_z_m, 0.0);
+    // Stood up: only the feet touch.
+    let out = stand_up(&mut c, 0.25, 1.0, 0.5);
+    assert!(!out.truth.trunk_contact);
+    assert_eq!(out.truth.shin_contact, [false; 4]);
+    assert_eq!(out.truth.thigh_contact, [false; 4]);
+    assert!((out.truth.height_above_ground_m() - 0.25).abs() < 0.02);
+    assert!(!out.truth.fallen());
+    // Straight legs pushed 10 cm into the floor: every thigh or shin touches it.
+    let mut c = core("flat");
+    c.set_pose([0.0, 0.0, 0.2], &[0.0; 12]);
+    let mut out = SimTickOutput::default();
+    c.step([&[], &[], &[], &[]], &mut out);
+    for leg in 0..4 {
+        assert!(
+            out.truth.shin_contact[leg] || out.truth.thigh_contact[leg],
+            "leg {leg}: {:?} {:?}",
+            out.truth.shin_contact,
+            out.truth.thigh_contact
+        );
+    }
+}
+
+#[test]
+fn ground_under_the_trunk_follows_the_treads() {
+    // stairs.toml: first riser at 0.8 m, run 0.28 m, rise 0.10 m with +-5 mm jitter per step.
+    let mut c = core("stairs");
+    assert_eq!(c.ground_below_m([0.3, 0.0, 1.0]), 0.0);
+    for (i, x) in [0.94, 1.22, 1.50, 1.78].iter().enumerate() {
+        let want = 0.10 * (i + 1) as f64;
+        let got = c.ground_below_m([*x, 0.0, 1.0]);
+        assert!(
+            (got - want).abs() <= 0.005 * (i + 1) as f64 + 1e-9,
+            "tread {i}: {got} vs {want}"
+        );
+    }
+    // The trunk's own geoms are not ground: a point just above the lying trunk still sees the floor.
+    let mut out = SimTickOutput::default();
+    c.step([&[], &[], &[], &[]], &mut out);
+    let p = out.truth.base_pos_world_m;
+    assert_eq!(c.ground_below_m([p[0], p[1], p[2] + 0.2]), 0.0);
+}

@@ -1,0 +1,113 @@
+//! The run summary on synthetic ground truth with known answers.
+use super::*;
+
+/// A robot over ground at `ground_z_m`, trunk `height_m` above it, `roll_rad` about x.
+fn tick(k: u64, ground_z_m: f64, height_m: f64, roll_rad: f64) -> SimTickOutput {
+    let mut o = SimTickOutput {
+        tick: k,
+        sim_time_s: k as f64 * 0.002,
+        ..SimTickOutput::default()
+    };
+    o.truth.base_pos_world_m = [0.0, 0.0, ground_z_m + height_m];
+    o.truth.ground_under_trunk_z_m = ground_z_m;
+    o.truth.base_quat_wxyz = [(0.5 * roll_rad).cos(), (0.5 * roll_rad).sin(), 0.0, 0.0];
+    o
+}
+
+fn recorder(metrics_after_s: f64) -> Recorder {
+    Recorder::new("test", 1, "lockstep", metrics_after_s, None).unwrap()
+}
+
+/// 1 s standing at 0.25 m above a 0.52 m plateau, then `rest` ticks of `then`.
+fn stand_then(rec: &mut Recorder, then: impl Fn(u64) -> SimTickOutput, rest: u64) {
+    for k in 0..500 {
+        rec.record(&tick(k, 0.52, 0.25, 0.0)).unwrap();
+    }
+    for k in 500..500 + rest {
+        rec.record(&then(k)).unwrap();
+    }
+}
+
+#[test]
+fn standing_on_a_plateau_is_standing() {
+    let mut rec = recorder(0.5);
+    stand_then(&mut rec, |k| tick(k, 0.52, 0.25, 0.0), 100);
+    let s = rec.finish().unwrap();
+    assert_eq!(
+        s.stand_time_s,
+        Some(0.0),
+        "0.25 m above the plateau, 0.77 m world z"
+    );
+    assert!(!s.fell);
+    assert!((s.final_height_above_ground_m - 0.25).abs() < 1e-12);
+    assert!((s.final_height_m - 0.77).abs() < 1e-12);
+}
+
+#[test]
+fn lying_on_a_plateau_is_a_fall() {
+    // 8 cm above the plateau is 0.60 m world z: the old absolute-height rule saw no fall.
+    let mut rec = recorder(4.0);
+    stand_then(&mut rec, |k| tick(k, 0.52, 0.08, 0.0), 10);
+    let s = rec.finish().unwrap();
+    assert!(s.fell);
+    assert_eq!(s.fell_at_s, Some(1.0));
+}
+
+#[test]
+fn a_fall_before_the_metrics_window_counts() {
+    // Tipped over at 1 s, long before metrics_after_s (4 s).
+    let mut rec = recorder(4.0);
+    stand_then(&mut rec, |k| tick(k, 0.0, 0.25, 1.3), 10);
+    let s = rec.finish().unwrap();
+    assert!(s.fell);
+    assert!(s.max_abs_roll_rad.unwrap() > 1.29);
+}
+
+#[test]
+fn trunk_contact_is_a_fall_and_contacts_count_as_events() {
+    let mut rec = recorder(4.0);
+    stand_then(
+        &mut rec,
+        |k| {
+            let mut o = tick(k, 0.0, 0.25, 0.0);
+            // Shin of leg 0 touches for ticks 500..510, then again from 520; the trunk at 530.
+            o.truth.shin_contact[0] = (500..510).contains(&k) || k >= 520;
+            o.truth.trunk_contact = k >= 530;
+            o
+        },
+        40,
+    );
+    let s = rec.finish().unwrap();
+    assert_eq!(s.shin_contacts, Some(2));
+    assert_eq!(s.shin_contact_ticks, Some(30));
+    assert_eq!(s.trunk_contacts, Some(1));
+    assert_eq!(s.trunk_contact_ticks, Some(10));
+    assert!(s.fell, "the belly on the world");
+}
+
+#[test]
+fn lying_before_the_stand_up_is_neither_a_fall_nor_a_contact() {
+    let mut rec = recorder(4.0);
+    for k in 0..300 {
+        let mut o = tick(k, 0.0, 0.07, 0.0);
+        o.truth.trunk_contact = true;
+        rec.record(&o).unwrap();
+    }
+    let s = rec.finish().unwrap();
+    assert_eq!(s.stand_time_s, None);
+    assert!(!s.fell);
+    assert_eq!(s.trunk_contacts, None, "no stand-up: no data, not 0");
+    assert_eq!(s.max_abs_roll_rad, None);
+}
+
+#[test]
+fn a_run_shorter_than_the_metrics_window_has_no_walking_figures() {
+    let mut rec = recorder(4.0);
+    stand_then(&mut rec, |k| tick(k, 0.0, 0.25, 0.0), 10);
+    let s = rec.finish().unwrap();
+    assert_eq!(s.mean_vx_m_s, None);
+    assert_eq!(s.heading_drift_deg, None);
+    assert_eq!(s.distance_m, None);
+    let j = serde_json::to_value(&s).unwrap();
+    assert!(j["mean_vx_m_s"].is_null() && j["distance_m"].is_null());
+}

@@ -1,0 +1,287 @@
+//! The service-specific heartbeat counters: one list per service, shared by the services that
+//! fill `HeartbeatV1::counters` and by the orchestrator that reports them, so an index means the
+//! same thing on both sides and every report can name what it prints.
+
+use crate::{HEARTBEAT_COUNTERS, ServiceId};
+
+/// How a counter combines over the instances of a restarted service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CounterKind {
+    /// Counts events since the process started: a run's total is the sum over its instances.
+    Cumulative,
+    /// The current value of something (e.g. joints damping now): only the newest instance counts.
+    Gauge,
+    /// Largest value seen since the process started: a run's figure is the max over instances.
+    Max,
+}
+
+/// One counter slot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CounterDef {
+    pub index: usize,
+    pub name: &'static str,
+    pub kind: CounterKind,
+}
+
+const fn c(index: usize, name: &'static str, kind: CounterKind) -> CounterDef {
+    CounterDef { index, name, kind }
+}
+use CounterKind::{Cumulative, Gauge, Max};
+
+/// can_driver.
+pub mod driver {
+    /// Ticks whose JointCommand(k) did not arrive by the deadline (realtime: 1.6 ms after the
+    /// tick; lockstep: a 500 ms liveness wait, i.e. a stalled chain).
+    pub const MISSED_COMMANDS: usize = 0;
+    pub const REJECTED_FRAMES: usize = 1;
+    /// Joints damping or passive now.
+    pub const DAMPING_JOINTS: usize = 2;
+    pub const UNHEALTHY_LEG_TICKS: usize = 3;
+    pub const BUS_ERRORS: usize = 4;
+    /// Robot clock: ticks the absolute-time loop woke too late for.
+    pub const MISSED_TICKS: usize = 5;
+    pub const CMD_JOINTS_REJECTED: usize = 6;
+    pub const CMD_JOINTS_CLAMPED: usize = 7;
+    /// Ticks whose chain compute (the stages' step times from the reply batch to the command
+    /// frames: `Header::compute_ns` plus the driver's own) exceeded the 1.6 ms command budget.
+    /// The deadline figure that means the same in lockstep and realtime.
+    pub const CHAIN_OVER_BUDGET_TICKS: usize = 8;
+    /// Largest chain compute of one tick (us).
+    pub const CHAIN_COMPUTE_MAX_US: usize = 9;
+    /// Safety-layer entries (rising edges, robot level) per cause.
+    pub const SAFETY_HOLD_ENTRIES: usize = 10;
+    pub const SAFETY_DAMP_STALE_ENTRIES: usize = 11;
+    pub const SAFETY_DAMP_UNHEALTHY_ENTRIES: usize = 12;
+    pub const SAFETY_DAMP_REQUEST_ENTRIES: usize = 13;
+    pub const SAFETY_PASSIVE_REQUEST_ENTRIES: usize = 14;
+}
+
+/// contact_terrain.
+pub mod contact {
+    /// Legs in contact now.
+    pub const CONTACTS: usize = 0;
+    pub const EARLY_TOUCHDOWNS: usize = 1;
+    /// Feet whose touchdown point is fresh in the support plane now.
+    pub const PLANE_FRESH_FEET: usize = 2;
+}
+
+/// estimator.
+pub mod estimator {
+    pub const INVALID_IMU_TICKS: usize = 0;
+    pub const REJECTED_UPDATES: usize = 1;
+    /// Legs the filter treats as stance now.
+    pub const STANCE_LEGS: usize = 2;
+    pub const INVALID_OUTPUT_TICKS: usize = 3;
+}
+
+/// gait_planner.
+pub mod planner {
+    pub const MPC_FALLBACK_TICKS: usize = 0;
+    pub const INVALID_INPUT_TICKS: usize = 1;
+    pub const MPC_REQUESTS: usize = 2;
+    pub const MPC_ACCEPTED: usize = 3;
+    pub const MPC_LOCKSTEP_MISSES: usize = 4;
+    pub const IK_FAILURES: usize = 5;
+    pub const EARLY_TOUCHDOWNS: usize = 6;
+    pub const TORQUE_CLAMPS: usize = 7;
+}
+
+/// mpc_solver.
+pub mod mpc {
+    pub const SOLVES: usize = 0;
+    pub const UNUSABLE: usize = 1;
+    pub const REJECTED_REQUESTS: usize = 2;
+    /// Iterations of the newest solve.
+    pub const LAST_ITERATIONS: usize = 3;
+    /// Requests never solved because a newer one arrived first (the solver fell behind).
+    pub const SKIPPED_REQUESTS: usize = 4;
+}
+
+/// sim.
+pub mod sim {
+    /// Lockstep ticks whose driver frames did not come within the liveness wait.
+    pub const LOCKSTEP_TIMEOUTS: usize = 0;
+    pub const FRAMES_IN: usize = 1;
+    pub const FRAMES_OUT: usize = 2;
+    /// Simulated time now (ms).
+    pub const SIM_TIME_MS: usize = 3;
+    pub const BUS_OVER_BUDGET_TICKS: usize = 4;
+}
+
+const DRIVER: &[CounterDef] = &[
+    c(driver::MISSED_COMMANDS, "missed_commands", Cumulative),
+    c(driver::REJECTED_FRAMES, "rejected_frames", Cumulative),
+    c(driver::DAMPING_JOINTS, "damping_joints", Gauge),
+    c(
+        driver::UNHEALTHY_LEG_TICKS,
+        "unhealthy_leg_ticks",
+        Cumulative,
+    ),
+    c(driver::BUS_ERRORS, "bus_errors", Cumulative),
+    c(driver::MISSED_TICKS, "missed_ticks", Cumulative),
+    c(
+        driver::CMD_JOINTS_REJECTED,
+        "cmd_joints_rejected",
+        Cumulative,
+    ),
+    c(driver::CMD_JOINTS_CLAMPED, "cmd_joints_clamped", Cumulative),
+    c(
+        driver::CHAIN_OVER_BUDGET_TICKS,
+        "chain_over_budget_ticks",
+        Cumulative,
+    ),
+    c(driver::CHAIN_COMPUTE_MAX_US, "chain_compute_max_us", Max),
+    c(
+        driver::SAFETY_HOLD_ENTRIES,
+        "safety_hold_entries",
+        Cumulative,
+    ),
+    c(
+        driver::SAFETY_DAMP_STALE_ENTRIES,
+        "safety_damp_stale_entries",
+        Cumulative,
+    ),
+    c(
+        driver::SAFETY_DAMP_UNHEALTHY_ENTRIES,
+        "safety_damp_unhealthy_entries",
+        Cumulative,
+    ),
+    c(
+        driver::SAFETY_DAMP_REQUEST_ENTRIES,
+        "safety_damp_request_entries",
+        Cumulative,
+    ),
+    c(
+        driver::SAFETY_PASSIVE_REQUEST_ENTRIES,
+        "safety_passive_request_entries",
+        Cumulative,
+    ),
+];
+const CONTACT: &[CounterDef] = &[
+    c(contact::CONTACTS, "contacts", Gauge),
+    c(contact::EARLY_TOUCHDOWNS, "early_touchdowns", Cumulative),
+    c(contact::PLANE_FRESH_FEET, "plane_fresh_feet", Gauge),
+];
+const ESTIMATOR: &[CounterDef] = &[
+    c(
+        estimator::INVALID_IMU_TICKS,
+        "invalid_imu_ticks",
+        Cumulative,
+    ),
+    c(estimator::REJECTED_UPDATES, "rejected_updates", Cumulative),
+    c(estimator::STANCE_LEGS, "stance_legs", Gauge),
+    c(
+        estimator::INVALID_OUTPUT_TICKS,
+        "invalid_output_ticks",
+        Cumulative,
+    ),
+];
+const PLANNER: &[CounterDef] = &[
+    c(
+        planner::MPC_FALLBACK_TICKS,
+        "mpc_fallback_ticks",
+        Cumulative,
+    ),
+    c(
+        planner::INVALID_INPUT_TICKS,
+        "invalid_input_ticks",
+        Cumulative,
+    ),
+    c(planner::MPC_REQUESTS, "mpc_requests", Cumulative),
+    c(planner::MPC_ACCEPTED, "mpc_accepted", Cumulative),
+    c(
+        planner::MPC_LOCKSTEP_MISSES,
+        "mpc_lockstep_misses",
+        Cumulative,
+    ),
+    c(planner::IK_FAILURES, "ik_failures", Cumulative),
+    c(planner::EARLY_TOUCHDOWNS, "early_touchdowns", Cumulative),
+    c(planner::TORQUE_CLAMPS, "torque_clamps", Cumulative),
+];
+const MPC: &[CounterDef] = &[
+    c(mpc::SOLVES, "solves", Cumulative),
+    c(mpc::UNUSABLE, "unusable", Cumulative),
+    c(mpc::REJECTED_REQUESTS, "rejected_requests", Cumulative),
+    c(mpc::LAST_ITERATIONS, "last_iterations", Gauge),
+    c(mpc::SKIPPED_REQUESTS, "skipped_requests", Cumulative),
+];
+const SIM: &[CounterDef] = &[
+    c(sim::LOCKSTEP_TIMEOUTS, "lockstep_timeouts", Cumulative),
+    c(sim::FRAMES_IN, "frames_in", Cumulative),
+    c(sim::FRAMES_OUT, "frames_out", Cumulative),
+    c(sim::SIM_TIME_MS, "sim_time_ms", Gauge),
+    c(
+        sim::BUS_OVER_BUDGET_TICKS,
+        "bus_over_budget_ticks",
+        Cumulative,
+    ),
+];
+
+/// The counters a service fills, in index order.
+pub fn defs(service: ServiceId) -> &'static [CounterDef] {
+    match service {
+        ServiceId::CanDriver => DRIVER,
+        ServiceId::ContactTerrain => CONTACT,
+        ServiceId::Estimator => ESTIMATOR,
+        ServiceId::GaitPlanner => PLANNER,
+        ServiceId::MpcSolver => MPC,
+        ServiceId::Sim => SIM,
+        _ => &[],
+    }
+}
+
+/// Combines the counters of a service's instances (oldest first) into the run's figures.
+pub fn combine(
+    service: ServiceId,
+    instances: &[[u64; HEARTBEAT_COUNTERS]],
+) -> [u64; HEARTBEAT_COUNTERS] {
+    let mut out = [0u64; HEARTBEAT_COUNTERS];
+    for d in defs(service) {
+        out[d.index] = match d.kind {
+            Cumulative => instances.iter().map(|c| c[d.index]).sum(),
+            Max => instances.iter().map(|c| c[d.index]).max().unwrap_or(0),
+            Gauge => instances.last().map_or(0, |c| c[d.index]),
+        };
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_list_is_in_index_order_without_gaps_and_fits() {
+        for s in [
+            ServiceId::CanDriver,
+            ServiceId::ContactTerrain,
+            ServiceId::Estimator,
+            ServiceId::GaitPlanner,
+            ServiceId::MpcSolver,
+            ServiceId::Sim,
+        ] {
+            let d = defs(s);
+            assert!(!d.is_empty() && d.len() <= HEARTBEAT_COUNTERS);
+            for (i, def) in d.iter().enumerate() {
+                assert_eq!(def.index, i, "{s:?} {}", def.name);
+            }
+        }
+    }
+
+    #[test]
+    fn restarted_instances_add_up_by_kind() {
+        let mut a = [0u64; HEARTBEAT_COUNTERS];
+        let mut b = [0u64; HEARTBEAT_COUNTERS];
+        a[driver::MISSED_COMMANDS] = 7;
+        b[driver::MISSED_COMMANDS] = 2;
+        a[driver::DAMPING_JOINTS] = 12;
+        b[driver::DAMPING_JOINTS] = 0;
+        a[driver::CHAIN_COMPUTE_MAX_US] = 900;
+        b[driver::CHAIN_COMPUTE_MAX_US] = 300;
+        let t = combine(ServiceId::CanDriver, &[a, b]);
+        assert_eq!(t[driver::MISSED_COMMANDS], 9, "cumulative: summed");
+        assert_eq!(t[driver::DAMPING_JOINTS], 0, "gauge: newest instance");
+        assert_eq!(t[driver::CHAIN_COMPUTE_MAX_US], 900, "max over instances");
+        assert_eq!(combine(ServiceId::CanDriver, &[]), [0; HEARTBEAT_COUNTERS]);
+    }
+}
