@@ -7,9 +7,15 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use std::process::Command;
+use std::sync::Mutex;
+
+/// One bench at a time: the live test's timing margins assume this binary does not load both
+/// cores with a second bench beside it (the test harness runs tests in parallel threads).
+static ONE_BENCH: Mutex<()> = Mutex::new(());
 
 /// `stairdog bench-mpc <args>`, which must succeed; its standard output.
 fn bench_mpc(args: &[&str]) -> String {
+    let _one = ONE_BENCH.lock().unwrap_or_else(|e| e.into_inner());
     let bin = stairdog::target_bin("stairdog").unwrap();
     let out = Command::new(&bin)
         .arg("bench-mpc")

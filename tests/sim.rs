@@ -10,6 +10,15 @@ use stairdog::{
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
+/// One stack at a time: each test here runs the whole stack, and the realtime one must not share
+/// the two cores with a lockstep run going as fast as it can (the test harness runs tests in
+/// parallel threads).
+static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_stack() -> std::sync::MutexGuard<'static, ()> {
+    ONE_STACK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn f(v: &Value, k: &str) -> f64 {
     v[k].as_f64()
         .unwrap_or_else(|| panic!("{k} missing in {v}"))
@@ -17,6 +26,7 @@ fn f(v: &Value, k: &str) -> f64 {
 
 #[test]
 fn lockstep_stand_up_through_motor_frames_is_deterministic() {
+    let _one = one_stack();
     let dir = std::env::temp_dir().join(unique_prefix("det"));
     let (a_dir, b_dir) = (dir.join("a"), dir.join("b"));
     let common = [
@@ -78,6 +88,7 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
 
 #[test]
 fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly() {
+    let _one = one_stack();
     let prefix = unique_prefix("kill");
     let dir = std::env::temp_dir().join(&prefix);
     let config = repo_root().join("tests/scenarios/driver_no_restart.toml");
@@ -87,7 +98,7 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
             "--clock",
             "realtime",
             "--duration",
-            "9",
+            "11",
             "--mode",
             "stand",
             "--json",
@@ -102,10 +113,11 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn");
-    // Wait until every service ticks (a cold start can take seconds) and the robot has had 3 s
-    // of simulated time to stand up (it stands in about 1.1 s), then kill the driver hard.
+    // Wait until every service ticks (a cold start can take seconds) and the robot has had 5 s
+    // of simulated time to stand up (it stands in about 1.1 s, and a realtime input glitch
+    // longer than the planner's resume window restarts the stand-up), then kill the driver hard.
     wait_all_running(&prefix, Duration::from_secs(60));
-    let before_kill = wait_sim_time(&prefix, 3000, Duration::from_secs(60));
+    let before_kill = wait_sim_time(&prefix, 5000, Duration::from_secs(60));
     let driver = pids_with_arg(&prefix)
         .into_iter()
         .find(|p| {
@@ -161,6 +173,7 @@ fn up_with(config_text: &str) -> (bool, String) {
 
 #[test]
 fn bad_deployment_files_are_one_line_errors_naming_the_problem() {
+    let _one = one_stack();
     let good = std::fs::read_to_string(repo_root().join("orchestrator/config/sim.toml"))
         .expect("sim.toml");
     // Paths in the shipped file are relative to it; make them absolute for the temp copy.
@@ -199,6 +212,7 @@ fn bad_deployment_files_are_one_line_errors_naming_the_problem() {
 
 #[test]
 fn a_restarted_service_keeps_its_earlier_counts_in_the_summary() {
+    let _one = one_stack();
     // Kill the MPC solver 4 s into a lockstep trot: it is restarted, and the run's solve count
     // must still cover the whole run (the newest instance alone has only the last part).
     let prefix = unique_prefix("rst");
@@ -239,9 +253,16 @@ fn a_restarted_service_keeps_its_earlier_counts_in_the_summary() {
         Some(1),
         "{v}"
     );
-    // The planner (never restarted) asks every 15 ticks once the trot runs (~2.3 s .. 8 s:
-    // ~380 requests); a count of the new instance alone would be ~4 s of them (~260 at most).
+    // The planner (never restarted) asked every 15 ticks from the trot start (~2.3 s): ~190
+    // requests, of which the new instance (from ~4 s) can have answered ~135. The run's count
+    // must cover nearly all of them: a handful is lost between the killed instance's last
+    // heartbeat (10 Hz) and its death, and during the restart.
     let solves = v["mpc_solves"].as_u64().unwrap();
-    assert!(solves >= 300, "solves {solves} over the whole run: {v}");
+    let requests = v["mpc_requests"].as_u64().unwrap();
+    assert!(requests >= 170, "{v}");
+    assert!(
+        solves + 15 >= requests,
+        "solves {solves} of {requests} requests: {v}"
+    );
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
 }

@@ -238,6 +238,7 @@ fn counter_figures(
             "mpc_lockstep_misses",
             json!(get(planner, p::MPC_LOCKSTEP_MISSES)),
         ),
+        ("mpc_requests", json!(get(planner, p::MPC_REQUESTS))),
         ("mpc_solves", json!(get(mpc, m::SOLVES))),
         ("mpc_unusable", json!(get(mpc, m::UNUSABLE))),
         (

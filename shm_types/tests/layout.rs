@@ -6,13 +6,22 @@ use shm_types::*;
 
 #[test]
 fn sizes_are_multiples_of_eight_and_stable() {
-    assert_eq!(size_of::<Header>(), 32);
+    assert_eq!(size_of::<Header>(), 40);
+    assert_eq!(offset_of!(Header, compute_ns), 32);
     assert_eq!(size_of::<SensorFrameV1>() % 8, 0);
-    assert_eq!(size_of::<JointCommandV1>(), 520);
+    assert_eq!(size_of::<JointCommandV1>(), 528);
     assert_eq!(size_of::<CanFrameRaw>(), 16);
-    assert_eq!(offset_of!(SensorFrameV1, q_rad), 32);
-    assert_eq!(offset_of!(JointCommandV1, q_des_rad), 32);
-    assert_eq!(offset_of!(JointCommandV1, tau_ff_nm), 32 + 4 * 96);
+    assert_eq!(offset_of!(SensorFrameV1, q_rad), 40);
+    assert_eq!(offset_of!(JointCommandV1, q_des_rad), 40);
+    assert_eq!(offset_of!(JointCommandV1, tau_ff_nm), 40 + 4 * 96);
+    assert_eq!(
+        size_of::<HeartbeatV1>(),
+        40 + (6 + HEARTBEAT_COUNTERS) * 8 + 8
+    );
+    assert_eq!(
+        offset_of!(GroundTruthV1, fallen),
+        size_of::<GroundTruthV1>() - 1
+    );
 }
 
 #[test]
