@@ -16,29 +16,11 @@ pub fn is_fallen(
     pitch_rad: f64,
     trunk_contact: bool,
 ) -> bool {
-    // A NaN height or angle is no evidence of standing.
-    !(height_above_ground_m >= FALL_HEIGHT_ABOVE_GROUND_M)
-        || !(roll_rad.abs() <= FALL_TILT_RAD)
-        || !(pitch_rad.abs() <= FALL_TILT_RAD)
-        || trunk_contact
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn standing_is_not_fallen_and_each_cause_alone_is() {
-        assert!(!is_fallen(0.25, 0.1, -0.2, false));
-        assert!(
-            is_fallen(0.08, 0.0, 0.0, false),
-            "lying, wherever the ground is"
-        );
-        assert!(is_fallen(0.25, 1.2, 0.0, false), "rolled over");
-        assert!(is_fallen(0.25, 0.0, -1.1, false), "pitched over");
-        assert!(is_fallen(0.20, 0.0, 0.0, true), "belly on a stair nose");
-        assert!(is_fallen(f64::NAN, 0.0, 0.0, false));
-    }
+    // A NaN height or angle is no evidence of standing: every comparison below is false for it.
+    let upright = height_above_ground_m >= FALL_HEIGHT_ABOVE_GROUND_M
+        && roll_rad.abs() <= FALL_TILT_RAD
+        && pitch_rad.abs() <= FALL_TILT_RAD;
+    !upright || trunk_contact
 }
 
 impl crate::GroundTruth {
@@ -65,5 +47,23 @@ impl crate::GroundTruth {
             pitch,
             self.trunk_contact,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn standing_is_not_fallen_and_each_cause_alone_is() {
+        assert!(!is_fallen(0.25, 0.1, -0.2, false));
+        assert!(
+            is_fallen(0.08, 0.0, 0.0, false),
+            "lying, wherever the ground is"
+        );
+        assert!(is_fallen(0.25, 1.2, 0.0, false), "rolled over");
+        assert!(is_fallen(0.25, 0.0, -1.1, false), "pitched over");
+        assert!(is_fallen(0.20, 0.0, 0.0, true), "belly on a stair nose");
+        assert!(is_fallen(f64::NAN, 0.0, 0.0, false));
     }
 }
