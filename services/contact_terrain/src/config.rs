@@ -57,10 +57,33 @@ pub struct PlaneParams {
     pub min_spread_m: f64,
 }
 
+/// How the foot force is estimated from the joints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ForceMethod {
+    /// `f = -(J^T)^-1 tau`: the measured torque, the leg's own dynamics included.
+    JointTorque,
+    /// `f = (J^T)^-1 r`, r = a generalised-momentum observer's external torque (`momentum.rs`).
+    MomentumObserver,
+}
+
+/// Foot force estimate settings.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ForceEstimateParams {
+    pub method: ForceMethod,
+    /// Observer bandwidth (1/s): time constant 1 / gain; `gain * dt_s` must be in (0, 1].
+    pub observer_gain_1_s: f64,
+    /// Joint speed over which the modelled dry friction ramps from 0 to full (its size and the
+    /// viscous part come from the robot's `actuator` parameters).
+    pub friction_band_rad_s: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ContactTerrainParams {
     pub dt_s: f64,
+    pub force_estimate: ForceEstimateParams,
     pub ordinary: TouchdownParams,
     pub stairs_up: TouchdownParams,
     pub stairs_down: TouchdownParams,
@@ -138,6 +161,17 @@ impl TouchdownParams {
 impl ContactTerrainParams {
     pub fn validate(&self) -> Result<(), ContactTerrainConfigError> {
         positive("dt_s", self.dt_s)?;
+        positive(
+            "force_estimate.friction_band_rad_s",
+            self.force_estimate.friction_band_rad_s,
+        )?;
+        let k_dt = self.force_estimate.observer_gain_1_s * self.dt_s;
+        if !(k_dt.is_finite() && k_dt > 0.0 && k_dt <= 1.0) {
+            return Err(invalid(
+                "force_estimate.observer_gain_1_s",
+                "gain * dt_s must be in (0, 1]",
+            ));
+        }
         self.ordinary.validate("ordinary")?;
         self.stairs_up.validate("stairs_up")?;
         self.stairs_down.validate("stairs_down")?;

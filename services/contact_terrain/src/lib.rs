@@ -29,14 +29,19 @@
 //! `early_touchdown` only past its own gate (1.0 = never on flat-ground gaits).
 
 pub mod config;
+pub mod momentum;
 pub mod plane;
 pub mod touchdown;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use robot::{Leg, NUM_JOINTS, NUM_LEGS, RobotParams, joint_index};
 
+/// Standard gravity (m/s^2), for the legs' weight in the momentum observer.
+const GRAVITY_M_S2: f64 = 9.81;
+
 pub use config::{
-    ContactTerrainConfigError, ContactTerrainParams, GaitFamily, PlaneParams, TouchdownParams,
+    ContactTerrainConfigError, ContactTerrainParams, ForceEstimateParams, ForceMethod, GaitFamily,
+    PlaneParams, TouchdownParams,
 };
 pub use plane::PlaneCoeffs;
 pub use touchdown::{LegSchedule, TouchdownState, erf_probability};
@@ -139,6 +144,8 @@ pub enum ContactTerrainNewError {
 pub struct ContactTerrain {
     params: ContactTerrainParams,
     robot: RobotParams,
+    leg_models: [robot::LegMassModel; NUM_LEGS],
+    observers: [momentum::MomentumObserver; NUM_LEGS],
     detectors: [TouchdownState; NUM_LEGS],
     support_world_m: [[f64; 3]; NUM_LEGS],
     support_valid: [bool; NUM_LEGS],
@@ -174,6 +181,8 @@ impl ContactTerrain {
         robot.validate()?;
         Ok(Self {
             params,
+            leg_models: robot::LegMassModel::all(&robot),
+            observers: [momentum::MomentumObserver::default(); NUM_LEGS],
             robot,
             detectors: [TouchdownState::default(); NUM_LEGS],
             support_world_m: [[0.0; 3]; NUM_LEGS],
@@ -201,6 +210,14 @@ impl ContactTerrain {
         let td = *self.params.touchdown(input.gait_family);
         let [win_lo, win_hi] = self.params.plane.refresh_window;
         let mut fresh = 0u8;
+        // Gravity in body axes from the estimated attitude (upright if unknown).
+        let g_world = Vector3::new(0.0, 0.0, -GRAVITY_M_S2);
+        let gravity_body = rot.map_or(g_world, |r| r.inverse() * g_world);
+        let friction = momentum::JointFriction {
+            viscous_nm_s_rad: self.robot.actuator.damping_nm_s_rad,
+            dry_nm: self.robot.actuator.dry_friction_nm,
+            band_rad_s: self.params.force_estimate.friction_band_rad_s,
+        };
 
         for leg in Leg::ALL {
             let i = leg.index();
@@ -209,10 +226,30 @@ impl ContactTerrain {
                 input.joint_valid[k] && input.q_rad[k].is_finite() && input.tau_nm[k].is_finite()
             });
             let q = leg_vec(&input.q_rad, leg);
+            let joints_ok =
+                joints_ok && (0..3).all(|j| input.dq_rad_s[joint_index(leg, j)].is_finite());
             let force_body = if joints_ok {
                 let jac = robot::leg_jacobian(&self.robot.geometry, leg, &q);
-                robot::foot_force_from_torque(&jac, &leg_vec(&input.tau_nm, leg)).ok()
+                let tau = leg_vec(&input.tau_nm, leg);
+                let fe = &self.params.force_estimate;
+                // The force map takes motor torques (f = -(J^T)^-1 tau); the observer's residual
+                // is the ground's torque on the leg, hence its sign.
+                let tau_for_map = match fe.method {
+                    ForceMethod::JointTorque => tau,
+                    ForceMethod::MomentumObserver => -self.observers[i].update(
+                        &self.leg_models[i],
+                        &q,
+                        &leg_vec(&input.dq_rad_s, leg),
+                        &tau,
+                        &gravity_body,
+                        &friction,
+                        fe.observer_gain_1_s,
+                        self.params.dt_s,
+                    ),
+                };
+                robot::foot_force_from_torque(&jac, &tau_for_map).ok()
             } else {
+                self.observers[i].reset();
                 None
             };
             let force_world = match (force_body, rot) {

@@ -6,8 +6,9 @@
 //!
 //! Two kinds of evidence, per leg and tick (force valid only):
 //! - level: `level = k_dt * P_dt + P_f` (SPEC 2.1). In swing it counts only with
-//!   `swing_level_test`: on flat-ground gaits the swing leg's own dynamics read as -130..+20 N
-//!   through `(J^T)^-1 tau`, so a level threshold there fires on every swing.
+//!   `swing_level_test`: with the plain torque map the swing leg's own dynamics read as
+//!   -130..+20 N through `(J^T)^-1 tau`, so a level threshold there fired on every swing (the
+//!   momentum observer, `momentum.rs`, leaves about +-5 N).
 //! - load rise: `P_rise = erf_probability(rise, load_rise_n, load_rise_sigma_n)`, where `rise` =
 //!   f_z minus the lowest f_z of the current window *up to two ticks ago*: a one-tick turn-around
 //!   right after a new minimum (the swing command's last tick does this) does not count, while a

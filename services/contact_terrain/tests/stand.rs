@@ -3,16 +3,21 @@
 #![allow(clippy::unwrap_used)]
 
 use contact_terrain::{
-    ContactInput, ContactTerrain, ContactTerrainParams, GaitFamily, LegSchedule,
+    ContactInput, ContactTerrain, ContactTerrainParams, ForceMethod, GaitFamily, LegSchedule,
 };
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
 use robot::{Leg, RobotParams, joint_index};
 
 const G: f64 = 9.81;
 
+/// The shipped config with the plain torque map: these tests build torques from known foot
+/// forces on massless, motionless legs (`-J^T f`), which is that map's exact inverse. The
+/// momentum observer, which adds the legs' own dynamics, is tested in `src/momentum.rs`.
 fn params() -> ContactTerrainParams {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/contact_terrain.toml");
-    ContactTerrainParams::load(std::path::Path::new(path)).unwrap()
+    let mut p = ContactTerrainParams::load(std::path::Path::new(path)).unwrap();
+    p.force_estimate.method = ForceMethod::JointTorque;
+    p
 }
 
 /// Joint angles putting each foot at `feet_world` for a body at (p, rot).

@@ -29,6 +29,7 @@
 //! [`default_config_path`]).
 
 mod kinematics;
+pub mod leg_dynamics;
 mod params;
 
 pub use kinematics::{
@@ -36,6 +37,7 @@ pub use kinematics::{
     foot_force_from_torque, foot_position_body_m, foot_position_hip_m, foot_velocity_hip_m_s,
     inverse_kinematics, joint_torque_from_foot_force, leg_jacobian,
 };
+pub use leg_dynamics::LegMassModel;
 pub use params::{
     ActuatorParams, Geometry, JointLimits, LumpedParams, RigidBodyParams, RobotParams,
     RobotParamsLoadError, RotorParams, StanceParams, default_config_path,
