@@ -121,7 +121,8 @@ pub struct GroundTruth {
     pub weight_n: f64,
     /// Terrain height straight below the trunk origin (ray cast into the terrain geoms only).
     pub ground_under_trunk_z_m: f64,
-    /// The trunk touches the world.
+    /// The trunk touches the world: the trunk body's geoms (body box, head boxes) or the hip
+    /// cylinders on the abad links (the abad and hip motor housings, part of the body's outline).
     pub trunk_contact: bool,
     /// A thigh / shin (not its foot) touches the world, per leg.
     pub thigh_contact: [bool; 4],
@@ -193,10 +194,12 @@ pub struct SimCore {
 enum RobotPart {
     World,
     Trunk,
+    /// The hip cylinders on an abad link; their contacts count as the trunk's.
+    Hip,
     Thigh(usize),
     Shin(usize),
     Foot(usize),
-    /// A robot geom of no part above (none today).
+    /// A robot geom of no part above (none today: rotor bodies carry no geoms).
     Other,
 }
 
@@ -617,7 +620,7 @@ impl SimCore {
             // Robot geoms never collide with each other, so every contact is with the world.
             for g in [c.geom1, c.geom2] {
                 match self.geom_part.get(g as usize) {
-                    Some(RobotPart::Trunk) => t.trunk_contact = true,
+                    Some(RobotPart::Trunk | RobotPart::Hip) => t.trunk_contact = true,
                     Some(RobotPart::Thigh(l)) => t.thigh_contact[*l] = true,
                     Some(RobotPart::Shin(l)) => t.shin_contact[*l] = true,
                     _ => {}
@@ -634,16 +637,19 @@ impl SimCore {
     }
 }
 
-/// Each geom's robot part, from the body it hangs on (foot spheres by their geom id).
+/// Each geom's robot part, from the body it hangs on (foot spheres by their geom id): trunk,
+/// abad link (hip cylinders), thigh or shank (shin capsules and knee rubber).
 fn classify_geoms(
     model: &MjModel,
     foot_geom: &[usize; 4],
 ) -> Result<Vec<RobotPart>, SimSetupError> {
     let body = |name: &str| lookup(model, MjtObjBase::mjOBJ_BODY, "body", name);
     let trunk = body(mjcf::TRUNK_BODY)?;
+    let mut abad = [0; 4];
     let mut thigh = [0; 4];
     let mut shank = [0; 4];
     for leg in 0..4 {
+        abad[leg] = body(&mjcf::link_body_name(leg, "abad"))?;
         thigh[leg] = body(&mjcf::link_body_name(leg, "thigh"))?;
         shank[leg] = body(&mjcf::link_body_name(leg, "shank"))?;
     }
@@ -659,6 +665,8 @@ fn classify_geoms(
                 RobotPart::World
             } else if b == trunk {
                 RobotPart::Trunk
+            } else if abad.contains(&b) {
+                RobotPart::Hip
             } else if let Some(leg) = thigh.iter().position(|&t| t == b) {
                 RobotPart::Thigh(leg)
             } else if let Some(leg) = shank.iter().position(|&t| t == b) {

@@ -28,13 +28,75 @@ pub const SENSOR_DATA_LEN: usize = 10;
 /// under the trunk see only the world.
 pub const TERRAIN_GEOM_GROUP: usize = 3;
 
-/// Collision shape sizes not given by the public parameters (approximations of the shells).
-/// The belly reaches 9 cm below the hip axes, so the lying robot rests on it with the legs folded
-/// (the folded feet reach 11.75 cm below the hips) instead of splaying them.
-const TRUNK_HALF_SIZE_M: [f64; 3] = [0.20, 0.055, 0.065];
-const TRUNK_GEOM_POS_M: [f64; 3] = [0.0, 0.0, -0.025];
+/// Collision shapes. Sizes and positions are Xiaomi's public description,
+/// `MiRoboticsLab/cyberdog_simulator` `cyberdog_robot/cyberdog_description/xacro/{const,leg,robot}.xacro`
+/// (cited per constant as const.xacro / leg.xacro / robot.xacro), in the link frames of that
+/// description, which at zero joint angles are aligned with the trunk frame like ours.
+///
+/// Trunk collision box, full lengths x y z: const.xacro `body_length`, `body_width`,
+/// `body_height`.
+pub const TRUNK_BOX_SIZE_M: [f64; 3] = [0.236, 0.190, 0.109];
+/// Trunk box centre in the trunk frame: robot.xacro link `body` collision origin `0 0 0`, so the
+/// belly is `body_height / 2` = 0.0545 m below the hip axes. Lying with the motors off, the
+/// folded legs give way until the belly and the four knee rubbers carry the robot (the abads
+/// splay by about 0.36 rad; the old belly, 9 cm down, rested on the feet).
+pub const TRUNK_BOX_POS_M: [f64; 3] = [0.0, 0.0, 0.0];
+/// Head collision boxes on the trunk, `(centre, full size)`: robot.xacro link `head` (fixed to
+/// `body` at the origin), the snout box `0.076 0.060 0.040` at `0.256 0 0.120` and the box behind
+/// it `0.020 0.080 0.100` at `0.225 0 0.150`.
+pub const HEAD_BOXES_M: [([f64; 3], [f64; 3]); 2] = [
+    ([0.256, 0.0, 0.120], [0.076, 0.060, 0.040]),
+    ([0.225, 0.0, 0.150], [0.020, 0.080, 0.100]),
+];
+/// Radius of the hip cylinders (the abad and hip motor housings): const.xacro `abad_radius` and
+/// `hip_shoulder_radius`.
+pub const HIP_CYLINDER_RADIUS_M: f64 = 0.039;
+/// Length of each hip cylinder along y: const.xacro `abad_length` and `hip_shoulder_length`.
+pub const HIP_CYLINDER_LENGTH_M: f64 = 0.035;
+/// The two hip cylinders on each abad link, centred on its x axis at these distances out from
+/// the abad joint (times the side sign): leg.xacro puts the `abad` link's cylinder at the joint
+/// (origin `0 0 0`, rpy `pi/2 0 0` = axis along y) and fixes `hip_shoulder` to the abad link at
+/// `hip_offset - hip_shoulder_length` = 0.094 - 0.035.
+pub const HIP_CYLINDER_OFFSETS_Y_M: [f64; 2] = [0.0, 0.094 - 0.035];
+/// Knee rubber sphere radius: leg.xacro `${name}_knee_rubber` collision, `sphere radius="0.016"`.
+pub const KNEE_SPHERE_RADIUS_M: f64 = 0.016;
+/// Knee rubber centre in the shank (knee link) frame: leg.xacro origin
+/// `${-knee_rubber/2.0} 0 -0.007` with const.xacro `knee_rubber` = 0.02. It reaches
+/// 0.010 + 0.016 = 0.026 m behind the knee axis.
+pub const KNEE_SPHERE_POS_M: [f64; 3] = [-0.010, 0.0, -0.007];
+/// Thigh capsule radius (unchanged approximation of the thigh shell; leg.xacro's hip link box is
+/// `hip_height` 0.034 deep in x and `hip_width` 0.025 wide in y).
 const THIGH_CAPSULE_RADIUS_M: f64 = 0.018;
-const SHANK_CAPSULE_RADIUS_M: f64 = 0.012;
+/// Radius of the two shin capsules: the shin of `meshes/knee.dae` is 18 mm wide in y (y within
+/// +-9.0 mm from 0 to 135 mm below the knee) and 18.5-20.5 mm deep in x.
+pub const SHIN_CAPSULE_RADIUS_M: f64 = 0.009;
+/// The shin as two capsules (segment end points in the shank frame, x forward, z along the
+/// knee-foot line): knee -> bend -> ankle. The real lower shin bows forward. Derived from
+/// `cyberdog_description/meshes/knee.dae` (its node matrix: scale 0.001 and a 25 deg pitch) by
+/// cutting the triangle mesh every 5 mm along the knee link's z and measuring the front face
+/// ahead of the line from the knee to the description's foot centre (leg.xacro `foot_fixed`
+/// `0.0055 0 -0.17391`; ours lies on the z axis, so "ahead of that line" is our x): 3 mm at
+/// 30 mm below the knee, 8.5 mm at 60, 12.9 at 80, 17.0 at 100, 18.8 at 110, 20.2 at 120,
+/// 21.5 at 130, 22.1-22.7 from 135 to 155 (just above the foot sphere). The upper capsule's
+/// front follows that within 1.4 mm (3.1 / 8.5 / 12.0 / 15.6 / 17.4 / 19.2 / 20.8 mm); the lower
+/// one holds the front 20.8 mm ahead from 130 mm down to 155 mm, where the foot sphere takes
+/// over (up to 1.9 mm short of the mesh there, inside the 18-21 mm bow of issue 13). The old
+/// single 12 mm capsule on the line reached 12 mm. The back face of the capsules stays within
+/// the mesh's (the shin's back is 2-6 mm ahead of the line below 100 mm); the knee lobe behind
+/// the axis is the knee sphere's.
+pub const SHIN_CAPSULE_POINTS_M: [[f64; 2]; 3] =
+    [[-0.006, -0.030], [0.0118, -0.130], [0.0118, -0.155]];
+/// Rotors (leg.xacro `*_rotor_fix` joints, const.xacro offsets; the same numbers are
+/// `cyberdog_locomotion` `common/config/cyberdog2-description.yaml` `*_rotor_location`).
+/// The abad rotor sits on the abad axis `abad_rotor_offset` inboard of the abad joint (toward
+/// the trunk centre: `-abad_rotor_offset * front_hind` along x).
+pub const ABAD_ROTOR_INBOARD_M: f64 = 0.0642303;
+/// The hip rotor on the hip axis at `hip_rotor_offset` (times the side sign) from the thigh
+/// origin: 0.094 - 0.07577 = 0.0182 m out along the abad link.
+pub const HIP_ROTOR_OFFSET_Y_M: f64 = -0.07577;
+/// The knee rotor on the hip axis at `knee_rotor_offset` (times the side sign) from the thigh
+/// origin: 0.094 - 0.0342 = 0.0598 m out along the abad link.
+pub const KNEE_ROTOR_OFFSET_Y_M: f64 = -0.0342303;
 /// Terrain boxes are solid from this height (the floor) up to their tread.
 const STEP_FLOOR_Z_M: f64 = 0.0;
 /// Length of the upper floor after a ramp, or after a flight that does not come back down:
@@ -244,13 +306,42 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
     };
     let n = LEG_NAMES[i];
     let foot_r = g.foot_radius_m;
-    // The shank capsule stops short of the foot sphere so only the sphere touches flat ground.
-    let shank_end = (g.shank_m - foot_r).max(0.0);
+    let fs = leg.front_sign();
+    // Hip cylinders on the abad link, axis along y.
+    let hip_cylinders: String = HIP_CYLINDER_OFFSETS_Y_M
+        .iter()
+        .enumerate()
+        .map(|(k, &y)| {
+            let half = 0.5 * HIP_CYLINDER_LENGTH_M;
+            format!(
+                r#"<geom name="{n}_hip_cylinder_{k}" class="robot" type="cylinder" fromto="0 {} 0 0 {} 0" size="{}"/>"#,
+                s * (y - half),
+                s * (y + half),
+                HIP_CYLINDER_RADIUS_M
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n        ");
+    // The shin: two capsules along SHIN_CAPSULE_POINTS_M (x forward, z down the knee-foot line).
+    // The lower one ends 22 mm above and ahead of the foot centre (the old capsule ended 19 mm
+    // above it), so on flat ground only the foot sphere touches unless the shin lies about flat.
+    let shin: String = SHIN_CAPSULE_POINTS_M
+        .windows(2)
+        .enumerate()
+        .map(|(k, w)| {
+            format!(
+                r#"<geom name="{n}_shank_geom_{k}" class="robot" type="capsule" fromto="{} 0 {} {} 0 {}" size="{}"/>"#,
+                w[0][0], w[0][1], w[1][0], w[1][1], SHIN_CAPSULE_RADIUS_M
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("\n            ");
     format!(
         r#"      {rotor_abad}
       <body name="{n}_abad" pos="{hip}">
         {j0}
         {in_abad}
+        {hip_cylinders}
         {rotor_hip}
         <body name="{n}_thigh" pos="0 {l1} 0">
           {j1}
@@ -260,33 +351,50 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
           <body name="{n}_shank" pos="0 0 {neg_l2}">
             {j2}
             {in_shank}
-            <geom name="{n}_shank_geom" class="robot" type="capsule" fromto="0 0 0 0 0 {neg_se}" size="{sr}"/>
+            {shin}
+            <geom name="{n}_knee_sphere" class="robot" type="sphere" pos="{knee_pos}" size="{knee_r}"/>
             <geom name="{n}_foot" class="foot" type="sphere" pos="0 0 {neg_l3}" size="{foot_r}"/>
             <site name="{n}_foot_site" pos="0 0 {neg_l3}"/>
           </body>
         </body>
       </body>
 "#,
-        rotor_abad = rotor_body(&format!("{n}_abad_rotor"), hip_pos, p, 0),
+        // Each rotor hangs on the body carrying its stator (abad: trunk, hip: abad link, knee:
+        // thigh), on its joint's axis; its reflected spin inertia is the joint armature.
+        rotor_abad = rotor_body(
+            &format!("{n}_abad_rotor"),
+            [
+                hip_pos[0] - fs * ABAD_ROTOR_INBOARD_M,
+                hip_pos[1],
+                hip_pos[2]
+            ],
+            p,
+            0
+        ),
         hip = v3(hip_pos),
         j0 = joint(0, "1 0 0", p.limits.abad_rad),
         in_abad = inertial(&abad_b),
         rotor_hip = rotor_body(
             &format!("{n}_hip_rotor"),
-            [0.0, s * g.abad_link_m, 0.0],
+            [0.0, s * (g.abad_link_m + HIP_ROTOR_OFFSET_Y_M), 0.0],
             p,
             1
         ),
         l1 = s * g.abad_link_m,
         j1 = joint(1, "0 -1 0", hip_range),
         in_thigh = inertial(&thigh_b),
-        rotor_knee = rotor_body(&format!("{n}_knee_rotor"), [0.0, 0.0, 0.0], p, 1),
+        rotor_knee = rotor_body(
+            &format!("{n}_knee_rotor"),
+            [0.0, s * KNEE_ROTOR_OFFSET_Y_M, 0.0],
+            p,
+            1
+        ),
         neg_l2 = -g.thigh_m,
         tr = THIGH_CAPSULE_RADIUS_M,
         j2 = joint(2, "0 -1 0", p.limits.knee_rad),
         in_shank = inertial(&shank_b),
-        neg_se = -shank_end,
-        sr = SHANK_CAPSULE_RADIUS_M,
+        knee_pos = v3(KNEE_SPHERE_POS_M),
+        knee_r = KNEE_SPHERE_RADIUS_M,
         neg_l3 = -g.shank_m,
     )
 }
@@ -310,6 +418,17 @@ pub fn build_mjcf(
     let legs: String = Leg::ALL.iter().map(|l| leg_xml(p, *l, armature)).collect();
     let world = world_geoms(scenario, rng);
     let mu = scenario.friction;
+    let head: String = HEAD_BOXES_M
+        .iter()
+        .enumerate()
+        .map(|(k, (pos, size))| {
+            format!(
+                "      <geom name=\"head_geom_{k}\" class=\"robot\" type=\"box\" pos=\"{}\" size=\"{}\"/>\n",
+                v3(*pos),
+                v3(size.map(|l| 0.5 * l))
+            )
+        })
+        .collect();
     format!(
         r#"<mujoco model="cyberdog2_{name}">
   <compiler angle="radian" autolimits="true"/>
@@ -335,7 +454,7 @@ pub fn build_mjcf(
       <freejoint name="root"/>
       {in_trunk}
       <geom name="trunk_geom" class="robot" type="box" pos="{trunk_pos}" size="{trunk_half}"/>
-      <site name="{imu}" pos="{imu_pos}"/>
+{head}      <site name="{imu}" pos="{imu_pos}"/>
 {legs}    </body>
   </worldbody>
   <sensor>
@@ -350,8 +469,8 @@ pub fn build_mjcf(
         noslip = opts.noslip_iterations,
         trunk = TRUNK_BODY,
         in_trunk = inertial(&p.trunk),
-        trunk_half = v3(TRUNK_HALF_SIZE_M),
-        trunk_pos = v3(TRUNK_GEOM_POS_M),
+        trunk_half = v3(TRUNK_BOX_SIZE_M.map(|l| 0.5 * l)),
+        trunk_pos = v3(TRUNK_BOX_POS_M),
         imu = IMU_SITE,
         imu_pos = v3(opts.imu_position_body_m),
         terrain_group = TERRAIN_GEOM_GROUP,
