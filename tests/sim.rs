@@ -137,7 +137,7 @@ fn killing_the_driver_while_standing_lets_the_motors_damp_the_robot_down_softly(
         "the death must be reported: {stderr}"
     );
     let v: Value = serde_json::from_slice(&out.stdout).expect("json");
-    // It had stood, then sank to the ground (lying height ~0.09 m) without a hard impact.
+    // It had stood, then sank to the ground (lying height ~0.055 m, belly down) without a hard impact.
     assert!(
         v["stand_time_s"].as_f64().is_some(),
         "never stood before the kill: {v}\nstatus before the kill:\n{before_kill}\nstderr:\n{stderr}"
