@@ -249,15 +249,34 @@ mod tests {
     }
 
     #[test]
+    fn observer_gain_and_friction_band_are_checked() {
+        // gain * dt_s = 1.2: the discrete lag would overshoot.
+        let text = shipped_text().replace("observer_gain_1_s = 400.0", "observer_gain_1_s = 600.0");
+        match ContactTerrainParams::from_toml_str(&text) {
+            Err(ContactTerrainConfigError::Invalid { field, .. }) => {
+                assert_eq!(field, "force_estimate.observer_gain_1_s")
+            }
+            other => panic!("expected invalid observer gain, got {other:?}"),
+        }
+        let text = shipped_text().replace("friction_band_rad_s = 0.1", "friction_band_rad_s = 0.0");
+        assert!(ContactTerrainParams::from_toml_str(&text).is_err());
+        let text = shipped_text().replace("method = \"momentum_observer\"", "method = \"magic\"");
+        assert!(matches!(
+            ContactTerrainParams::from_toml_str(&text),
+            Err(ContactTerrainConfigError::Parse(_))
+        ));
+    }
+
+    #[test]
     fn rise_threshold_must_be_positive_or_inf() {
-        let text = shipped_text().replacen("load_rise_n = 8.0", "load_rise_n = 0.0", 1);
+        let text = shipped_text().replacen("load_rise_n = 16.0", "load_rise_n = 0.0", 1);
         match ContactTerrainParams::from_toml_str(&text) {
             Err(ContactTerrainConfigError::Invalid { field, .. }) => {
                 assert_eq!(field, "ordinary.load_rise_n")
             }
             other => panic!("expected invalid load_rise_n, got {other:?}"),
         }
-        let text = shipped_text().replacen("load_rise_n = 8.0", "load_rise_n = nan", 1);
+        let text = shipped_text().replacen("load_rise_n = 16.0", "load_rise_n = nan", 1);
         assert!(ContactTerrainParams::from_toml_str(&text).is_err());
     }
 

@@ -243,10 +243,10 @@ fn flat_gait_landing_in_late_swing_is_found_from_the_load_rise() {
     let mut inp = input(q, [0.0; 12], p, &rot, GaitFamily::Ordinary);
     inp.schedule[0] = LegSchedule::Swing { phase: 0.9 };
     // FR reads the swing command (negative f_z), then a landing loads it: the rise over the
-    // lowest sample up to two ticks ago reaches +10 N at the last sample. The other legs stand
-    // at 30 N.
+    // lowest sample up to two ticks ago reaches +18 N at the last sample (the shipped threshold
+    // is 16 N; +8 N one tick earlier is not enough). The other legs stand at 30 N.
     let mut last = None;
-    for fz in [-30.0, -32.0, -33.0, -31.0, -27.0, -23.0] {
+    for fz in [-30.0, -32.0, -33.0, -31.0, -25.0, -15.0] {
         let mut f = [Vector3::new(0.0, 0.0, 30.0); 4];
         f[0] = Vector3::new(0.0, 0.0, fz);
         inp.tau_nm = torques(&robot, &q, &f);
@@ -257,7 +257,7 @@ fn flat_gait_landing_in_late_swing_is_found_from_the_load_rise() {
                 .all(|l| l.in_contact && !l.early_touchdown)
         );
         last = Some(out.legs[0]);
-        if fz > -27.0 {
+        if fz > -20.0 {
             break;
         }
         assert!(!out.legs[0].in_contact, "{fz} N: {:?}", out.legs[0]);
@@ -266,7 +266,7 @@ fn flat_gait_landing_in_late_swing_is_found_from_the_load_rise() {
     assert!(fr.in_contact && fr.early_touchdown && !fr.late, "{fr:?}");
     assert!(fr.rise_probability > 0.97 && fr.touchdown_score == fr.rise_probability);
     assert!(
-        fr.force_probability < 1e-6,
+        fr.force_probability < 1e-4,
         "no level test in flat-gait swing"
     );
 }

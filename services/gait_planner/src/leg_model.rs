@@ -31,7 +31,11 @@ pub fn whole_body_com_body_m(
         let q = Vector3::new(q_rad[3 * i], q_rad[3 * i + 1], q_rad[3 * i + 2]);
         let (ml, sl) = m.mass_moment_body(&q);
         mass += ml + robot.rotor.mass_kg;
-        moment += sl + robot.rotor.mass_kg * m.hip_body_m();
+        // The abad rotor sits on the trunk, inboard of the hip along x.
+        let hip = m.hip_body_m();
+        let abad_rotor =
+            hip - Vector3::new(hip.x.signum() * robot.rotor.abad_rotor_inboard_m, 0.0, 0.0);
+        moment += sl + robot.rotor.mass_kg * abad_rotor;
     }
     moment / mass
 }

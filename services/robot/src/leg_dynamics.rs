@@ -7,8 +7,8 @@
 //! Chain (the MJCF's, MIT's joint convention): abad hinge about +x at the hip; the thigh frame
 //! `side * abad_link` along the abad-rotated y, hinge about -y; the shank frame at `-thigh`
 //! along the thigh z, hinge about -y; links stored for the left legs, mirrored in y for the
-//! right ones. Rotors: the hip rotor sits on the abad body at the thigh origin, the knee rotor
-//! on the thigh at its origin (the abad rotor is part of the trunk).
+//! right ones. Rotors (`robot.rotor`): the hip rotor on the abad body and the knee rotor on the
+//! thigh, both on the hip axis out along the abad link; the abad rotor is part of the trunk.
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
@@ -46,11 +46,17 @@ impl LegMassModel {
             thigh_m: robot.geometry.thigh_m,
             abad: [
                 (abad.mass_kg, Vector3::from(abad.com_m)),
-                (rotor, Vector3::new(0.0, side * l1, 0.0)),
+                (
+                    rotor,
+                    Vector3::new(0.0, side * robot.rotor.hip_rotor_out_m, 0.0),
+                ),
             ],
             thigh: [
                 (thigh.mass_kg, Vector3::from(thigh.com_m)),
-                (rotor, Vector3::zeros()),
+                (
+                    rotor,
+                    Vector3::new(0.0, side * (robot.rotor.knee_rotor_out_m - l1), 0.0),
+                ),
             ],
             shank: (shank.mass_kg, Vector3::from(shank.com_m)),
             link_inertia_kg_m2: [

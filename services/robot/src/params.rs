@@ -140,6 +140,14 @@ pub struct RotorParams {
     pub inertia_diag_kg_m2: [f64; 3],
     /// Motor turns per joint turn.
     pub gear_ratio: f64,
+    /// The abad rotor's distance inboard of the abad joint along x, on the abad axis (it is
+    /// part of the trunk).
+    pub abad_rotor_inboard_m: f64,
+    /// The hip rotor's distance out from the abad joint along the abad link (times the side
+    /// sign), on the hip axis; it turns with the abad link.
+    pub hip_rotor_out_m: f64,
+    /// The knee rotor's, likewise; it turns with the thigh.
+    pub knee_rotor_out_m: f64,
 }
 
 impl RotorParams {
@@ -321,6 +329,9 @@ impl RobotParams {
             positive(&format!("rotor.inertia_diag_kg_m2[{i}]"), *v)?;
         }
         positive("rotor.gear_ratio", r.gear_ratio)?;
+        positive("rotor.abad_rotor_inboard_m", r.abad_rotor_inboard_m)?;
+        positive("rotor.hip_rotor_out_m", r.hip_rotor_out_m)?;
+        positive("rotor.knee_rotor_out_m", r.knee_rotor_out_m)?;
 
         let a = &self.actuator;
         positive("actuator.torque_max_nm", a.torque_max_nm)?;

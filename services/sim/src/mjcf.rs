@@ -86,17 +86,8 @@ pub const SHIN_CAPSULE_RADIUS_M: f64 = 0.009;
 /// the axis is the knee sphere's.
 pub const SHIN_CAPSULE_POINTS_M: [[f64; 2]; 3] =
     [[-0.006, -0.030], [0.0118, -0.130], [0.0118, -0.155]];
-/// Rotors (leg.xacro `*_rotor_fix` joints, const.xacro offsets; the same numbers are
-/// `cyberdog_locomotion` `common/config/cyberdog2-description.yaml` `*_rotor_location`).
-/// The abad rotor sits on the abad axis `abad_rotor_offset` inboard of the abad joint (toward
-/// the trunk centre: `-abad_rotor_offset * front_hind` along x).
-pub const ABAD_ROTOR_INBOARD_M: f64 = 0.0642303;
-/// The hip rotor on the hip axis at `hip_rotor_offset` (times the side sign) from the thigh
-/// origin: 0.094 - 0.07577 = 0.0182 m out along the abad link.
-pub const HIP_ROTOR_OFFSET_Y_M: f64 = -0.07577;
-/// The knee rotor on the hip axis at `knee_rotor_offset` (times the side sign) from the thigh
-/// origin: 0.094 - 0.0342 = 0.0598 m out along the abad link.
-pub const KNEE_ROTOR_OFFSET_Y_M: f64 = -0.0342303;
+// Rotor locations: `robot.rotor` (`abad_rotor_inboard_m`, `hip_rotor_out_m`,
+// `knee_rotor_out_m`), shared with the controllers' leg model.
 /// Terrain boxes are solid from this height (the floor) up to their tread.
 const STEP_FLOOR_Z_M: f64 = 0.0;
 /// Length of the upper floor after a ramp, or after a flight that does not come back down:
@@ -364,7 +355,7 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
         rotor_abad = rotor_body(
             &format!("{n}_abad_rotor"),
             [
-                hip_pos[0] - fs * ABAD_ROTOR_INBOARD_M,
+                hip_pos[0] - fs * p.rotor.abad_rotor_inboard_m,
                 hip_pos[1],
                 hip_pos[2]
             ],
@@ -376,7 +367,7 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
         in_abad = inertial(&abad_b),
         rotor_hip = rotor_body(
             &format!("{n}_hip_rotor"),
-            [0.0, s * (g.abad_link_m + HIP_ROTOR_OFFSET_Y_M), 0.0],
+            [0.0, s * p.rotor.hip_rotor_out_m, 0.0],
             p,
             1
         ),
@@ -385,7 +376,7 @@ fn leg_xml(p: &RobotParams, leg: Leg, armature: f64) -> String {
         in_thigh = inertial(&thigh_b),
         rotor_knee = rotor_body(
             &format!("{n}_knee_rotor"),
-            [0.0, s * KNEE_ROTOR_OFFSET_Y_M, 0.0],
+            [0.0, s * (p.rotor.knee_rotor_out_m - g.abad_link_m), 0.0],
             p,
             1
         ),
