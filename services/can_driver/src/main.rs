@@ -229,6 +229,9 @@ fn run() -> Result<()> {
             _ => (None, u32::MAX),
         };
 
+        // The chain's deadline counts only for commands that drive the motors (not during the
+        // start-up sequence, whose first ticks also carry every process's one-time warm-up).
+        let drives_motors = startup_left == 0;
         // 5. Frames: the start-up sequence first (stop + clear faults, enable), then motion.
         let frames: BusFrames = if startup_left > 0 {
             let seq = core.startup_frames().batches();
@@ -284,7 +287,10 @@ fn run() -> Result<()> {
             })?;
         }
         let t_end = now_ns();
-        if got_current && let Some(c) = commands.latest() {
+        if got_current
+            && drives_motors
+            && let Some(c) = commands.latest()
+        {
             let chain_ns = c
                 .header
                 .compute_ns
