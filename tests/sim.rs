@@ -266,3 +266,28 @@ fn a_restarted_service_keeps_its_earlier_counts_in_the_summary() {
     );
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
 }
+
+#[test]
+fn a_value_a_service_rejects_is_named_in_the_error() {
+    let _one = one_stack();
+    let prefix = unique_prefix("badv");
+    for (args, names) in [
+        (vec!["--world", "stairs", "--rise", "0.5"], "terrain.rise_m"),
+        (vec!["--friction", "0"], "friction"),
+    ] {
+        let out = Command::new(target_bin("stairdog").unwrap())
+            .arg("sim")
+            .args(&args)
+            .args(["--prefix", &prefix])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} must fail: {stderr}");
+        let last = stderr.lines().last().unwrap_or_default();
+        assert!(
+            last.starts_with("stairdog: error: sim exited during start-up") && last.contains(names),
+            "{args:?}: the one-line error must carry the sim's own reason: {stderr}"
+        );
+        assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
+    }
+}

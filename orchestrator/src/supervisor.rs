@@ -38,6 +38,8 @@ pub struct Managed {
     pub last_exit: Option<String>,
     stalled_reported: bool,
     extra_args: Vec<String>,
+    /// The newest error line the process printed (its own one-line reason when it fails).
+    last_error: Arc<std::sync::Mutex<Option<String>>>,
 }
 
 /// Why supervision ended.
@@ -101,6 +103,7 @@ impl Supervisor {
                 last_exit: None,
                 stalled_reported: false,
                 extra_args: Vec::new(),
+                last_error: Arc::default(),
             });
         }
         Ok(Supervisor {
@@ -210,9 +213,15 @@ impl Supervisor {
         {
             let name = name.clone();
             let quiet = self.quiet;
+            let last_error = self.services[i].last_error.clone();
             std::thread::spawn(move || {
                 for line in BufReader::new(stream).lines().map_while(Result::ok) {
-                    if !quiet || line.contains("ERROR") || line.contains("WARN") {
+                    // `sd_runtime::service_main` prints a failed start as "<name>: error: ...".
+                    let error = line.contains("ERROR") || line.contains(": error: ");
+                    if error && let Ok(mut e) = last_error.lock() {
+                        *e = Some(line.clone());
+                    }
+                    if !quiet || error || line.contains("WARN") {
                         eprintln!("[{name}] {line}");
                     }
                 }
@@ -264,9 +273,18 @@ impl Supervisor {
                 return Ok(());
             }
             if let Some(status) = self.try_reap(i) {
+                // Its own reason, when it printed one before exiting (give the reader a moment).
+                std::thread::sleep(Duration::from_millis(50));
+                let m = &self.services[i];
+                let why = m
+                    .last_error
+                    .lock()
+                    .ok()
+                    .and_then(|e| e.clone())
+                    .map_or_else(String::new, |e| format!(": {e}"));
                 bail!(
-                    "{} exited during start-up: {}",
-                    self.services[i].spec.name,
+                    "{} exited during start-up ({}){why}",
+                    m.spec.name,
                     describe(status)
                 );
             }
