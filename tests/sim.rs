@@ -291,3 +291,22 @@ fn a_value_a_service_rejects_is_named_in_the_error() {
         assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
     }
 }
+
+#[test]
+fn an_operator_command_out_of_the_robots_range_is_refused_with_the_limits() {
+    let prefix = unique_prefix("vx9");
+    let out = Command::new(target_bin("stairdog").unwrap())
+        .args(["sim", "--mode", "walk", "--vx", "9", "--prefix", &prefix])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("vx_m_s = 9 is outside the robot's range [-0.8, 0.8]"),
+        "{stderr}"
+    );
+    assert!(
+        pids_with_arg(&prefix).is_empty(),
+        "nothing may have started"
+    );
+}

@@ -50,6 +50,41 @@ pub struct OperatorSection {
     pub gait: String,
 }
 
+impl Deployment {
+    /// Refuses an operator command outside the robot's range, with the limits: the planner's own
+    /// `[command_limits]`, from the planner config this deployment starts (the same check the
+    /// planner applies to every command it receives).
+    pub fn check_operator_limits(&self) -> Result<()> {
+        let Some(planner) = self.services.iter().find(|s| s.name == "gait_planner") else {
+            return Ok(());
+        };
+        let path = planner
+            .config
+            .as_ref()
+            .map_or_else(gait_planner::PlannerParams::default_config_path, |c| {
+                self.resolve(c)
+            });
+        let params = gait_planner::PlannerParams::load(&path)
+            .with_context(|| format!("loading the planner limits from {}", path.display()))?;
+        let o = &self.operator;
+        let c = gait_planner::OperatorCommand {
+            vx_body_m_s: o.vx_m_s,
+            vy_body_m_s: o.vy_m_s,
+            yaw_rate_rad_s: o.wz_rad_s,
+            body_height_m: o.body_height_m,
+            step_height_m: o.step_height_m,
+            ..gait_planner::OperatorCommand::default()
+        };
+        match params.command_limits.violation(&c) {
+            Some(v) => bail!(
+                "operator command refused: {v} ([command_limits] of {})",
+                path.display()
+            ),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Restart policy of one service.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -95,6 +95,7 @@ fn real_main() -> Result<()> {
 
 fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool>) -> Result<()> {
     let deployment = deploy::Deployment::load(config)?;
+    deployment.check_operator_limits()?;
     let prefix = prefix.unwrap_or_else(new_prefix);
     sd_runtime::validate_prefix(&prefix)?;
     let mut sup = Supervisor::new(deployment, prefix.clone(), shutdown, false)?;

@@ -94,6 +94,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     d.operator.vx_m_s = a.vx;
     d.operator.vy_m_s = a.vy;
     d.operator.wz_rad_s = a.wz;
+    d.check_operator_limits()?;
     // The simulator's own world flags come from this command, not from the deployment file.
     for s in &mut d.services {
         if s.name == "sim" {

@@ -84,6 +84,8 @@ pub mod planner {
     pub const IK_FAILURES: usize = 5;
     pub const EARLY_TOUCHDOWNS: usize = 6;
     pub const TORQUE_CLAMPS: usize = 7;
+    /// Operator command messages refused for values outside the robot's range.
+    pub const REJECTED_OPERATOR_COMMANDS: usize = 8;
 }
 
 /// mpc_solver.
@@ -197,6 +199,11 @@ const PLANNER: &[CounterDef] = &[
     c(planner::IK_FAILURES, "ik_failures", Cumulative),
     c(planner::EARLY_TOUCHDOWNS, "early_touchdowns", Cumulative),
     c(planner::TORQUE_CLAMPS, "torque_clamps", Cumulative),
+    c(
+        planner::REJECTED_OPERATOR_COMMANDS,
+        "rejected_operator_commands",
+        Cumulative,
+    ),
 ];
 const MPC: &[CounterDef] = &[
     c(mpc::SOLVES, "solves", Cumulative),

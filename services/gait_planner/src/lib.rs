@@ -26,5 +26,7 @@ pub mod swing;
 
 pub use gait::{GaitFamily, GaitId, GaitTable, LegPhase};
 pub use io::*;
-pub use params::{PlannerParams, PlannerParamsLoadError, PlannerParamsValidateError};
+pub use params::{
+    LimitViolation, PlannerParams, PlannerParamsLoadError, PlannerParamsValidateError,
+};
 pub use planner::{GaitPlanner, PlannerSetupError};

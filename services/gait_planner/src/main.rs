@@ -41,6 +41,7 @@ fn run() -> Result<()> {
         Some(p) => PlannerParams::load(p).with_context(|| format!("loading {}", p.display()))?,
         None => PlannerParams::load(&PlannerParams::default_config_path())?,
     };
+    let limits = params.command_limits.clone();
     let mut planner = GaitPlanner::new(params, robot).context("setting up the planner")?;
     let mut shell = Shell::start(
         ServiceId::GaitPlanner,
@@ -87,7 +88,13 @@ fn run() -> Result<()> {
             .map(|t| terrain_input(&t))
             .unwrap_or_default();
         if let Some(op) = operator.update() {
-            input.command = operator_input(op);
+            // Out of the robot's range: refused and counted; the previous command stays.
+            let c = operator_input(op);
+            if limits.violation(&c).is_none() {
+                input.command = c;
+            } else {
+                stats.counters[counter::REJECTED_OPERATOR_COMMANDS] += 1;
+            }
         }
         // MPC: apply the answer to the pending request once it is there (lockstep: wait for it).
         if let Some(req_tick) = pending_request {

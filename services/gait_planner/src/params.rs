@@ -64,6 +64,24 @@ pub struct MpcParams {
     pub gravity_m_s2: f64,
 }
 
+/// An operator command value outside [`CommandLimits`]: which one, what it was, the range.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitViolation {
+    pub field: &'static str,
+    pub value: f64,
+    pub range: [f64; 2],
+}
+
+impl std::fmt::Display for LimitViolation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} = {} is outside the robot's range [{}, {}]",
+            self.field, self.value, self.range[0], self.range[1]
+        )
+    }
+}
+
 /// Clamps applied to the operator command before anything uses it.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -80,6 +98,41 @@ pub struct CommandLimits {
     pub max_body_height_m: f64,
     /// Largest swing apex above the higher of lift-off and landing.
     pub max_step_height_m: f64,
+}
+
+impl CommandLimits {
+    /// The first value of `c` outside these limits (a non-finite value is outside every range);
+    /// `None` when the command is within the robot's range. The planner refuses such a command
+    /// (keeps the previous one) instead of walking at a clamped speed the operator did not ask for.
+    pub fn violation(&self, c: &crate::OperatorCommand) -> Option<LimitViolation> {
+        let checks = [
+            ("vx_m_s", c.vx_body_m_s, [-self.max_vx_m_s, self.max_vx_m_s]),
+            ("vy_m_s", c.vy_body_m_s, [-self.max_vy_m_s, self.max_vy_m_s]),
+            (
+                "wz_rad_s",
+                c.yaw_rate_rad_s,
+                [-self.max_yaw_rate_rad_s, self.max_yaw_rate_rad_s],
+            ),
+            (
+                "body_height_m",
+                c.body_height_m,
+                [self.min_body_height_m, self.max_body_height_m],
+            ),
+            (
+                "step_height_m",
+                c.step_height_m,
+                [0.0, self.max_step_height_m],
+            ),
+        ];
+        checks
+            .into_iter()
+            .find(|(_, v, [lo, hi])| !(v >= lo && v <= hi))
+            .map(|(field, value, range)| LimitViolation {
+                field,
+                value,
+                range,
+            })
+    }
 }
 
 /// Stand-up interpolation and joint PD hold.
@@ -385,5 +438,42 @@ impl PlannerParams {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use crate::OperatorCommand;
+
+    #[test]
+    fn commands_outside_the_limits_are_named() {
+        let p = PlannerParams::load(&PlannerParams::default_config_path()).unwrap();
+        let l = &p.command_limits;
+        let ok = OperatorCommand {
+            vx_body_m_s: 0.5,
+            body_height_m: 0.25,
+            step_height_m: 0.05,
+            ..OperatorCommand::default()
+        };
+        assert_eq!(l.violation(&ok), None);
+        let fast = OperatorCommand {
+            vx_body_m_s: 9.0,
+            ..ok
+        };
+        let v = l.violation(&fast).unwrap();
+        assert_eq!((v.field, v.value, v.range), ("vx_m_s", 9.0, [-0.8, 0.8]));
+        assert!(v.to_string().contains("[-0.8, 0.8]"));
+        let nan = OperatorCommand {
+            yaw_rate_rad_s: f64::NAN,
+            ..ok
+        };
+        assert_eq!(l.violation(&nan).unwrap().field, "wz_rad_s");
+        let low = OperatorCommand {
+            body_height_m: 0.1,
+            ..ok
+        };
+        assert_eq!(l.violation(&low).unwrap().field, "body_height_m");
     }
 }
