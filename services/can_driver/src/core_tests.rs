@@ -405,6 +405,17 @@ fn warm_up(core: &mut DriverCore, model: &mut MotorModel) {
     assert_eq!(core.sensor().leg_healthy, [true; 4]);
 }
 
+/// A warmed-up driver that has followed the stand command for 3 ticks, its motors and that
+/// command.
+fn commanded_stand(cfg: &DriverConfig) -> (DriverCore, MotorModel, JointTargets) {
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let mut model = MotorModel::new(cfg);
+    let t = stand();
+    warm_up(&mut core, &mut model);
+    run(&mut core, &mut model, &t, 3);
+    (core, model, t)
+}
+
 /// (hold, damp stale, damp unhealthy, damp request, passive request) entries.
 fn entries(c: &DriverCounters) -> [u64; 5] {
     [
@@ -454,11 +465,7 @@ fn start_up_without_any_command_counts_no_safety_entry() {
 fn stopped_commands_count_one_hold_then_one_stale_damp_entry_per_episode() {
     let cfg = sim_config();
     let (hold, damp) = (cfg.safety.hold_ticks, cfg.safety.damp_ticks);
-    let mut core = DriverCore::new(cfg.clone()).unwrap();
-    let mut model = MotorModel::new(&cfg);
-    let t = stand();
-    warm_up(&mut core, &mut model);
-    run(&mut core, &mut model, &t, 3);
+    let (mut core, mut model, t) = commanded_stand(&cfg);
     assert_eq!(entries(&core.sensor().counters), [0; 5]);
     for episode in 1..=2u64 {
         // Commands stop: the shell passes the last one with its growing age.
@@ -501,11 +508,7 @@ fn stopped_commands_count_one_hold_then_one_stale_damp_entry_per_episode() {
 #[test]
 fn a_latched_request_counts_once_per_activation() {
     let cfg = sim_config();
-    let mut core = DriverCore::new(cfg.clone()).unwrap();
-    let mut model = MotorModel::new(&cfg);
-    let t = stand();
-    warm_up(&mut core, &mut model);
-    run(&mut core, &mut model, &t, 3);
+    let (mut core, mut model, t) = commanded_stand(&cfg);
     let mut c = DriverCounters::default();
     // Damp while commands keep coming and while they stop: the request is the only cause.
     for age in 0..cfg.safety.damp_ticks + 10 {
@@ -534,11 +537,7 @@ fn a_latched_request_counts_once_per_activation() {
 #[test]
 fn an_unhealthy_leg_counts_once_per_episode() {
     let cfg = sim_config();
-    let mut core = DriverCore::new(cfg.clone()).unwrap();
-    let mut model = MotorModel::new(&cfg);
-    let t = stand();
-    warm_up(&mut core, &mut model);
-    run(&mut core, &mut model, &t, 3);
+    let (mut core, mut model, t) = commanded_stand(&cfg);
     assert_eq!(core.sensor().leg_healthy, [true; 4]);
     // Leg 0 faults (three joints damp, many ticks); leg 2 joins while it still is.
     model.fault[0][2] = FAULT_OVER_CURRENT;
