@@ -1,6 +1,7 @@
 //! `stairdog`: launch, supervise and inspect a stairdog run.
 
 mod benchmpc;
+mod benchstairs;
 mod deploy;
 mod runfile;
 mod simcmd;
@@ -57,6 +58,12 @@ enum Cmd {
     /// sequence (0.5 m/s, gait changes, a stair-like pitch reference, pushes). Build with --release.
     /// With --live, drive the mpc_solver process at a fixed request rate instead.
     BenchMpc(benchmpc::BenchArgs),
+    /// Run one stair flight (--rise, --run, --steps, --down) over seeds S..S+K-1, each world
+    /// randomised by its seed, in parallel lockstep runs; print a table of the per-seed
+    /// verdicts (success = every step crossed, exit reached, no fall, no trunk contact,
+    /// |roll|, |pitch| <= 0.6 rad, no safety stop). Mode `walk` is today's only walking mode:
+    /// the stair gait does not exist yet, so this measures the flat trot on stairs.
+    BenchStairs(benchstairs::BenchStairsArgs),
 }
 
 fn main() {
@@ -80,6 +87,7 @@ fn real_main() -> Result<()> {
             interval_ms,
         } => status::run(prefix, once, Duration::from_millis(interval_ms), &shutdown),
         Cmd::BenchMpc(a) => benchmpc::run(&a, &shutdown),
+        Cmd::BenchStairs(a) => benchstairs::run(&a, shutdown),
         Cmd::ValidateEstimation(a) => validate::run(&a, shutdown),
         Cmd::Sim(a) => {
             let j = simcmd::run(&a, shutdown)?;

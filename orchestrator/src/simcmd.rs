@@ -145,6 +145,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let planner = sup.counters_of(ServiceId::GaitPlanner);
     let mpc = sup.counters_of(ServiceId::MpcSolver);
     let sim = sup.counters_of(ServiceId::Sim);
+    let contact = sup.counters_of(ServiceId::ContactTerrain);
     let restarts = sup.restarts();
     let _ = sup.finish();
     match end {
@@ -164,6 +165,22 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     for (k, v) in counter_figures(lockstep, driver, planner, mpc, sim) {
         j.insert(k.into(), v);
     }
+    use shm_types::counters::contact as c;
+    j.insert(
+        "early_touchdowns".into(),
+        json!(contact.map(|x| x[c::EARLY_TOUCHDOWNS])),
+    );
+    j.insert(
+        "late_touchdowns".into(),
+        json!(contact.map(|x| x[c::LATE_TOUCHDOWNS])),
+    );
+    // No blocked-swing detection exists before the stair gait: unknown, not 0.
+    j.insert("blocked_swings".into(), Value::Null);
+    let success = stairs_success(
+        j.get("success_from_truth").and_then(Value::as_bool),
+        j.get("safety_stops").and_then(Value::as_u64),
+    );
+    j.insert("success".into(), json!(success));
     let missing: Vec<&str> = [
         ("can_driver", driver.is_none()),
         ("gait_planner", planner.is_none()),
@@ -184,6 +201,18 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         Value::Object(restarts.into_iter().map(|(k, n)| (k, json!(n))).collect()),
     );
     Ok(Value::Object(j))
+}
+
+/// A stairs run's verdict: the sim's ground-truth part (`success_from_truth`: every step, the
+/// exit, no fall, no trunk contact, tilt <= 0.6 rad; null on other worlds) and no safety stop.
+/// Null-safe: a truth failure fails whatever the driver said; a truth success with unknown
+/// safety stops (no driver heartbeat) is unknown (null), not a success.
+pub fn stairs_success(truth_ok: Option<bool>, safety_stops: Option<u64>) -> Option<bool> {
+    match (truth_ok?, safety_stops) {
+        (false, _) => Some(false),
+        (true, Some(n)) => Some(n == 0),
+        (true, None) => None,
+    }
 }
 
 /// The run's figures from the services' counters (every instance of each, summed); a figure
@@ -367,5 +396,19 @@ pub fn print_readable(j: &Value) {
         && !m.is_empty()
     {
         println!("  no heartbeat ever from: {m:?}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stairs_verdict_is_null_safe() {
+        assert_eq!(stairs_success(Some(true), Some(0)), Some(true));
+        assert_eq!(stairs_success(Some(true), Some(2)), Some(false));
+        assert_eq!(stairs_success(Some(false), None), Some(false));
+        assert_eq!(stairs_success(Some(true), None), None, "driver unknown");
+        assert_eq!(stairs_success(None, Some(0)), None, "not a stairs world");
     }
 }

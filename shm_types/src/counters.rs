@@ -60,9 +60,13 @@ pub mod driver {
 pub mod contact {
     /// Legs in contact now.
     pub const CONTACTS: usize = 0;
+    /// Touchdowns detected in the scheduled swing (rising edges of `early_touchdown`, per leg).
     pub const EARLY_TOUCHDOWNS: usize = 1;
     /// Feet whose touchdown point is fresh in the support plane now.
     pub const PLANE_FRESH_FEET: usize = 2;
+    /// Scheduled stance starts without a touchdown confirmed by force (rising edges of `late`,
+    /// per leg): the foot had not landed when its stance began.
+    pub const LATE_TOUCHDOWNS: usize = 3;
 }
 
 /// estimator.
@@ -161,6 +165,7 @@ const CONTACT: &[CounterDef] = &[
     c(contact::CONTACTS, "contacts", Gauge),
     c(contact::EARLY_TOUCHDOWNS, "early_touchdowns", Cumulative),
     c(contact::PLANE_FRESH_FEET, "plane_fresh_feet", Gauge),
+    c(contact::LATE_TOUCHDOWNS, "late_touchdowns", Cumulative),
 ];
 const ESTIMATOR: &[CounterDef] = &[
     c(

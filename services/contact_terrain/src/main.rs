@@ -60,6 +60,8 @@ fn run() -> Result<()> {
         body_valid: false,
         desired_yaw_rad: 0.0,
     };
+    // Each leg's early / late flags of the previous tick, for counting events.
+    let mut prev_flags = [(false, false); NUM_LEGS];
     shell.run(&trigger, Duration::from_millis(50), |wake, stats| {
         if wake != Wake::Input {
             return Ok(Flow::Continue);
@@ -107,8 +109,14 @@ fn run() -> Result<()> {
         }
         let out = core.step(&input);
         stats.counters[counter::CONTACTS] = out.legs.iter().filter(|l| l.in_contact).count() as u64;
-        stats.counters[counter::EARLY_TOUCHDOWNS] +=
-            out.legs.iter().filter(|l| l.early_touchdown).count() as u64;
+        // Events, not ticks: a latched early touchdown stays set for the rest of its swing and
+        // a late foot stays late until its load confirms it.
+        for (leg, l) in out.legs.iter().enumerate() {
+            let (was_early, was_late) = prev_flags[leg];
+            stats.counters[counter::EARLY_TOUCHDOWNS] += u64::from(l.early_touchdown && !was_early);
+            stats.counters[counter::LATE_TOUCHDOWNS] += u64::from(l.late && !was_late);
+            prev_flags[leg] = (l.early_touchdown, l.late);
+        }
         stats.counters[counter::PLANE_FRESH_FEET] = u64::from(out.plane.fresh_feet);
         let (contact_msg, terrain_msg) = to_messages(out, &s.header);
         let (mut contact_msg, mut terrain_msg) = (contact_msg, terrain_msg);

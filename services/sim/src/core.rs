@@ -237,7 +237,7 @@ impl SimCore {
             noslip_iterations: cfg.model.physics.noslip_iterations,
             imu_position_body_m: cfg.model.imu.position_body_m,
         };
-        let mjcf = mjcf::build_mjcf(&cfg.robot, &cfg.scenario, &opts, &mut rng);
+        let mjcf = mjcf::build_mjcf(&cfg.robot, &cfg.scenario, &opts);
         let model = MjModel::from_xml_string(&mjcf)
             .map_err(|e| SimSetupError::ModelCompile(e.to_string()))?;
         check_layout(&model)?;

@@ -6,6 +6,8 @@ pub mod core;
 pub mod fall;
 pub mod mjcf;
 pub mod motor;
+pub mod stairs;
+pub mod stairs_score;
 pub mod wire;
 
 pub use config::{
@@ -18,3 +20,4 @@ pub use core::{
     SimTickOutput, TICK_S,
 };
 pub use motor::MotorActivity;
+pub use stairs::{StairGeometry, StairsWorldDraw, draw_stairs_world};

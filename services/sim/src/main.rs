@@ -12,7 +12,7 @@ mod record;
 use anyhow::{Context, Result, bail};
 use can_driver::protocol::{CanFrame, ProtocolKind};
 use clap::Parser;
-use record::{EstimateRecorder, Recorder, TickEstimates};
+use record::{EstimateRecorder, Recorder, TickEstimates, WorldReport};
 use robot::RobotParams;
 use sd_runtime::clock::{Ticker, now_ns};
 use sd_runtime::{ClockMode, LatestSubscriber, ServiceArgs, Shell};
@@ -56,10 +56,10 @@ struct Args {
     /// Slope angle (deg).
     #[arg(long, default_value_t = 10.0)]
     slope_deg: f64,
-    /// Ground friction coefficient.
-    #[arg(long, default_value_t = 0.8)]
-    friction: f64,
-    /// Seed of every random draw (noise, geometry jitter).
+    /// Ground friction coefficient (default: 0.8; a stairs world draws it per seed in [0.6, 1.0]).
+    #[arg(long)]
+    friction: Option<f64>,
+    /// Seed of every random draw (noise; on stairs also the start offset, yaw, friction and rises).
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Sim time to run (s); 0 = until stopped.
@@ -126,10 +126,17 @@ fn main() {
     sd_runtime::service_main("sim", run);
 }
 
+/// Ground friction without `--friction` on a world that does not draw it.
+const DEFAULT_FRICTION: f64 = 0.8;
+
+/// The scenario of the flags. A stairs world is randomised per seed (`sim::stairs`: start x
+/// +-0.1 m, yaw +-5 deg, each rise +-0.01 m, friction 0.6-1.0 unless `--friction` is given),
+/// from streams of the seed that the noise never uses, so other worlds are unchanged.
 fn scenario_from_args(a: &Args) -> Result<Scenario> {
     if let Some(p) = &a.scenario {
         return Scenario::load(p).with_context(|| format!("loading scenario {}", p.display()));
     }
+    let stairs_draw = (a.world == World::Stairs).then(|| sim::draw_stairs_world(a.seed));
     let terrain = match a.world {
         World::Flat => Terrain::Flat,
         World::Stairs => Terrain::Stairs {
@@ -140,7 +147,8 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
             width_m: 1.5,
             landing_m: 1.0,
             down: a.down,
-            rise_jitter_m: 0.0,
+            // validate() allows at most half the rise.
+            rise_jitter_m: sim::stairs::RISE_JITTER_M.min(0.5 * a.rise),
         },
         World::Slope => Terrain::Slope {
             start_x_m: 0.8,
@@ -165,11 +173,15 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
             yaw_rad: std::f64::consts::PI,
         },
         _ => StartPose {
-            x_m: 0.0,
+            x_m: stairs_draw.map_or(0.0, |d| d.start_dx_m),
             y_m: 0.0,
-            yaw_rad: 0.0,
+            yaw_rad: stairs_draw.map_or(0.0, |d| d.start_yaw_deg.to_radians()),
         },
     };
+    let friction = a
+        .friction
+        .or(stairs_draw.map(|d| d.friction))
+        .unwrap_or(DEFAULT_FRICTION);
     let name = match (a.world, a.down) {
         (World::Slope, true) => "slope_down".to_string(),
         _ => format!("{:?}", a.world).to_lowercase(),
@@ -177,7 +189,7 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
     let s = Scenario {
         name,
         seed: a.seed,
-        friction: a.friction,
+        friction,
         start,
         terrain,
     };
@@ -205,6 +217,17 @@ fn run() -> Result<()> {
         other => bail!("--protocol {other:?}: expected cybergear or mit"),
     };
     let (scenario_name, seed) = (scenario.name.clone(), scenario.seed);
+    let world = WorldReport {
+        start_x_m: scenario.start.x_m,
+        start_y_m: scenario.start.y_m,
+        start_yaw_deg: scenario.start.yaw_rad.to_degrees(),
+        friction: scenario.friction,
+        ..WorldReport::default()
+    };
+    let stairs_score = scenario
+        .terrain
+        .stair_geometry(seed)
+        .map(sim::stairs_score::StairsScore::new);
     let mut core = SimCore::new(SimConfig {
         robot,
         scenario,
@@ -229,7 +252,8 @@ fn run() -> Result<()> {
         args.metrics_after,
         log_path.as_deref(),
     )
-    .context("opening the truth log")?;
+    .context("opening the truth log")?
+    .with_world(world, stairs_score);
     let mut tap = match &args.out {
         Some(dir) if args.record_estimates => {
             Some(EstimateTap::open(&shell, &dir.join("estimates.csv"))?)

@@ -8,7 +8,6 @@
 
 use std::fmt::Write;
 
-use rand::Rng;
 use robot::{Leg, RigidBodyParams, RobotParams};
 
 use crate::config::{Scenario, Terrain};
@@ -151,22 +150,6 @@ fn rotor_body(name: &str, pos: [f64; 3], p: &RobotParams, spin_axis: usize) -> S
     )
 }
 
-/// Heights of each stair tread (top surface), with seeded jitter of the rises.
-fn stair_heights(rise_m: f64, steps: u32, jitter_m: f64, rng: &mut impl Rng) -> Vec<f64> {
-    let mut h = 0.0;
-    (0..steps)
-        .map(|_| {
-            let j = if jitter_m > 0.0 {
-                rng.random_range(-jitter_m..=jitter_m)
-            } else {
-                0.0
-            };
-            h += rise_m + j;
-            h
-        })
-        .collect()
-}
-
 fn terrain_box(out: &mut String, name: &str, x0: f64, x1: f64, top_z: f64, width: f64) {
     let half = [0.5 * (x1 - x0), 0.5 * width, 0.5 * (top_z - STEP_FLOOR_Z_M)];
     let centre = [0.5 * (x0 + x1), 0.0, STEP_FLOOR_Z_M + half[2]];
@@ -178,7 +161,7 @@ fn terrain_box(out: &mut String, name: &str, x0: f64, x1: f64, top_z: f64, width
     );
 }
 
-fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
+fn world_geoms(scenario: &Scenario) -> String {
     let mut out = String::new();
     out.push_str(
         r#"    <geom name="floor" class="terrain" type="plane" size="0 0 0.05"/>
@@ -188,15 +171,18 @@ fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
         Terrain::Flat => {}
         Terrain::Stairs {
             start_x_m,
-            rise_m,
             run_m,
-            steps,
             width_m,
             landing_m,
             down,
-            rise_jitter_m,
+            ..
         } => {
-            let up = stair_heights(*rise_m, *steps, *rise_jitter_m, rng);
+            // The same seeded geometry the run summary judges the steps against.
+            let g = scenario
+                .terrain
+                .stair_geometry(scenario.seed)
+                .unwrap_or_else(|| unreachable!("stairs terrain"));
+            let up = &g.up_tread_z_m;
             let mut x = *start_x_m;
             for (i, h) in up.iter().enumerate() {
                 terrain_box(
@@ -218,11 +204,9 @@ fn world_geoms(scenario: &Scenario, rng: &mut impl Rng) -> String {
             terrain_box(&mut out, "landing", x, x + landing, top, *width_m);
             x += landing_m;
             if *down {
-                let dn = stair_heights(*rise_m, *steps, *rise_jitter_m, rng);
-                // Treads going down: the mirrored flight, lowest tread last.
-                let total = dn.last().copied().unwrap_or(0.0);
-                for (i, d) in dn.iter().take(dn.len().saturating_sub(1)).enumerate() {
-                    let h = top - d * top / total.max(1e-9);
+                // Treads going down, lowest tread last; the floor is the last one.
+                let dn = &g.down_tread_z_m;
+                for (i, &h) in dn.iter().take(dn.len().saturating_sub(1)).enumerate() {
                     terrain_box(
                         &mut out,
                         &format!("stair_down_{i}"),
@@ -398,16 +382,12 @@ pub struct MjcfOptions {
     pub imu_position_body_m: [f64; 3],
 }
 
-/// The whole MJCF document. `rng` draws any randomised terrain geometry.
-pub fn build_mjcf(
-    p: &RobotParams,
-    scenario: &Scenario,
-    opts: &MjcfOptions,
-    rng: &mut impl Rng,
-) -> String {
+/// The whole MJCF document. Randomised stair geometry comes from the scenario seed's own
+/// stream (`crate::stairs`), not from the noise generator.
+pub fn build_mjcf(p: &RobotParams, scenario: &Scenario, opts: &MjcfOptions) -> String {
     let armature = p.rotor.reflected_inertia_kg_m2();
     let legs: String = Leg::ALL.iter().map(|l| leg_xml(p, *l, armature)).collect();
-    let world = world_geoms(scenario, rng);
+    let world = world_geoms(scenario);
     let mu = scenario.friction;
     let head: String = HEAD_BOXES_M
         .iter()

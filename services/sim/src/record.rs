@@ -3,6 +3,7 @@
 
 use serde::Serialize;
 use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1, Zeroed};
+use sim::stairs_score::{StairsScore, TruthVerdictInput, truth_success};
 use sim::{GroundTruth, SimTickOutput};
 use std::io::Write;
 
@@ -70,6 +71,33 @@ pub struct RunSummary {
     pub thigh_contacts: Option<u64>,
     pub shin_contacts: Option<u64>,
     pub shin_contact_ticks: Option<u64>,
+    /// The world as built for this seed: start pose, friction and, on stairs, each step's rise.
+    pub world: WorldReport,
+    /// Stairs only (null on other worlds; definitions in `sim::stairs_score`): edges of the
+    /// flight up / down crossed by all four feet, the exit reached, the mean forward speed from
+    /// the first foot on the first tread to the exit.
+    pub steps_up: Option<u32>,
+    pub steps_down: Option<u32>,
+    pub reached_exit: Option<bool>,
+    pub reached_exit_at_s: Option<f64>,
+    pub mean_speed_flight_m_s: Option<f64>,
+    /// Stairs only: success as far as ground truth tells (every step, exit, no fall, no trunk
+    /// contact, tilt <= 0.6 rad); `stairdog sim` adds the driver's safety stops for `success`.
+    pub success_from_truth: Option<bool>,
+}
+
+/// The drawn world of a run, reported so a result can be traced to its geometry.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct WorldReport {
+    pub start_x_m: f64,
+    pub start_y_m: f64,
+    pub start_yaw_deg: f64,
+    pub friction: f64,
+    /// Stairs: the rise of each step going up, then the drop of each step going down (m).
+    pub rise_up_m: Option<Vec<f64>>,
+    pub drop_down_m: Option<Vec<f64>>,
+    /// Stairs: x of the last edge of the flight (the exit floor lies beyond).
+    pub exit_edge_x_m: Option<f64>,
 }
 
 /// Accumulates the summary and writes the truth log.
@@ -85,6 +113,7 @@ pub struct Recorder {
     prev_yaw: f64,
     yaw_unwrapped: f64,
     prev_contact: (bool, [bool; 4], [bool; 4]),
+    stairs: Option<StairsScore>,
 }
 
 /// Leg names in shm_types leg order, for column names.
@@ -169,6 +198,13 @@ impl Recorder {
                 thigh_contacts: None,
                 shin_contacts: None,
                 shin_contact_ticks: None,
+                world: WorldReport::default(),
+                steps_up: None,
+                steps_down: None,
+                reached_exit: None,
+                reached_exit_at_s: None,
+                mean_speed_flight_m_s: None,
+                success_from_truth: None,
             },
             log,
             stand_candidate_s: None,
@@ -180,7 +216,21 @@ impl Recorder {
             prev_yaw: 0.0,
             yaw_unwrapped: 0.0,
             prev_contact: (false, [false; 4], [false; 4]),
+            stairs: None,
         })
+    }
+
+    /// Reports the drawn world; with a stair flight, also judges its steps (`sim::stairs_score`).
+    pub fn with_world(mut self, world: WorldReport, stairs: Option<StairsScore>) -> Recorder {
+        self.s.world = world;
+        if let Some(st) = &stairs {
+            let g = st.geometry();
+            self.s.world.rise_up_m = Some(g.rises_up_m());
+            self.s.world.drop_down_m = Some(g.drops_down_m());
+            self.s.world.exit_edge_x_m = Some(g.exit_edge_x_m);
+        }
+        self.stairs = stairs;
+        self
     }
 
     /// Records one tick.
@@ -252,6 +302,9 @@ impl Recorder {
             );
         }
         self.prev_contact = (t.trunk_contact, t.thigh_contact, t.shin_contact);
+        if let Some(st) = &mut self.stairs {
+            st.record(out.sim_time_s, t);
+        }
         if out.sim_time_s >= s.metrics_after_s {
             let (c, sn) = (yaw.cos(), yaw.sin());
             let v = t.base_v_world_m_s;
@@ -340,7 +393,27 @@ impl Recorder {
         if let Some(w) = &mut self.log {
             w.flush()?;
         }
+        self.judge_stairs();
         Ok(self.s)
+    }
+
+    /// Fills the stairs figures from the step bookkeeping and the rest of the summary.
+    fn judge_stairs(&mut self) {
+        let Some(st) = &self.stairs else { return };
+        let s = &mut self.s;
+        s.steps_up = Some(st.steps_up());
+        s.steps_down = Some(st.steps_down());
+        s.reached_exit_at_s = st.reached_exit_at_s();
+        s.reached_exit = Some(s.reached_exit_at_s.is_some());
+        s.mean_speed_flight_m_s = st.mean_speed_flight_m_s();
+        s.success_from_truth = Some(truth_success(&TruthVerdictInput {
+            all_steps_crossed: st.all_steps_crossed(),
+            reached_exit: s.reached_exit_at_s.is_some(),
+            fell: s.fell,
+            trunk_contacts: s.trunk_contacts,
+            max_abs_roll_rad: s.max_abs_roll_rad,
+            max_abs_pitch_rad: s.max_abs_pitch_rad,
+        }));
     }
 }
 

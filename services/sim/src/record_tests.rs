@@ -111,3 +111,54 @@ fn a_run_shorter_than_the_metrics_window_has_no_walking_figures() {
     let j = serde_json::to_value(&s).unwrap();
     assert!(j["mean_vx_m_s"].is_null() && j["distance_m"].is_null());
 }
+
+#[test]
+fn a_stairs_run_reports_its_world_and_verdict() {
+    let terrain = sim::Terrain::Stairs {
+        start_x_m: 0.8,
+        rise_m: 0.1,
+        run_m: 0.3,
+        steps: 2,
+        width_m: 1.5,
+        landing_m: 1.0,
+        down: false,
+        rise_jitter_m: 0.01,
+    };
+    let geom = terrain.stair_geometry(4).unwrap();
+    let world = WorldReport {
+        friction: 0.7,
+        ..WorldReport::default()
+    };
+    let mut rec = recorder(4.0).with_world(world, Some(StairsScore::new(geom)));
+    // Stand at x 0 (1 s), then walk to x 1.6 over 2 s with the feet 0.19 m around the trunk.
+    stand_then(
+        &mut rec,
+        |k| {
+            let x = (k - 500) as f64 * 0.0016;
+            let mut o = tick(k, 0.0, 0.25, 0.0);
+            o.truth.base_pos_world_m[0] = x;
+            o.truth.foot_contact = [true; 4];
+            for (leg, p) in o.truth.foot_pos_world_m.iter_mut().enumerate() {
+                p[0] = if leg < 2 { x + 0.19 } else { x - 0.19 };
+            }
+            o
+        },
+        1001,
+    );
+    let s = rec.finish().unwrap();
+    assert_eq!((s.steps_up, s.steps_down), (Some(2), Some(0)));
+    assert_eq!(s.reached_exit, Some(true));
+    assert_eq!(s.success_from_truth, Some(true));
+    let v = s.mean_speed_flight_m_s.unwrap();
+    assert!((v - 0.8).abs() < 0.01, "0.0016 m per 2 ms tick: {v}");
+    let rises = s.world.rise_up_m.clone().unwrap();
+    assert_eq!(rises.len(), 2);
+    assert!(rises.iter().all(|r| (r - 0.1).abs() <= 0.01 + 1e-12));
+    let j = serde_json::to_value(&s).unwrap();
+    assert_eq!(j["world"]["friction"], serde_json::json!(0.7));
+    // A flat world has no stairs figures: null, not 0.
+    let mut flat = recorder(4.0);
+    stand_then(&mut flat, |k| tick(k, 0.0, 0.25, 0.0), 10);
+    let j = serde_json::to_value(flat.finish().unwrap()).unwrap();
+    assert!(j["steps_up"].is_null() && j["success_from_truth"].is_null());
+}
