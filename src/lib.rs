@@ -213,14 +213,19 @@ pub fn wait_all_running(prefix: &str, timeout: Duration) -> String {
 /// Runs `stairdog sim ARGS --json` to its end; returns the summary and stderr. A failed run or
 /// bad JSON panics with stderr, since every caller is a test.
 pub fn sim_json(args: &[&str]) -> (serde_json::Value, String) {
+    command_json("sim", args)
+}
+
+/// Runs `stairdog COMMAND ARGS --json` to its end (e.g. `bench-stairs`); as [`sim_json`].
+pub fn command_json(command: &str, args: &[&str]) -> (serde_json::Value, String) {
     let out = Command::new(target_bin("stairdog").unwrap_or_else(|e| panic!("{e:#}")))
-        .arg("sim")
+        .arg(command)
         .args(args)
         .arg("--json")
         .output()
-        .unwrap_or_else(|e| panic!("run stairdog sim: {e}"));
+        .unwrap_or_else(|e| panic!("run stairdog {command}: {e}"));
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(out.status.success(), "stairdog sim failed: {stderr}");
+    assert!(out.status.success(), "stairdog {command} failed: {stderr}");
     let v =
         serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("bad JSON ({e}): {stderr}"));
     (v, stderr)

@@ -19,8 +19,9 @@ const STAIRS_LANDING_M: f64 = 1.0;
 const EXIT_CLEAR_M: f64 = 0.3;
 /// Lying to standing before the walk starts.
 const STAND_UP_S: f64 = 2.3;
-/// Margin on the walking time: the flight slows a trot down.
-const WALK_TIME_FACTOR: f64 = 1.5;
+/// Margin on the walking time: the flight slows a trot down (today's flat trot averages about
+/// half the commanded speed over a 0.08 m flight and can stall at a riser for seconds).
+const WALK_TIME_FACTOR: f64 = 2.0;
 const EXTRA_S: f64 = 2.0;
 
 #[derive(Debug, Clone, clap::Args)]
@@ -59,7 +60,8 @@ pub struct BenchStairsArgs {
     /// Ground friction for every seed (default: drawn per seed in [0.6, 1.0]).
     #[arg(long)]
     pub friction: Option<f64>,
-    /// Sim time per run (s). Default: the stand-up plus 1.5 x the flight's length at --vx, + 2 s.
+    /// Sim time per run (s). Default: the 2.3 s stand-up, 2 x the time to walk from the start to
+    /// the exit at --vx, + 2 s.
     #[arg(long)]
     pub duration: Option<f64>,
     /// Folder for the runs (seed_<S>/ inside it; default: a fresh folder under /tmp).
@@ -340,7 +342,7 @@ mod tests {
     fn the_default_duration_covers_the_flight() {
         // 5 steps of 0.30 m up: last riser at 2.0 m, exit at 2.3 m, + 0.1 m start offset.
         let d = default_duration_s(0.30, 5, false, 0.3);
-        assert!((d - (2.3 + 1.5 * 2.4 / 0.3 + 2.0)).abs() < 1e-9, "{d}");
+        assert!((d - (2.3 + 2.0 * 2.4 / 0.3 + 2.0)).abs() < 1e-9, "{d}");
         assert!(default_duration_s(0.30, 5, true, 0.3) > d + 10.0);
     }
 }

@@ -7,6 +7,7 @@
 //! their lockstep runs stay bit-identical.
 
 use crate::Terrain;
+use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -127,15 +128,24 @@ impl Terrain {
             .collect();
         let top = up.last().copied().unwrap_or(0.0);
         let (down_edge_x_m, down_tread_z_m) = if down {
-            // The mirrored flight with its own jittered rises, scaled to end on the floor.
-            let dn = cumulative_treads(rise_m, steps, rise_jitter_m, &mut rng);
-            let total = dn.last().copied().unwrap_or(0.0).max(1e-9);
+            // The descent drops by the same jittered rises in a seeded order: each step stays
+            // within the jitter and the flight ends exactly on the floor (rescaling fresh draws
+            // to the top height pushed single steps past the jitter bound).
+            let mut drops = steps_of(0.0, &up);
+            drops.shuffle(&mut rng);
             let x0 = start_x_m + f64::from(steps) * run_m + landing_m;
             let xs = (0..steps).map(|j| x0 + f64::from(j) * run_m).collect();
-            let zs = dn
+            let mut z = top;
+            let mut zs: Vec<f64> = drops
                 .iter()
-                .map(|d| (top - d * top / total).max(0.0))
+                .map(|d| {
+                    z -= d;
+                    z
+                })
                 .collect();
+            if let Some(last) = zs.last_mut() {
+                *last = 0.0;
+            }
             (xs, zs)
         } else {
             (Vec::new(), Vec::new())
@@ -204,6 +214,9 @@ mod tests {
         assert!((g.exit_edge_x_m - 4.5).abs() < 1e-12);
         let drops: f64 = g.drops_down_m().iter().sum();
         assert!((drops - g.up_tread_z_m[4]).abs() < 1e-12);
+        for d in g.drops_down_m() {
+            assert!((d - 0.08).abs() <= 0.01 + 1e-12, "{d}");
+        }
         let flat = stairs(false, 0.0).stair_geometry(3).unwrap();
         assert!(flat.rises_up_m().iter().all(|r| (r - 0.08).abs() < 1e-12));
         assert!((flat.exit_edge_x_m - 2.0).abs() < 1e-12);

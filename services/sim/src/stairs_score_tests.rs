@@ -19,9 +19,11 @@ fn flight(down: bool) -> StairsScore {
 
 /// Truth with the trunk at `trunk_x` and the four feet at the given x, all in contact.
 fn at(trunk_x: f64, feet_x: [f64; 4]) -> GroundTruth {
-    let mut g = GroundTruth::default();
-    g.base_pos_world_m = [trunk_x, 0.0, 0.3];
-    g.foot_contact = [true; 4];
+    let mut g = GroundTruth {
+        base_pos_world_m: [trunk_x, 0.0, 0.3],
+        foot_contact: [true; 4],
+        ..GroundTruth::default()
+    };
     for (p, x) in g.foot_pos_world_m.iter_mut().zip(feet_x) {
         *p = [x, 0.0, 0.0];
     }
