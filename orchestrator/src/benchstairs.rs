@@ -6,7 +6,6 @@
 
 use crate::simcmd::{self, SimArgs};
 use anyhow::{Context, Result, bail};
-use clap::Parser;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -92,20 +91,13 @@ pub fn default_duration_s(run_m: f64, steps: u32, down: bool, vx_m_s: f64) -> f6
     (STAND_UP_S + WALK_TIME_FACTOR * walk_s + EXTRA_S).min(3600.0)
 }
 
-/// Parses `stairdog sim` flags, so that fields added to SimArgs later keep their defaults.
-#[derive(Parser)]
-struct SimFlags {
-    #[command(flatten)]
-    a: SimArgs,
-}
-
 fn sim_args(
     a: &BenchStairsArgs,
     seed: u64,
     duration_s: f64,
     dir: &std::path::Path,
 ) -> Result<SimArgs> {
-    let mut f: Vec<String> = vec!["stairdog-sim".into(), "--world".into(), "stairs".into()];
+    let mut f: Vec<String> = vec!["--world".into(), "stairs".into()];
     let mut kv = |k: &str, v: String| {
         f.push(k.into());
         f.push(v);
@@ -132,9 +124,7 @@ fn sim_args(
     if a.verbose {
         f.push("--verbose".into());
     }
-    Ok(SimFlags::try_parse_from(&f)
-        .context("building the sim flags")?
-        .a)
+    SimArgs::from_flags(&f)
 }
 
 /// Runs every seed; prints progress on stderr and the table or JSON on stdout.

@@ -82,6 +82,24 @@ pub struct SimArgs {
     pub record_estimates: bool,
 }
 
+/// Parses `stairdog sim` flags, so that fields added to SimArgs later keep their defaults.
+#[derive(clap::Parser)]
+struct SimFlags {
+    #[command(flatten)]
+    a: SimArgs,
+}
+
+impl SimArgs {
+    /// The arguments of `stairdog sim FLAGS...` (for commands that run simulations themselves).
+    pub fn from_flags(flags: &[String]) -> Result<SimArgs> {
+        use clap::Parser;
+        let argv = std::iter::once("stairdog-sim".to_owned()).chain(flags.iter().cloned());
+        Ok(SimFlags::try_parse_from(argv)
+            .context("building the sim flags")?
+            .a)
+    }
+}
+
 /// Runs one simulation; returns the summary JSON object.
 pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     if !(a.duration.is_finite() && a.duration > 0.0 && a.duration <= 3600.0) {
@@ -148,6 +166,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let sim = sup.counters_of(ServiceId::Sim);
     let contact = sup.counters_of(ServiceId::ContactTerrain);
     let restarts = sup.restarts();
+    let missing = sup.services_without_heartbeat();
     let _ = sup.finish();
     match end {
         SuperviseEnd::Finished(_) => {}
@@ -182,16 +201,6 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         j.get("safety_stops").and_then(Value::as_u64),
     );
     j.insert("success".into(), json!(success));
-    let missing: Vec<&str> = [
-        ("can_driver", driver.is_none()),
-        ("gait_planner", planner.is_none()),
-        ("mpc_solver", mpc.is_none()),
-        ("sim", sim.is_none()),
-    ]
-    .iter()
-    .filter(|(_, m)| *m)
-    .map(|(n, _)| *n)
-    .collect();
     j.insert("services_without_heartbeat".into(), json!(missing));
     j.insert(
         "restarts".into(),

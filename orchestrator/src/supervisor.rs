@@ -476,6 +476,15 @@ impl Supervisor {
         (!all.is_empty()).then(|| counters::combine(id, &all))
     }
 
+    /// The services of the deployment that never sent a heartbeat (from any instance).
+    pub fn services_without_heartbeat(&self) -> Vec<String> {
+        self.services
+            .iter()
+            .filter(|m| self.counters_of(m.id).is_none())
+            .map(|m| m.spec.name.clone())
+            .collect()
+    }
+
     /// Restarts of each service so far.
     pub fn restarts(&self) -> Vec<(String, u32)> {
         self.services

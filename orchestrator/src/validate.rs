@@ -38,7 +38,6 @@
 
 use crate::simcmd::{self, SimArgs};
 use anyhow::{Context, Result, bail};
-use clap::Parser;
 use serde_json::{Value, json};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -639,13 +638,6 @@ pub fn metrics(scenarios: &[Scenario]) -> Value {
 
 // ---------------------------------------------------------------- the command
 
-/// Parses `stairdog sim` flags, so that fields added to SimArgs later keep their defaults.
-#[derive(Parser)]
-struct SimFlags {
-    #[command(flatten)]
-    a: SimArgs,
-}
-
 /// The scenarios: (name, sim world, walk down from the plateau).
 const SCENARIOS: [(&str, &str, bool); 3] = [
     ("flat", "flat", false),
@@ -661,7 +653,7 @@ fn run_scenario(
     dir: &Path,
     shutdown: &Arc<AtomicBool>,
 ) -> Result<(Value, RunScore)> {
-    let mut flags: Vec<String> = vec!["stairdog-sim".into(), "--world".into(), world.into()];
+    let mut flags: Vec<String> = vec!["--world".into(), world.into()];
     flags.extend([
         "--mode".into(),
         "walk".into(),
@@ -689,9 +681,7 @@ fn run_scenario(
     if a.verbose {
         flags.push("--verbose".into());
     }
-    let sim = SimFlags::try_parse_from(&flags)
-        .context("building the sim flags")?
-        .a;
+    let sim = SimArgs::from_flags(&flags)?;
     let summary = simcmd::run(&sim, shutdown.clone()).with_context(|| format!("{world} run"))?;
     let truth = read_truth(&dir.join("truth.csv"))?;
     let est = read_estimates(&dir.join("estimates.csv"))?;

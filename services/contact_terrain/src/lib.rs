@@ -223,11 +223,12 @@ impl ContactTerrain {
             let i = leg.index();
             let joints_ok = (0..3).all(|j| {
                 let k = joint_index(leg, j);
-                input.joint_valid[k] && input.q_rad[k].is_finite() && input.tau_nm[k].is_finite()
+                input.joint_valid[k]
+                    && input.q_rad[k].is_finite()
+                    && input.dq_rad_s[k].is_finite()
+                    && input.tau_nm[k].is_finite()
             });
             let q = leg_vec(&input.q_rad, leg);
-            let joints_ok =
-                joints_ok && (0..3).all(|j| input.dq_rad_s[joint_index(leg, j)].is_finite());
             let force_body = if joints_ok {
                 let jac = robot::leg_jacobian(&self.robot.geometry, leg, &q);
                 let tau = leg_vec(&input.tau_nm, leg);

@@ -101,6 +101,15 @@ pub struct ImuSample {
     pub accel_body_m_s2: [f64; 3],
 }
 
+/// Per-leg flags as a bit mask (bit `leg`), the form truth.csv and `GroundTruthV1` carry.
+pub fn leg_mask(flags: &[bool; 4]) -> u8 {
+    flags
+        .iter()
+        .enumerate()
+        .map(|(leg, &f)| u8::from(f) << leg)
+        .sum()
+}
+
 /// Exact state for tests and evaluation only; no control service may read it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GroundTruth {

@@ -17,7 +17,7 @@ pub use config::{
 pub use core::{
     BusReplies, BusTickStats, CONTACT_FORCE_THRESHOLD_N, GroundTruth, ImuSample,
     MAX_FRAMES_PER_BUS, MOTORS_PER_BUS, NUM_BUSES, SimConfig, SimCore, SimSetupError,
-    SimTickOutput, TICK_S,
+    SimTickOutput, TICK_S, leg_mask,
 };
 pub use motor::MotorActivity;
 pub use stairs::{StairGeometry, StairsWorldDraw, draw_stairs_world};

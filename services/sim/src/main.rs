@@ -465,13 +465,12 @@ fn publish_tick(
     g.lockstep_timeouts = totals.lockstep_timeouts;
     g.frames_dropped = totals.frames_dropped;
     g.frames_corrupted = totals.frames_corrupted;
-    let mask = |b: &[bool; NUM_LEGS]| (0..NUM_LEGS).map(|l| u8::from(b[l]) << l).sum::<u8>();
     for leg in 0..NUM_LEGS {
         g.foot_contact[leg] = u8::from(t.foot_contact[leg]);
     }
     g.trunk_contact = u8::from(t.trunk_contact);
-    g.thigh_contact_mask = mask(&t.thigh_contact);
-    g.shin_contact_mask = mask(&t.shin_contact);
+    g.thigh_contact_mask = sim::leg_mask(&t.thigh_contact);
+    g.shin_contact_mask = sim::leg_mask(&t.shin_contact);
     g.fallen = u8::from(t.fallen());
     // IMU and truth first: the driver is woken by the reply batch and reads the IMU of the same tick.
     imu_pub.publish(imu)?;

@@ -4,7 +4,7 @@
 use serde::Serialize;
 use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1, Zeroed};
 use sim::stairs_score::{StairsScore, TruthVerdictInput, truth_success};
-use sim::{GroundTruth, SimTickOutput};
+use sim::{GroundTruth, SimTickOutput, leg_mask};
 use std::io::Write;
 
 /// Nominal standing height of the trunk above the ground, and the band that counts as standing.
@@ -128,10 +128,6 @@ fn foot_columns() -> String {
         }
     }
     cols.join(",")
-}
-
-fn mask(b: &[bool; 4]) -> u8 {
-    b.iter().enumerate().map(|(i, &c)| u8::from(c) << i).sum()
 }
 
 /// Rising edges from `prev` to `now`.
@@ -358,7 +354,7 @@ impl Recorder {
                 f[1][2],
                 f[2][2],
                 f[3][2],
-                mask(&t.foot_contact)
+                leg_mask(&t.foot_contact)
             )?;
             // Foot-sphere centres: the points the contact/terrain estimator fits its plane through.
             for p in &t.foot_pos_world_m {
@@ -370,8 +366,8 @@ impl Recorder {
                 t.ground_under_trunk_z_m,
                 h,
                 u8::from(t.trunk_contact),
-                mask(&t.thigh_contact),
-                mask(&t.shin_contact),
+                leg_mask(&t.thigh_contact),
+                leg_mask(&t.shin_contact),
                 u8::from(fallen)
             )?;
         }
