@@ -54,6 +54,8 @@ pub mod driver {
     pub const SAFETY_DAMP_UNHEALTHY_ENTRIES: usize = 12;
     pub const SAFETY_DAMP_REQUEST_ENTRIES: usize = 13;
     pub const SAFETY_PASSIVE_REQUEST_ENTRIES: usize = 14;
+    /// Start-up sequences sent again because a motor did not confirm it was enabled.
+    pub const STARTUP_RETRIES: usize = 15;
 }
 
 /// contact_terrain.
@@ -162,6 +164,7 @@ const DRIVER: &[CounterDef] = &[
         "safety_passive_request_entries",
         Cumulative,
     ),
+    c(driver::STARTUP_RETRIES, "startup_retries", Cumulative),
 ];
 const CONTACT: &[CounterDef] = &[
     c(contact::CONTACTS, "contacts", Gauge),

@@ -6,6 +6,7 @@ use serde::Deserialize;
 
 use crate::protocol::{MAX_MOTOR_ID, ProtocolKind};
 use crate::safety::SafetyConfig;
+use crate::startup::StartupConfig;
 use crate::{MOTORS_PER_LEG, NUM_LEGS};
 
 /// A config value that cannot be used; names the field.
@@ -79,6 +80,7 @@ pub struct DriverConfig {
     pub motor_timeout_ticks: u32,
     /// Send "set zero" at start-up: only for calibration on a jig, never in normal runs.
     pub set_zero_on_startup: bool,
+    pub startup: StartupConfig,
     pub bus: BusConfig,
     pub joints: JointMapConfig,
     pub safety: SafetyConfig,
@@ -120,6 +122,7 @@ impl DriverConfig {
         if self.motor_timeout_ticks == 0 {
             return Err(invalid("motor_timeout_ticks", "must be >= 1"));
         }
+        self.startup.validate()?;
         self.validate_buses()?;
         self.validate_joints()?;
         self.safety.validate()?;

@@ -10,6 +10,7 @@ use crate::protocol::{
 use crate::safety::{
     JointMode, JointTargets, SafetyCauses, SafetyInput, SafetyMemory, SafetyRequest, apply_safety,
 };
+use crate::startup::{Startup, StartupStep};
 use crate::{MOTORS_PER_LEG, NUM_JOINTS, NUM_LEGS};
 
 /// One frame per motor, `[bus = leg][motor slot = abad, hip, knee]`.
@@ -112,13 +113,17 @@ pub struct DriverCore {
     sensor: SensorOut,
     frames: BusFrames,
     startup: FrameSequence,
+    /// Whether the motors have confirmed the start-up sequence.
+    startup_state: Startup,
     shutdown: FrameSequence,
+    damping: BusFrames,
 }
 
 impl DriverCore {
     pub fn new(cfg: DriverConfig) -> Result<Self, ConfigValidateError> {
         cfg.validate()?;
         let protocol = cfg.protocol.protocol();
+        let cfg_startup = cfg.startup;
         let mut core = Self {
             cfg,
             protocol,
@@ -130,10 +135,12 @@ impl DriverCore {
                 batches: [[[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS]; 3],
                 len: 0,
             },
+            startup_state: Startup::new(cfg_startup, 0),
             shutdown: FrameSequence {
                 batches: [[[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS]; 3],
                 len: 0,
             },
+            damping: [[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS],
         };
         let stop_clear = core.request_frames(MotorRequest::Stop { clear_faults: true });
         let zero = core.request_frames(MotorRequest::SetZero);
@@ -146,6 +153,7 @@ impl DriverCore {
         }
         core.startup.batches[core.startup.len] = enable;
         core.startup.len += 1;
+        core.startup_state = Startup::new(cfg_startup, core.startup.len);
 
         let damp = core.damping_batch();
         core.shutdown.batches[0] = damp;
@@ -154,6 +162,7 @@ impl DriverCore {
         });
         core.shutdown.len = 2;
         core.frames = damp;
+        core.damping = damp;
         Ok(core)
     }
 
@@ -168,6 +177,29 @@ impl DriverCore {
     /// Stop + clear faults, optionally set zero, then enable.
     pub fn startup_frames(&self) -> &FrameSequence {
         &self.startup
+    }
+
+    /// This tick's start-up step, judged on the replies of the last [`DriverCore::decode`]:
+    /// send a batch of the sequence, send damping frames while the motors confirm, drive them
+    /// ([`StartupStep::Running`], from then on always), or give up.
+    pub fn startup_step(&mut self) -> StartupStep {
+        self.startup_state
+            .step(&self.sensor.mode, &self.sensor.ticks_since_reply)
+    }
+
+    /// Whether every motor has confirmed it is enabled.
+    pub fn motors_running(&self) -> bool {
+        self.startup_state.running()
+    }
+
+    /// Start-up sequences sent beyond the first (a lost batch costs one).
+    pub fn startup_retries(&self) -> u32 {
+        self.startup_state.retries()
+    }
+
+    /// Damping motion frames for every motor (what is sent while the motors confirm).
+    pub fn damping_frames(&self) -> &BusFrames {
+        &self.damping
     }
 
     /// Damping motion frames, then stop. The shell may repeat the first batch for a while.

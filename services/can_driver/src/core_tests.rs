@@ -557,3 +557,64 @@ fn an_unhealthy_leg_counts_once_per_episode() {
     run(&mut core, &mut model, &t, 5);
     assert_eq!(entries(&core.sensor().counters), [0, 0, 2, 0, 0]);
 }
+
+/// The start-up through the real frames: a motor that enables on the Enable frame and reports
+/// its mode in every reply. The first Enable to FL hip is lost on the bus; the driver sees FL hip
+/// still in reset mode, sends the sequence again, and drives the motors only once all confirm.
+#[test]
+fn a_lost_enable_frame_is_noticed_in_the_replies_and_sent_again() {
+    use crate::protocol::{MODE_RESET, MODE_RUN};
+    use crate::startup::StartupStep;
+    let cfg = sim_config();
+    let mut core = DriverCore::new(cfg.clone()).unwrap();
+    let p = core.protocol();
+    let mut enabled = [false; NUM_JOINTS];
+    let mut enables_to_fl_hip = 0;
+    let mut replies: [Vec<CanFrame>; 4] = std::array::from_fn(|_| Vec::new());
+    let mut steps = Vec::new();
+    for _ in 0..200 {
+        core.decode(std::array::from_fn(|b| replies[b].as_slice()));
+        let step = core.startup_step();
+        steps.push(step);
+        let frames = match step {
+            StartupStep::SendBatch(i) => core.startup_frames().batches()[i],
+            StartupStep::AwaitConfirmation => *core.damping_frames(),
+            StartupStep::Running => break,
+            StartupStep::Failed { .. } => panic!("start-up failed: {steps:?}"),
+        };
+        for (bus, leg) in frames.iter().enumerate() {
+            replies[bus].clear();
+            for (m, f) in leg.iter().enumerate() {
+                let j = bus * 3 + m;
+                let (id, req) = p.decode_request(f).unwrap();
+                match req {
+                    MotorRequest::Enable if j == 4 && enables_to_fl_hip == 0 => {
+                        enables_to_fl_hip += 1;
+                        continue; // lost: no effect, no reply
+                    }
+                    MotorRequest::Enable => enabled[j] = true,
+                    MotorRequest::Stop { .. } => enabled[j] = false,
+                    _ => {}
+                }
+                let fb = MotorFeedback {
+                    mode: if enabled[j] { MODE_RUN } else { MODE_RESET },
+                    ..MotorFeedback::default()
+                };
+                replies[bus].push(p.encode_feedback(cfg.host_id, id, &fb));
+            }
+        }
+    }
+    assert!(core.motors_running(), "{steps:?}");
+    assert_eq!(core.startup_retries(), 1);
+    let confirm = cfg.startup.enable_confirm_ticks as usize;
+    // Stop, enable, the confirmation window (its last tick re-sends the stop), enable, and the
+    // tick whose replies confirm.
+    assert_eq!(steps.len(), 2 + (confirm - 1) + 2 + 1, "{steps:?}");
+    assert_eq!(steps[2 + confirm - 1], StartupStep::SendBatch(0));
+    // From now on the commands go out as motion frames.
+    let frames = *core.command(Some(&stand()), 0, SafetyRequest::None);
+    assert!(matches!(
+        p.decode_request(&frames[1][1]),
+        Ok((_, MotorRequest::Motion(c))) if c.kp_nm_rad > 0.0
+    ));
+}

@@ -5,6 +5,7 @@
 //! - [`bus`]: the [`bus::CanBus`] transport trait, SocketCAN and an in-memory test double.
 //! - [`safety`]: the pure layer that makes every command finite, in range and fresh.
 //! - [`core`]: the per-tick core (`DriverCore::step`), no I/O, no allocation after `new`.
+//! - [`startup`]: the motor start-up, confirmed by the motors' replies, retried, bounded.
 //! - [`config`]: `DriverConfig` (TOML, strict).
 
 // Tests may unwrap; the library itself may not (workspace lints).
@@ -16,6 +17,7 @@ pub mod core;
 pub mod protocol;
 pub mod safety;
 pub mod shm_bus;
+pub mod startup;
 
 pub use crate::config::{ConfigLoadError, ConfigValidateError, DriverConfig};
 pub use crate::core::{BusFrames, DriverCore, SensorOut};

@@ -4,13 +4,14 @@
 //! comes from an absolute-time clock on the robot and from the simulator's reply batches in
 //! simulation. Nothing else differs.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use can_driver::bus::{CanBus, SocketCanBus};
 use can_driver::config::BusKind;
 use can_driver::shm_bus::{ShmCanBus, SimLink};
+use can_driver::startup::StartupStep;
 use can_driver::{
     BusFrames, CanFrame, DriverConfig, DriverCore, JointMode, JointTarget, JointTargets,
-    SafetyRequest,
+    NUM_JOINTS, SafetyRequest,
 };
 use clap::Parser;
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder};
@@ -114,7 +115,6 @@ fn run() -> Result<()> {
     let lockstep = args.shell.clock == ClockMode::Lockstep;
 
     let mut replies = [[CanFrame::default(); RX_CAPACITY]; NUM_BUSES];
-    let mut startup_left = core.startup_frames().batches().len();
     let mut targets: JointTargets = [JointTarget::default(); 12];
     let mut safety = SafetyRequest::None;
     let mut missed_commands: u64 = 0;
@@ -212,7 +212,7 @@ fn run() -> Result<()> {
             let _ = cmd_doorbell.try_wait(|_| {});
         }
         let t_cmd = now_ns();
-        if !got_current && startup_left == 0 {
+        if !got_current && core.motors_running() {
             missed_commands += 1;
             shell.stats.stale_inputs += 1;
         }
@@ -229,17 +229,28 @@ fn run() -> Result<()> {
             _ => (None, u32::MAX),
         };
 
-        // The chain's deadline counts only for commands that drive the motors (not during the
-        // start-up sequence, whose first ticks also carry every process's one-time warm-up).
-        let drives_motors = startup_left == 0;
-        // 5. Frames: the start-up sequence first (stop + clear faults, enable), then motion.
-        let frames: BusFrames = if startup_left > 0 {
-            let seq = core.startup_frames().batches();
-            let f = seq[seq.len() - startup_left];
-            startup_left -= 1;
-            f
-        } else {
-            *core.command(cmd, age, safety)
+        // 5. Frames: the start-up sequence first (stop + clear faults, enable) until every motor
+        // confirms it is enabled, then motion. The chain's deadline counts only for commands
+        // that drive the motors (the start-up's first ticks carry every process's warm-up).
+        let step = core.startup_step();
+        let drives_motors = step == StartupStep::Running;
+        shell.stats.counters[counter::STARTUP_RETRIES] = u64::from(core.startup_retries());
+        let frames: BusFrames = match step {
+            StartupStep::SendBatch(i) => core.startup_frames().batches()[i],
+            StartupStep::AwaitConfirmation => *core.damping_frames(),
+            StartupStep::Running => *core.command(cmd, age, safety),
+            StartupStep::Failed { not_enabled } => {
+                send_all(
+                    &mut buses,
+                    core.damping_frames(),
+                    &mut shell.stats.counters[counter::BUS_ERRORS],
+                );
+                bail!(
+                    "motors did not confirm they are enabled after {} start-up attempts: {}",
+                    core.config().startup.enable_attempts,
+                    joint_names(not_enabled)
+                );
+            }
         };
         let damping = core
             .sensor()
@@ -320,6 +331,15 @@ fn run() -> Result<()> {
     shell.stats.state = ServiceState::Stopping;
     shell.heartbeat_if_due(true);
     Ok(())
+}
+
+/// "FR abad, FL hip" for the set bits of a 12-joint mask.
+fn joint_names(mask: u16) -> String {
+    (0..NUM_JOINTS)
+        .filter(|j| mask & (1 << j) != 0)
+        .filter_map(robot::joint_label)
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn send_all(buses: &mut [Box<dyn CanBus>], frames: &BusFrames, errors: &mut u64) {

@@ -95,6 +95,24 @@ impl Leg {
     pub fn is_front(self) -> bool {
         matches!(self, Leg::FR | Leg::FL)
     }
+
+    /// "FR", "FL", "RR" or "RL".
+    pub fn name(self) -> &'static str {
+        ["FR", "FL", "RR", "RL"][self.index()]
+    }
+}
+
+/// Joint names within a leg, in index order.
+pub const JOINT_NAMES: [&str; JOINTS_PER_LEG] = ["abad", "hip", "knee"];
+
+/// "FL hip" for joint index 4; `None` past the last joint.
+pub fn joint_label(j: usize) -> Option<String> {
+    let leg = Leg::from_index(j / JOINTS_PER_LEG)?;
+    Some(format!(
+        "{} {}",
+        leg.name(),
+        JOINT_NAMES[j % JOINTS_PER_LEG]
+    ))
 }
 
 /// Index of a leg's joint in 12-joint arrays; `joint` is 0 abad, 1 hip, 2 knee.
