@@ -49,9 +49,10 @@ pub struct BenchStairsArgs {
     /// Forward speed (m/s, body frame).
     #[arg(long, default_value_t = 0.3)]
     pub vx: f64,
-    /// Operator mode. `walk` (the ordinary trot) is the only walking mode today: the stair gait
-    /// (`stairs`, `stairs_up`, `stairs_down`) does not exist yet, so this measures the flat trot.
-    #[arg(long, default_value = "walk", value_parser = ["passive", "stand", "walk"])]
+    /// Operator mode: `stairs` (the blind stair gait, deciding up / down / flat itself),
+    /// `stairs_up` / `stairs_down` (one parameter set forced) or `walk` (the flat trot, as a
+    /// baseline).
+    #[arg(long, default_value = "stairs", value_parser = ["passive", "stand", "walk", "stairs", "stairs_up", "stairs_down"])]
     pub mode: String,
     /// Walking gait.
     #[arg(long, default_value = "trot", value_parser = ["trot", "slow_trot"])]

@@ -173,13 +173,15 @@ impl Deployment {
             );
         }
         let o = &self.operator;
-        if shm_types::OperatorMode::ALL
-            .iter()
-            .all(|m| !m.as_str().eq_ignore_ascii_case(&o.mode))
-        {
+        if shm_types::OperatorMode::from_config_name(&o.mode).is_none() {
+            let names: Vec<&str> = shm_types::OperatorMode::ALL
+                .iter()
+                .map(|m| m.config_name())
+                .collect();
             bail!(
-                "operator.mode = {:?}: expected one of passive, stand, walk, stairsup, stairsdown",
-                o.mode
+                "operator.mode = {:?}: expected one of {}",
+                o.mode,
+                names.join(", ")
             );
         }
         if self.walk_gait().is_none() {
@@ -242,10 +244,7 @@ impl Deployment {
 
     /// The operator mode as the wire enum.
     pub fn operator_mode(&self) -> shm_types::OperatorMode {
-        shm_types::OperatorMode::ALL
-            .iter()
-            .copied()
-            .find(|m| m.as_str().eq_ignore_ascii_case(&self.operator.mode))
+        shm_types::OperatorMode::from_config_name(&self.operator.mode)
             .unwrap_or(shm_types::OperatorMode::Passive)
     }
 }

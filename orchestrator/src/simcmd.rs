@@ -47,15 +47,17 @@ pub struct SimArgs {
     /// Seed of the simulator's noise and geometry.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Operator mode: stand or walk (walk starts once standing).
-    #[arg(long, default_value = "stand", value_parser = ["passive", "stand", "walk"])]
-    pub mode: String,
+    /// Operator mode (the walking modes start once standing): walk is the flat trot; stairs
+    /// is the blind stair gait that decides up, down or flat itself; stairs_up / stairs_down
+    /// force one parameter set. Default: stairs on a stairs world, else stand.
+    #[arg(long, value_parser = ["passive", "stand", "walk", "stairs", "stairs_up", "stairs_down"])]
+    pub mode: Option<String>,
     /// Walking gait.
     #[arg(long, default_value = "trot", value_parser = ["trot", "slow_trot"])]
     pub gait: String,
-    /// Forward speed (m/s, body frame).
-    #[arg(long, default_value_t = 0.0)]
-    pub vx: f64,
+    /// Forward speed (m/s, body frame). Default: 0.3 on a stairs world, else 0.
+    #[arg(long)]
+    pub vx: Option<f64>,
     /// Lateral speed (m/s, body frame).
     #[arg(long, default_value_t = 0.0)]
     pub vy: f64,
@@ -90,6 +92,21 @@ struct SimFlags {
 }
 
 impl SimArgs {
+    /// The operator mode of the run: `--mode`, else `stairs` on a stairs world, else `stand`.
+    pub fn mode(&self) -> &str {
+        self.mode.as_deref().unwrap_or(if self.world == "stairs" {
+            "stairs"
+        } else {
+            "stand"
+        })
+    }
+
+    /// The forward speed of the run: `--vx`, else 0.3 m/s on a stairs world, else 0.
+    pub fn vx_m_s(&self) -> f64 {
+        self.vx
+            .unwrap_or(if self.world == "stairs" { 0.3 } else { 0.0 })
+    }
+
     /// The arguments of `stairdog sim FLAGS...` (for commands that run simulations themselves).
     pub fn from_flags(flags: &[String]) -> Result<SimArgs> {
         use clap::Parser;
@@ -107,9 +124,9 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     }
     let mut d = Deployment::load(&a.config)?;
     d.run.clock = a.clock;
-    d.operator.mode = a.mode.clone();
+    d.operator.mode = a.mode().to_owned();
     d.operator.gait = a.gait.clone();
-    d.operator.vx_m_s = a.vx;
+    d.operator.vx_m_s = a.vx_m_s();
     d.operator.vy_m_s = a.vy;
     d.operator.wz_rad_s = a.wz;
     d.check_operator_limits()?;
@@ -179,7 +196,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let summary: Map<String, Value> =
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     let mut j = summary;
-    j.insert("mode".into(), json!(a.mode));
+    j.insert("mode".into(), json!(a.mode()));
     j.insert("wall_time_s".into(), json!(wall));
     let lockstep = a.clock == ClockMode::Lockstep;
     for (k, v) in counter_figures(lockstep, driver, planner, mpc, sim) {

@@ -33,8 +33,40 @@ macro_rules! wire_enum {
 
 wire_enum!(
     /// What the operator asks the robot to do.
-    OperatorMode { Passive = 0, Stand = 1, Walk = 2, StairsUp = 3, StairsDown = 4 }
+    OperatorMode {
+        Passive = 0,
+        Stand = 1,
+        Walk = 2,
+        /// Stairs with the up parameter set forced.
+        StairsUp = 3,
+        /// Stairs with the down parameter set forced.
+        StairsDown = 4,
+        /// Stairs: the robot decides up, down or flat from what its feet touch.
+        Stairs = 5,
+    }
 );
+
+impl OperatorMode {
+    /// The name in configuration files and on the command line (`stairs_up`).
+    pub fn config_name(self) -> &'static str {
+        match self {
+            OperatorMode::Passive => "passive",
+            OperatorMode::Stand => "stand",
+            OperatorMode::Walk => "walk",
+            OperatorMode::StairsUp => "stairs_up",
+            OperatorMode::StairsDown => "stairs_down",
+            OperatorMode::Stairs => "stairs",
+        }
+    }
+
+    /// The mode named `name` (as [`OperatorMode::config_name`]), `None` for anything else.
+    pub fn from_config_name(name: &str) -> Option<OperatorMode> {
+        OperatorMode::ALL
+            .iter()
+            .copied()
+            .find(|m| m.config_name() == name)
+    }
+}
 
 wire_enum!(
     /// What the driver is currently sending to the motors.

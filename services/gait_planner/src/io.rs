@@ -93,6 +93,33 @@ pub enum OperatorMode {
     Stand = 1,
     /// Stand up if needed, then walk with `walk_gait`.
     Walk = 2,
+    /// Stairs, the up parameter set forced (as CyberDog's stairs-up mode).
+    StairsUp = 3,
+    /// Stairs, the down parameter set forced.
+    StairsDown = 4,
+    /// Stairs: the planner decides up, down or flat from its footfalls (blind).
+    Stairs = 5,
+}
+
+impl OperatorMode {
+    /// Whether the mode walks (hands over to force control once standing).
+    pub fn walks(self) -> bool {
+        matches!(
+            self,
+            OperatorMode::Walk
+                | OperatorMode::Stairs
+                | OperatorMode::StairsUp
+                | OperatorMode::StairsDown
+        )
+    }
+
+    /// Whether the mode walks with the stair gait.
+    pub fn is_stairs(self) -> bool {
+        matches!(
+            self,
+            OperatorMode::Stairs | OperatorMode::StairsUp | OperatorMode::StairsDown
+        )
+    }
 }
 
 impl TryFrom<u8> for OperatorMode {
@@ -102,6 +129,9 @@ impl TryFrom<u8> for OperatorMode {
             0 => Ok(OperatorMode::Passive),
             1 => Ok(OperatorMode::Stand),
             2 => Ok(OperatorMode::Walk),
+            3 => Ok(OperatorMode::StairsUp),
+            4 => Ok(OperatorMode::StairsDown),
+            5 => Ok(OperatorMode::Stairs),
             other => Err(other),
         }
     }

@@ -243,12 +243,10 @@ fn operator_input(o: &OperatorCommandV1) -> OperatorCommand {
     use gait_planner::OperatorMode as M;
     let mode = match shm_types::OperatorMode::try_from(o.mode) {
         Ok(shm_types::OperatorMode::Stand) => M::Stand,
-        // Stair modes arrive with the stair gait; until then they walk.
-        Ok(
-            shm_types::OperatorMode::Walk
-            | shm_types::OperatorMode::StairsUp
-            | shm_types::OperatorMode::StairsDown,
-        ) => M::Walk,
+        Ok(shm_types::OperatorMode::Walk) => M::Walk,
+        Ok(shm_types::OperatorMode::StairsUp) => M::StairsUp,
+        Ok(shm_types::OperatorMode::StairsDown) => M::StairsDown,
+        Ok(shm_types::OperatorMode::Stairs) => M::Stairs,
         _ => M::Passive,
     };
     OperatorCommand {

@@ -261,8 +261,7 @@ impl GaitPlanner {
             return;
         }
         let tick_s = self.params.timing.tick_s;
-        let wants_force =
-            cmd.mode == OperatorMode::Walk || self.params.stand_up.force_stand_enabled;
+        let wants_force = cmd.mode.walks() || self.params.stand_up.force_stand_enabled;
         match &self.mode {
             Mode::Passive => {
                 self.mode = Mode::StandingUp {
