@@ -211,8 +211,18 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         "late_touchdowns".into(),
         json!(contact.map(|x| x[c::LATE_TOUCHDOWNS])),
     );
-    // No blocked-swing detection exists before the stair gait: unknown, not 0.
-    j.insert("blocked_swings".into(), Value::Null);
+    // The blocked-swing reflex and the reach run in the stair modes only: elsewhere these are
+    // unknown (null), not 0.
+    let stair_gait = a.mode().starts_with("stairs");
+    use shm_types::counters::planner as pc;
+    for (key, index) in [
+        ("blocked_swings", pc::BLOCKED_SWINGS),
+        ("late_reaches", pc::LATE_REACHES),
+        ("stair_set_changes", pc::STAIR_SET_CHANGES),
+    ] {
+        let v = planner.filter(|_| stair_gait).map(|x| x[index]);
+        j.insert(key.into(), json!(v));
+    }
     let success = stairs_success(
         j.get("success_from_truth").and_then(Value::as_bool),
         j.get("safety_stops").and_then(Value::as_u64),

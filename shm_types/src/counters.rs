@@ -92,6 +92,14 @@ pub mod planner {
     pub const TORQUE_CLAMPS: usize = 7;
     /// Operator command messages refused for values outside the robot's range.
     pub const REJECTED_OPERATOR_COMMANDS: usize = 8;
+    /// Stair gait: swings blocked by a riser or stair nose (the reflex re-planned them higher).
+    pub const BLOCKED_SWINGS: usize = 9;
+    /// Stair gait: stances begun without contact, the foot kept reaching down.
+    pub const LATE_REACHES: usize = 10;
+    /// Stair gait: changes of the parameter set (up / down / flat) the robot decided on.
+    pub const STAIR_SET_CHANGES: usize = 11;
+    /// The gait family running now (0 ordinary, 1 up, 2 down).
+    pub const STAIR_FAMILY: usize = 12;
 }
 
 /// mpc_solver.
@@ -212,6 +220,10 @@ const PLANNER: &[CounterDef] = &[
         "rejected_operator_commands",
         Cumulative,
     ),
+    c(planner::BLOCKED_SWINGS, "blocked_swings", Cumulative),
+    c(planner::LATE_REACHES, "late_reaches", Cumulative),
+    c(planner::STAIR_SET_CHANGES, "stair_set_changes", Cumulative),
+    c(planner::STAIR_FAMILY, "stair_family", Gauge),
 ];
 const MPC: &[CounterDef] = &[
     c(mpc::SOLVES, "solves", Cumulative),

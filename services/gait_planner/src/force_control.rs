@@ -9,7 +9,7 @@ use robot::{
 
 use crate::foothold::{FootholdInput, compute_foothold};
 use crate::forces::{ForceLimits, WrenchWorld, distribute_forces};
-use crate::gait::{GaitId, GaitTable, LegPhase};
+use crate::gait::{GaitFamily, GaitId, GaitTable, LegPhase};
 use crate::io::{
     JointTarget, MAX_HORIZON, MPC_SOLUTION_STEPS, MPC_STATE_DIM, MpcSolutionInput, MpcSolveStatus,
     OperatorMode, PlannerCounters, PlannerInput, PlannerOutput,
@@ -17,6 +17,7 @@ use crate::io::{
 use crate::kinematics::{BodyKinematics, Command, LegKinematics, wrap_angle, yaw_rotation};
 use crate::leg_model::{LegMassModel, friction_compensation_nm, jacobian_rate_times_dq};
 use crate::params::PlannerParams;
+use crate::stairs::{ReachNow, StairsState};
 use crate::swing::SwingTrajectory;
 
 /// Slack on the solver's own bounds (0 <= f_z <= f_max) before a solution is called absurd:
@@ -61,6 +62,8 @@ pub(crate) struct ForceController {
     desired_yaw_rad: f64,
     solution: Option<StoredSolution>,
     last_seen_solution: Option<(u64, MpcSolveStatus)>,
+    /// Footfalls, the up/down/flat decision, reflexes and reaches (stair modes only).
+    stairs: StairsState,
 }
 
 fn table(params: &PlannerParams, gait: GaitId) -> &GaitTable {
@@ -68,6 +71,8 @@ fn table(params: &PlannerParams, gait: GaitId) -> &GaitTable {
         GaitId::Stand => &params.gaits.stand,
         GaitId::Trot => &params.gaits.trot,
         GaitId::SlowTrot => &params.gaits.slow_trot,
+        GaitId::StairsUp => &params.gaits.stairs_up,
+        GaitId::StairsDown => &params.gaits.stairs_down,
     }
 }
 
@@ -140,6 +145,7 @@ impl ForceController {
             desired_yaw_rad: body.rpy_rad.z,
             solution: None,
             last_seen_solution: None,
+            stairs: StairsState::new(),
         }
     }
 
@@ -160,14 +166,26 @@ impl ForceController {
             desired_yaw_rad: 0.0,
             solution: None,
             last_seen_solution: None,
+            stairs: StairsState::new(),
         }
     }
 
-    /// Gait requested by the command (walk only once `allow_walk`).
-    fn desired_gait(cmd: &Command, allow_walk: bool) -> GaitId {
+    /// Gait requested by the command (walk only once `allow_walk`); in the `stairs` mode the
+    /// set the robot decided on from its footfalls.
+    fn desired_gait(&self, cmd: &Command, allow_walk: bool) -> GaitId {
+        if !allow_walk {
+            return GaitId::Stand;
+        }
         match cmd.mode {
-            OperatorMode::Walk if allow_walk => cmd.walk_gait,
-            _ => GaitId::Stand,
+            OperatorMode::Walk => cmd.walk_gait,
+            OperatorMode::StairsUp => GaitId::StairsUp,
+            OperatorMode::StairsDown => GaitId::StairsDown,
+            OperatorMode::Stairs => match self.stairs.decision.family() {
+                GaitFamily::Up => GaitId::StairsUp,
+                GaitFamily::Down => GaitId::StairsDown,
+                GaitFamily::Ordinary => cmd.walk_gait,
+            },
+            OperatorMode::Passive | OperatorMode::Stand => GaitId::Stand,
         }
     }
 
@@ -190,7 +208,12 @@ impl ForceController {
         let counters = &mut out.counters;
 
         // Gait switch, only on a segment boundary that is safe for the running gait.
-        let desired = Self::desired_gait(cmd, allow_walk);
+        let stairs_mode = cmd.mode.is_stairs();
+        let stair_changes_before = self.stairs.decision.changes;
+        if stairs_mode {
+            self.stairs.on_body(&p.stairs, &body.p_world_m);
+        }
+        let desired = self.desired_gait(cmd, allow_walk);
         let ticks_in_gait = tick.saturating_sub(self.gait_start_tick);
         if desired != self.gait && ticks_in_gait.is_multiple_of(u64::from(seg_ticks)) {
             let t = table(p, self.gait);
@@ -240,6 +263,7 @@ impl ForceController {
         let contact = &input.contact;
         let contact_ok = contact.valid && contact.legs.iter().all(|c| c.probability.is_finite());
         let mut support = [false; NUM_LEGS];
+        let mut reach = [ReachNow::No; NUM_LEGS];
         let mut feet_world = [Vector3::zeros(); NUM_LEGS];
         for leg in Leg::ALL {
             let i = leg.index();
@@ -247,19 +271,32 @@ impl ForceController {
             let p_world = body.point_to_world(&legs[i].p_body_m);
             feet_world[i] = p_world;
             let rt = &mut self.legs[i];
+            let in_contact = contact_ok && contact.legs[i].contact;
             if ph.stance {
+                if stairs_mode && !rt.was_stance && !rt.latched {
+                    // A stance begun in contact is a landing; without, the foot keeps reaching.
+                    if in_contact {
+                        self.stairs.on_landing(&p.stairs, leg, p_world);
+                    } else {
+                        self.stairs.start_reach(&p.stairs, leg, p_world, tick);
+                    }
+                }
                 rt.latched = false;
                 rt.foothold_world_m = p_world;
             } else {
                 if rt.was_stance {
                     rt.liftoff_world_m = p_world;
                     rt.latched = false;
+                    self.stairs.on_swing_start(leg);
                 }
                 if !rt.latched && contact_ok && contact.legs[i].early_touchdown && ph.phase >= gate
                 {
                     rt.latched = true;
                     rt.latch_world_m = p_world;
                     counters.early_touchdowns += 1;
+                    if stairs_mode {
+                        self.stairs.on_landing(&p.stairs, leg, p_world);
+                    }
                 }
                 if !rt.latched {
                     let fh = compute_foothold(
@@ -281,7 +318,20 @@ impl ForceController {
                 }
             }
             rt.was_stance = ph.stance;
-            support[i] = ph.stance || rt.latched;
+            reach[i] = if stairs_mode && ph.stance {
+                self.stairs
+                    .reach_now(&p.stairs, leg, tick, p.timing.tick_s, in_contact)
+            } else {
+                ReachNow::No
+            };
+            match reach[i] {
+                ReachNow::Began(..) => counters.late_reaches += 1,
+                ReachNow::Ended { landed: true } => {
+                    self.stairs.on_landing(&p.stairs, leg, p_world);
+                }
+                _ => {}
+            }
+            support[i] = (ph.stance && !reach[i].reaching()) || rt.latched;
         }
 
         // Stance forces: newest fresh MPC solution, else the static distribution.
@@ -346,7 +396,19 @@ impl ForceController {
             let rt = self.legs[i];
             let f_body = rot_t * forces_world[i];
             let tau_force = joint_torque_from_foot_force(&lk.jacobian, &f_body);
-            let targets = if ph.stance {
+            let targets = if let Some((p_des, v_des)) = reach[i].target() {
+                servo_foot(
+                    ctx,
+                    leg,
+                    lk,
+                    body,
+                    &p_des,
+                    &v_des,
+                    &swing_gains(p),
+                    Vector3::zeros(),
+                    counters,
+                )
+            } else if ph.stance {
                 let v_des_rel = -(v_cmd_body + omega_cmd_body.cross(&lk.p_body_m));
                 let f_damp = diag(&p.stance.kd_cartesian_n_s_m) * (v_des_rel - lk.v_rel_body_m_s);
                 let st = &p.stance;
@@ -391,21 +453,30 @@ impl ForceController {
                     counters,
                 )
             } else {
-                let traj = SwingTrajectory {
-                    start_world_m: rt.liftoff_world_m,
-                    landing_world_m: rt.foothold_world_m,
-                    height_m: cmd.step_height_m,
-                    depth_m: p.swing.depth_m,
-                    descent_fraction: p.swing.descent_fraction,
-                    duration_s: ph.swing_s,
+                let sample = if stairs_mode {
+                    self.stair_swing_sample(
+                        ctx,
+                        leg,
+                        &ph,
+                        gait_table.family,
+                        cmd,
+                        &feet_world[i],
+                        input,
+                        &rot,
+                        counters,
+                    )
+                } else {
+                    SwingTrajectory {
+                        start_world_m: rt.liftoff_world_m,
+                        landing_world_m: rt.foothold_world_m,
+                        height_m: cmd.step_height_m,
+                        depth_m: p.swing.depth_m,
+                        descent_fraction: p.swing.descent_fraction,
+                        duration_s: ph.swing_s,
+                    }
+                    .sample(ph.phase)
                 };
-                let sample = traj.sample(ph.phase);
-                let gains = ServoGains {
-                    kp_cartesian_n_m: p.swing.kp_cartesian_n_m,
-                    kd_cartesian_n_s_m: p.swing.kd_cartesian_n_s_m,
-                    joint_kp_nm_rad: p.swing.joint_kp_nm_rad,
-                    joint_kd_nm_s_rad: p.swing.joint_kd_nm_s_rad,
-                };
+                let gains = swing_gains(p);
                 servo_foot(
                     ctx,
                     leg,
@@ -521,8 +592,10 @@ impl ForceController {
                         Some(j) if k as u32 >= j => next_table.stance_in_segment(i, k as u32 - j),
                         _ => gait_table.stance_in_segment(i, seg_now + k as u32),
                     };
-                    req.contact_schedule[k][i] =
-                        u8::from(stance || (k == 0 && self.legs[i].latched));
+                    let now = k == 0;
+                    req.contact_schedule[k][i] = u8::from(
+                        (stance && !(now && reach[i].reaching())) || (now && self.legs[i].latched),
+                    );
                 }
             }
             let lever_arms = mpc_lever_arms(
@@ -538,6 +611,64 @@ impl ForceController {
             out.mpc_request_due = true;
             counters.mpc_requests += 1;
         }
+        counters.stair_set_changes += self.stairs.decision.changes - stair_changes_before;
+    }
+
+    /// The stair gait's swing target for one leg this tick, after the blocked-swing reflex.
+    #[allow(clippy::too_many_arguments)]
+    fn stair_swing_sample(
+        &mut self,
+        ctx: &Ctx<'_>,
+        leg: Leg,
+        ph: &LegPhase,
+        family: GaitFamily,
+        cmd: &Command,
+        foot_world_m: &Vector3<f64>,
+        input: &PlannerInput,
+        rot: &Matrix3<f64>,
+        counters: &mut PlannerCounters,
+    ) -> crate::swing::SwingSample {
+        let sp = &ctx.params.stairs;
+        let rt = self.legs[leg.index()];
+        let hip_world = rot * ctx.hips_body_m[leg.index()] + input_body_p(input);
+        let apex_cap_z_m = hip_world.z - sp.min_hip_to_apex_m;
+        let plan = self.stairs.plan_swing(
+            sp,
+            family,
+            leg,
+            rt.liftoff_world_m,
+            rt.foothold_world_m,
+            ph.swing_s,
+            cmd.step_height_m,
+            apex_cap_z_m,
+        );
+        let sample = self.stairs.sample(leg, &plan, ph.phase);
+        let c = &input.contact;
+        let l = &c.legs[leg.index()];
+        let force_world = (c.valid && l.force_valid && l.force_body_n.iter().all(|v| v.is_finite()))
+            .then(|| rot * Vector3::from(l.force_body_n));
+        let landing = match plan {
+            crate::stairs::SwingShape::Bezier(b) => b.landing_world_m,
+            crate::stairs::SwingShape::T(t) => t.landing_world_m,
+        };
+        // Going down, a force against the swing is the foot meeting its tread, not a riser.
+        if family != GaitFamily::Down
+            && self.stairs.check_blocked(
+            sp,
+            leg,
+            ph.phase,
+            ph.swing_s,
+            &sample,
+            foot_world_m,
+            force_world,
+            &rt.liftoff_world_m,
+            &landing,
+            apex_cap_z_m,
+        ) {
+            counters.blocked_swings += 1;
+            return self.stairs.sample(leg, &plan, ph.phase);
+        }
+        sample
     }
 
     /// Accept a new solution if it is sane and answers a request of this session.
@@ -622,6 +753,20 @@ fn mpc_lever_arms(
             legs[i].foothold_world_m - (com_world_m + t_mid_s * v_com_world_m_s)
         }
     })
+}
+
+/// The trunk position the body input carries (world).
+fn input_body_p(input: &PlannerInput) -> Vector3<f64> {
+    Vector3::from(input.body.position_world_m)
+}
+
+fn swing_gains(p: &PlannerParams) -> ServoGains {
+    ServoGains {
+        kp_cartesian_n_m: p.swing.kp_cartesian_n_m,
+        kd_cartesian_n_s_m: p.swing.kd_cartesian_n_s_m,
+        joint_kp_nm_rad: p.swing.joint_kp_nm_rad,
+        joint_kd_nm_s_rad: p.swing.joint_kd_nm_s_rad,
+    }
 }
 
 /// Cartesian PD of the foot toward a world-frame target (J^T of the force) plus a joint PD to

@@ -17,6 +17,10 @@ pub enum GaitId {
     Trot = 1,
     /// 0.6 s trot (CyberDog: duty 0.6).
     SlowTrot = 2,
+    /// The stair gait going up (family up).
+    StairsUp = 3,
+    /// The stair gait going down (family down).
+    StairsDown = 4,
 }
 
 impl TryFrom<u8> for GaitId {
@@ -26,6 +30,8 @@ impl TryFrom<u8> for GaitId {
             0 => Ok(GaitId::Stand),
             1 => Ok(GaitId::Trot),
             2 => Ok(GaitId::SlowTrot),
+            3 => Ok(GaitId::StairsUp),
+            4 => Ok(GaitId::StairsDown),
             other => Err(other),
         }
     }

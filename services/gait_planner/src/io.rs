@@ -63,6 +63,10 @@ pub struct LegContactInput {
     pub early_touchdown: bool,
     /// Contact probability in [0, 1].
     pub probability: f64,
+    /// Estimated ground reaction force on the foot, body frame (the blocked-swing reflex
+    /// reads its frontal part); meaningful only when `force_valid`.
+    pub force_body_n: [f64; 3],
+    pub force_valid: bool,
 }
 
 /// Contact estimate of all legs.
@@ -345,6 +349,12 @@ pub struct PlannerCounters {
     pub torque_clamps: u64,
     /// Stand-ups started.
     pub stand_ups: u64,
+    /// Stair gait: swings blocked by a riser or a stair nose (the reflex lifted the foot).
+    pub blocked_swings: u64,
+    /// Stair gait: scheduled stances begun without contact (the foot kept reaching down).
+    pub late_reaches: u64,
+    /// Stair gait: decisions taken to the up / down / flat parameter set.
+    pub stair_set_changes: u64,
 }
 
 /// Everything one tick produces.

@@ -140,6 +140,10 @@ fn run() -> Result<()> {
         stats.counters[counter::IK_FAILURES] = c.ik_failures;
         stats.counters[counter::EARLY_TOUCHDOWNS] = c.early_touchdowns;
         stats.counters[counter::TORQUE_CLAMPS] = c.torque_clamps;
+        stats.counters[counter::BLOCKED_SWINGS] = c.blocked_swings;
+        stats.counters[counter::LATE_REACHES] = c.late_reaches;
+        stats.counters[counter::STAIR_SET_CHANGES] = c.stair_set_changes;
+        stats.counters[counter::STAIR_FAMILY] = u64::from(out.gait.family as u8);
         // GaitState before JointCommand: contact_terrain reads GaitState(k) at tick k+1, and the
         // driver's SensorFrame(k+1) is only produced after JointCommand(k).
         let r = gait_pub.publish(gait).and_then(|()| match req {
@@ -226,6 +230,8 @@ fn contact_input(c: &ContactStateV1) -> ContactInput {
         l.contact = c.contact[leg] == 1;
         l.early_touchdown = c.early_touchdown[leg] == 1;
         l.probability = c.contact_probability[leg];
+        l.force_body_n = c.force_body_n[leg];
+        l.force_valid = c.force_valid[leg] == 1;
     }
     out
 }
@@ -273,6 +279,8 @@ fn shm_gait(out: &PlannerOutput) -> shm_types::GaitId {
             gait_planner::GaitId::Stand => G::Stand,
             gait_planner::GaitId::Trot => G::Trot,
             gait_planner::GaitId::SlowTrot => G::SlowTrot,
+            gait_planner::GaitId::StairsUp => G::StairsUp,
+            gait_planner::GaitId::StairsDown => G::StairsDown,
         },
     }
 }

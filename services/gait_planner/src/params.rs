@@ -8,6 +8,7 @@ use serde::Deserialize;
 
 use crate::gait::GaitTable;
 use crate::io::MAX_HORIZON;
+use crate::stairs::StairsParams;
 
 /// A configuration value that failed validation; `field` is its TOML path.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -261,6 +262,10 @@ pub struct GaitsParams {
     pub trot: GaitTable,
     /// Slow trot.
     pub slow_trot: GaitTable,
+    /// The stair gait going up (family `up`).
+    pub stairs_up: GaitTable,
+    /// The stair gait going down (family `down`).
+    pub stairs_down: GaitTable,
 }
 
 /// Everything the planner core needs besides the robot model.
@@ -277,6 +282,7 @@ pub struct PlannerParams {
     pub fallback: FallbackParams,
     pub degraded: DegradedParams,
     pub gaits: GaitsParams,
+    pub stairs: StairsParams,
 }
 
 fn err(field: &'static str, reason: &'static str) -> PlannerParamsValidateError {
@@ -431,6 +437,17 @@ impl PlannerParams {
         self.gaits.stand.validate("gaits.stand")?;
         self.gaits.trot.validate("gaits.trot")?;
         self.gaits.slow_trot.validate("gaits.slow_trot")?;
+        self.gaits.stairs_up.validate("gaits.stairs_up")?;
+        self.gaits.stairs_down.validate("gaits.stairs_down")?;
+        if self.gaits.stairs_up.family != crate::GaitFamily::Up
+            || self.gaits.stairs_down.family != crate::GaitFamily::Down
+        {
+            return Err(err(
+                "gaits.stairs_up",
+                "the stair gaits must be of family up and down",
+            ));
+        }
+        self.stairs.validate()?;
         if !self.gaits.stand.is_full_stance() {
             return Err(err(
                 "gaits.stand",

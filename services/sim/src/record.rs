@@ -470,6 +470,9 @@ impl EstimateRecorder {
         );
         cols.extend(["gait_ok", "gait", "mode"].iter().map(|c| (*c).to_owned()));
         cols.extend(LEGS.iter().map(|l| format!("sched_stance_{l}")));
+        // The frontal force (body x) the blocked-swing reflex reads, and the gait family.
+        cols.extend(LEGS.iter().map(|l| format!("fx_body_n_{l}")));
+        cols.push("family".to_owned());
         writeln!(w, "{}", cols.join(","))?;
         Ok(EstimateRecorder { w })
     }
@@ -513,6 +516,10 @@ impl EstimateRecorder {
         for v in g.scheduled_stance {
             write!(w, ",{v}")?;
         }
+        for f in &c.force_body_n {
+            write!(w, ",{:.3}", f[0])?;
+        }
+        write!(w, ",{}", g.family)?;
         writeln!(w)
     }
 

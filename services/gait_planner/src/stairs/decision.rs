@@ -1,0 +1,123 @@
+//! Up, down or flat, decided blind from the feet (the `stairs` operator mode).
+//!
+//! A front foot that lands a step higher than its last landing means a flight up; a step lower,
+//! a flight down; a swing blocked by a riser while on flat ground means a flight up begins.
+//! Hind-leg steps say "still on the flight" without choosing a direction (they follow the front
+//! legs by a body length). After `flat_after_m` of travel with no step, the flat set returns.
+//! The switch itself happens at the gait's next safe boundary (the force controller's rule).
+
+use crate::gait::GaitFamily;
+use crate::stairs::footfall::StepEvent;
+
+/// The decision and what it is based on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StairDecision {
+    family: GaitFamily,
+    travel_since_step_m: f64,
+    /// Decisions that changed the set (for the counter).
+    pub changes: u64,
+}
+
+impl Default for StairDecision {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl StairDecision {
+    pub fn new() -> Self {
+        Self {
+            family: GaitFamily::Ordinary,
+            travel_since_step_m: 0.0,
+            changes: 0,
+        }
+    }
+
+    /// The parameter set decided on.
+    pub fn family(&self) -> GaitFamily {
+        self.family
+    }
+
+    fn set(&mut self, f: GaitFamily) {
+        if f != self.family {
+            self.family = f;
+            self.changes += 1;
+        }
+    }
+
+    /// A step measured by a landing.
+    pub fn on_step(&mut self, e: &StepEvent) {
+        self.travel_since_step_m = 0.0;
+        if e.leg.is_front() {
+            self.set(if e.dz_m > 0.0 {
+                GaitFamily::Up
+            } else {
+                GaitFamily::Down
+            });
+        }
+    }
+
+    /// A swing blocked by something in front of the foot: on flat ground, a riser.
+    pub fn on_blocked_swing(&mut self) {
+        self.travel_since_step_m = 0.0;
+        if self.family == GaitFamily::Ordinary {
+            self.set(GaitFamily::Up);
+        }
+    }
+
+    /// The trunk moved `d_m` horizontally.
+    pub fn on_travel(&mut self, d_m: f64, flat_after_m: f64) {
+        self.travel_since_step_m += d_m.abs();
+        if self.travel_since_step_m >= flat_after_m {
+            self.set(GaitFamily::Ordinary);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use robot::Leg;
+
+    fn step(leg: Leg, dz_m: f64) -> StepEvent {
+        StepEvent { leg, dz_m }
+    }
+
+    #[test]
+    fn a_flight_with_a_landing_reads_up_then_flat_then_down_then_flat() {
+        let mut d = StairDecision::new();
+        d.on_travel(0.3, 0.5);
+        assert_eq!(d.family(), GaitFamily::Ordinary);
+        d.on_step(&step(Leg::FR, 0.12));
+        assert_eq!(d.family(), GaitFamily::Up);
+        // Travel between steps shorter than the flat distance keeps the set.
+        for _ in 0..5 {
+            d.on_travel(0.2, 0.5);
+            d.on_step(&step(Leg::RL, 0.12));
+        }
+        assert_eq!(d.family(), GaitFamily::Up);
+        // The landing: no step for 0.5 m.
+        d.on_travel(0.3, 0.5);
+        assert_eq!(d.family(), GaitFamily::Up);
+        d.on_travel(0.3, 0.5);
+        assert_eq!(d.family(), GaitFamily::Ordinary);
+        // Hind legs stepping down do not choose the direction; a front foot does.
+        d.on_step(&step(Leg::RR, -0.12));
+        assert_eq!(d.family(), GaitFamily::Ordinary);
+        d.on_step(&step(Leg::FL, -0.12));
+        assert_eq!(d.family(), GaitFamily::Down);
+        d.on_travel(0.6, 0.5);
+        assert_eq!(d.family(), GaitFamily::Ordinary);
+        assert_eq!(d.changes, 4);
+    }
+
+    #[test]
+    fn a_blocked_swing_on_flat_ground_starts_the_up_set_but_not_on_the_way_down() {
+        let mut d = StairDecision::new();
+        d.on_blocked_swing();
+        assert_eq!(d.family(), GaitFamily::Up);
+        d.on_step(&step(Leg::FR, -0.1));
+        d.on_blocked_swing();
+        assert_eq!(d.family(), GaitFamily::Down);
+    }
+}
