@@ -228,21 +228,19 @@ mod tests {
     }
 
     #[test]
-    fn shipped_config_loads_and_keeps_the_seed_constants() {
+    fn shipped_config_loads_with_force_based_stair_sets() {
         let path = std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/config/contact_terrain.toml"
         ));
         let p = ContactTerrainParams::load(path).unwrap();
-        assert_eq!(p.stairs_up.force_mu_n, 40.0);
-        assert_eq!(p.stairs_up.rate_mu_n_s, 8000.0);
-        assert_eq!(p.stairs_up.k_dt, 1.0);
-        assert_eq!(p.stairs_down.k_dt, 0.0);
-        assert_eq!(p.touchdown(GaitFamily::StairsDown).swing_gate, 0.6);
-        // Stairs keep the seed rule exactly: no rise test, level test in swing.
+        // The stair sets see a late foot (stance contact from force, not the schedule) and
+        // accept a landing where the stair swings meet a tread (down earlier than up).
         for set in [&p.stairs_up, &p.stairs_down] {
-            assert!(set.load_rise_n == f64::INFINITY && set.swing_level_test);
+            assert!(set.stance_requires_force && set.load_rise_n.is_finite());
         }
+        assert_eq!(p.touchdown(GaitFamily::StairsDown).swing_gate, 0.35);
+        assert!(p.stairs_down.swing_gate < p.stairs_up.swing_gate);
         // Flat ground: early touchdowns from the load rise only.
         assert!(p.ordinary.load_rise_n.is_finite() && !p.ordinary.swing_level_test);
         assert!(p.ordinary.swing_gate < 1.0);
@@ -296,7 +294,10 @@ mod tests {
             Err(ContactTerrainConfigError::Invalid { field, .. }) => assert_eq!(field, "plane.eta"),
             other => panic!("expected invalid plane.eta, got {other:?}"),
         }
-        let text = shipped_text().replacen("force_sigma_n = 35.0", "force_sigma_n = 0.0", 1);
+        let text = shipped_text().replace(
+            "[stairs_up]\nforce_mu_n = 12.0\nforce_sigma_n = 6.0",
+            "[stairs_up]\nforce_mu_n = 12.0\nforce_sigma_n = 0.0",
+        );
         match ContactTerrainParams::from_toml_str(&text) {
             Err(ContactTerrainConfigError::Invalid { field, .. }) => {
                 assert_eq!(field, "stairs_up.force_sigma_n")

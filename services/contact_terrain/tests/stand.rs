@@ -144,11 +144,14 @@ fn static_stand_forces_sum_to_weight_and_contacts_are_on() {
         (out.plane.a_m + r).abs() < 1e-12 && out.plane.b.abs() < 1e-12 && out.plane.c.abs() < 1e-12
     );
 
-    // Same stand on a stair gait: contact from the schedule. At ~20 N per foot the seed's
-    // 40 N threshold is not reached, so the feet are reported late (documented behaviour).
+    // Same stand on a stair gait: contact from the force (the stair sets are force based, so
+    // that a late foot is seen), ~20 N per foot is contact, and nobody is late.
     let mut ct = ContactTerrain::new(params(), robot).unwrap();
-    let out = ct.step(&input(q, tau, p, &rot, GaitFamily::StairsUp));
-    assert!(out.legs.iter().all(|l| l.in_contact && l.late));
+    let inp = input(q, tau, p, &rot, GaitFamily::StairsUp);
+    for _ in 0..5 {
+        ct.step(&inp);
+    }
+    assert!(ct.output().legs.iter().all(|l| l.in_contact && !l.late));
 }
 
 #[test]
@@ -213,28 +216,36 @@ fn singular_leg_is_marked_invalid_and_others_unaffected() {
 }
 
 #[test]
-fn upstairs_touchdown_from_a_load_step_in_late_swing() {
-    let (robot, mut ct, p, rot, q) = level_stand();
+fn stair_touchdown_from_a_load_step_only_past_each_sets_gate() {
+    let (robot, _, p, rot, q) = level_stand();
     let light = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 2.0); 4]);
     let heavy = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 2.0 + 20.0); 4]); // +10000 N/s
-    let mut inp = input(q, light, p, &rot, GaitFamily::StairsUp);
-    inp.schedule[0] = LegSchedule::Swing { phase: 0.70 };
-    ct.step(&inp);
-    inp.tau_nm = heavy;
-    inp.schedule[0] = LegSchedule::Swing { phase: 0.71 };
-    let out = ct.step(&inp);
-    let fr = out.legs[0];
-    assert!(fr.in_contact && fr.early_touchdown, "{fr:?}");
-    assert!(fr.rate_probability > 0.9 && fr.force_probability < 0.5);
-    // Going down the same load step is not enough (k_dt = 0, 22 N < 40 N).
-    let mut ct = ContactTerrain::new(params(), robot).unwrap();
-    inp.gait_family = GaitFamily::StairsDown;
-    inp.tau_nm = light;
-    inp.schedule[0] = LegSchedule::Swing { phase: 0.70 };
-    ct.step(&inp);
-    inp.tau_nm = heavy;
-    inp.schedule[0] = LegSchedule::Swing { phase: 0.71 };
-    assert!(!ct.step(&inp).legs[0].in_contact);
+    // (family, swing phase of the load step, touchdown expected): up accepts past its apex
+    // (gate 0.55), down from 0.35 (a foot that stays on its tread meets it early). The rise
+    // window opens at the gate: light samples before it do not count.
+    for (family, phase, expected) in [
+        (GaitFamily::StairsUp, 0.70, true),
+        (GaitFamily::StairsUp, 0.45, false),
+        (GaitFamily::StairsDown, 0.45, true),
+        (GaitFamily::StairsDown, 0.30, false),
+    ] {
+        let mut ct = ContactTerrain::new(params(), robot).unwrap();
+        // A light swing foot for three ticks (the rise window), then the load step.
+        let mut inp = input(q, light, p, &rot, family);
+        for k in 0..3 {
+            inp.schedule[0] = LegSchedule::Swing {
+                phase: phase - 0.03 + 0.01 * f64::from(k),
+            };
+            ct.step(&inp);
+        }
+        inp.tau_nm = heavy;
+        inp.schedule[0] = LegSchedule::Swing { phase };
+        let fr = ct.step(&inp).legs[0];
+        assert_eq!(
+            fr.early_touchdown, expected,
+            "{family:?} at {phase}: {fr:?}"
+        );
+    }
 }
 
 #[test]

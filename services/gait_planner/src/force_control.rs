@@ -264,19 +264,24 @@ impl ForceController {
         let contact_ok = contact.valid && contact.legs.iter().all(|c| c.probability.is_finite());
         let mut support = [false; NUM_LEGS];
         let mut reach = [ReachNow::No; NUM_LEGS];
-        let mut feet_world = [Vector3::zeros(); NUM_LEGS];
+        let feet_world: [Vector3<f64>; NUM_LEGS] =
+            std::array::from_fn(|i| body.point_to_world(&legs[i].p_body_m));
+        // Feet on the ground now (the footfall memory chains landing heights from them).
+        let grounded: [bool; NUM_LEGS] = std::array::from_fn(|i| {
+            (phases[i].stance && contact_ok && contact.legs[i].contact) || self.legs[i].latched
+        });
         for leg in Leg::ALL {
             let i = leg.index();
             let ph = phases[i];
-            let p_world = body.point_to_world(&legs[i].p_body_m);
-            feet_world[i] = p_world;
+            let p_world = feet_world[i];
             let rt = &mut self.legs[i];
             let in_contact = contact_ok && contact.legs[i].contact;
             if ph.stance {
                 if stairs_mode && !rt.was_stance && !rt.latched {
                     // A stance begun in contact is a landing; without, the foot keeps reaching.
                     if in_contact {
-                        self.stairs.on_landing(&p.stairs, leg, p_world);
+                        self.stairs
+                            .on_landing(&p.stairs, leg, &feet_world, &grounded);
                     } else {
                         self.stairs.start_reach(&p.stairs, leg, p_world, tick);
                     }
@@ -295,7 +300,8 @@ impl ForceController {
                     rt.latch_world_m = p_world;
                     counters.early_touchdowns += 1;
                     if stairs_mode {
-                        self.stairs.on_landing(&p.stairs, leg, p_world);
+                        self.stairs
+                            .on_landing(&p.stairs, leg, &feet_world, &grounded);
                     }
                 }
                 if !rt.latched {
@@ -327,7 +333,8 @@ impl ForceController {
             match reach[i] {
                 ReachNow::Began(..) => counters.late_reaches += 1,
                 ReachNow::Ended { landed: true } => {
-                    self.stairs.on_landing(&p.stairs, leg, p_world);
+                    self.stairs
+                        .on_landing(&p.stairs, leg, &feet_world, &grounded);
                 }
                 _ => {}
             }
@@ -645,8 +652,9 @@ impl ForceController {
         let sample = self.stairs.sample(leg, &plan, ph.phase);
         let c = &input.contact;
         let l = &c.legs[leg.index()];
-        let force_world = (c.valid && l.force_valid && l.force_body_n.iter().all(|v| v.is_finite()))
-            .then(|| rot * Vector3::from(l.force_body_n));
+        let force_world =
+            (c.valid && l.force_valid && l.force_body_n.iter().all(|v| v.is_finite()))
+                .then(|| rot * Vector3::from(l.force_body_n));
         let landing = match plan {
             crate::stairs::SwingShape::Bezier(b) => b.landing_world_m,
             crate::stairs::SwingShape::T(t) => t.landing_world_m,
@@ -654,17 +662,18 @@ impl ForceController {
         // Going down, a force against the swing is the foot meeting its tread, not a riser.
         if family != GaitFamily::Down
             && self.stairs.check_blocked(
-            sp,
-            leg,
-            ph.phase,
-            ph.swing_s,
-            &sample,
-            foot_world_m,
-            force_world,
-            &rt.liftoff_world_m,
-            &landing,
-            apex_cap_z_m,
-        ) {
+                sp,
+                leg,
+                ph.phase,
+                ph.swing_s,
+                &sample,
+                foot_world_m,
+                force_world,
+                &rt.liftoff_world_m,
+                &landing,
+                apex_cap_z_m,
+            )
+        {
             counters.blocked_swings += 1;
             return self.stairs.sample(leg, &plan, ph.phase);
         }

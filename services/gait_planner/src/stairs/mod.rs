@@ -105,7 +105,11 @@ fn bad(field: &'static str, reason: &'static str) -> PlannerParamsValidateError 
     PlannerParamsValidateError { field, reason }
 }
 
-fn check(ok: bool, field: &'static str, reason: &'static str) -> Result<(), PlannerParamsValidateError> {
+fn check(
+    ok: bool,
+    field: &'static str,
+    reason: &'static str,
+) -> Result<(), PlannerParamsValidateError> {
     if ok { Ok(()) } else { Err(bad(field, reason)) }
 }
 
@@ -150,7 +154,11 @@ impl StairsParams {
         check(pos(self.reach.max_depth_m), "stairs.reach.max_depth_m", P)?;
         let b = &self.blocked;
         check(pos(b.frontal_force_n), "stairs.blocked.frontal_force_n", P)?;
-        check(pos(b.tracking_error_m), "stairs.blocked.tracking_error_m", P)?;
+        check(
+            pos(b.tracking_error_m),
+            "stairs.blocked.tracking_error_m",
+            P,
+        )?;
         check(
             b.until_phase > 0.0 && b.until_phase < 1.0,
             "stairs.blocked.until_phase",
@@ -201,7 +209,9 @@ pub enum ReachNow {
     Reaching(Vector3<f64>, Vector3<f64>),
     /// Over this tick: the foot found the ground (`landed`, a landing to record) or reached
     /// as deep as allowed (then it is a stance leg wherever it is).
-    Ended { landed: bool },
+    Ended {
+        landed: bool,
+    },
 }
 
 impl ReachNow {
@@ -248,9 +258,20 @@ impl StairsState {
         self.last_body_xy_m = Some(xy);
     }
 
-    /// A foot landed (latched early touchdown, a stance begun in contact, or a reach ended).
-    pub fn on_landing(&mut self, p: &StairsParams, leg: Leg, p_world_m: Vector3<f64>) {
-        if let Some(e) = self.memory.record(leg, p_world_m, p.step_event_m) {
+    /// A foot landed (latched early touchdown, a stance begun in contact, or a reach ended);
+    /// `feet_world_m` / `grounded` are every foot now and which are on the ground.
+    pub fn on_landing(
+        &mut self,
+        p: &StairsParams,
+        leg: Leg,
+        feet_world_m: &[Vector3<f64>; NUM_LEGS],
+        grounded: &[bool; NUM_LEGS],
+    ) {
+        let p_world_m = feet_world_m[leg.index()];
+        if let Some(e) = self
+            .memory
+            .record(leg, p_world_m, feet_world_m, grounded, p.step_event_m)
+        {
             self.decision.on_step(&e);
         }
     }
@@ -277,12 +298,17 @@ impl StairsState {
         step_height_m: f64,
         apex_cap_z_m: f64,
     ) -> SwingShape {
-        let rise = self.memory.expected_step_m(p.default_rise_m).min(p.max_rise_m);
+        let rise = self
+            .memory
+            .expected_step_m(p.default_rise_m)
+            .min(p.max_rise_m);
+        // The tread a front foot found there, as a height above this leg's lift-off.
         let tread_z = if leg.is_front() {
             None
         } else {
             self.memory
-                .front_tread_z_near(&foothold_world_m, p.tread_match_m)
+                .front_tread_dz_near(leg, &foothold_world_m, p.tread_match_m)
+                .map(|dz| liftoff_world_m.z + dz)
         };
         let at = |z: f64| Vector3::new(foothold_world_m.x, foothold_world_m.y, z);
         match family {
@@ -372,7 +398,9 @@ impl StairsState {
             TSwing {
                 start_world_m: start,
                 landing_world_m: *landing_world_m,
-                apex_z_m: apex_z.max(foot_world_m.z + p.up.clearance_m).min(apex_cap_z_m),
+                apex_z_m: apex_z
+                    .max(foot_world_m.z + p.up.clearance_m)
+                    .min(apex_cap_z_m),
                 apex_phase: p.up.apex_phase,
                 across_from: p.up.across_from,
                 across_to: p.up.across_to,
@@ -384,7 +412,13 @@ impl StairsState {
     }
 
     /// A stance begun without contact: reach down from where the foot is, after the grace.
-    pub fn start_reach(&mut self, p: &StairsParams, leg: Leg, foot_world_m: Vector3<f64>, tick: u64) {
+    pub fn start_reach(
+        &mut self,
+        p: &StairsParams,
+        leg: Leg,
+        foot_world_m: Vector3<f64>,
+        tick: u64,
+    ) {
         self.legs[leg.index()].reach_from =
             Some((foot_world_m, tick + u64::from(p.reach.grace_ticks)));
     }
