@@ -1,6 +1,6 @@
-//! Process-level stairs measurement tests (lockstep, short): the per-seed world draws and the
-//! `bench-stairs` report. They check the measuring, not the gait (the stair gait does not exist
-//! yet; `walk` is the flat trot).
+//! Process-level stairs tests (lockstep): the per-seed world draws, the `bench-stairs` report,
+//! and the blind stair gait itself on a short flight up and down (its decisions, its reflex and
+//! its early-touchdown hold checked against the simulator's ground truth).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
@@ -116,10 +116,8 @@ fn bench_stairs_reports_every_seed_consistently() {
         for k in RUN_KEYS {
             assert!(r.get(k).is_some(), "seed {}: missing {k}", r["seed"]);
         }
-        assert!(
-            r["blocked_swings"].is_null(),
-            "no stair gait: unknown, not 0"
-        );
+        // bench-stairs runs the stair gait: its reflex is counted.
+        assert!(r["blocked_swings"].as_u64().is_some(), "{r}");
         let up = r["steps_up"].as_u64().unwrap();
         assert!(up <= 2 && r["steps_down"].as_u64() == Some(0));
         if r["success"].as_bool() == Some(true) {
@@ -135,4 +133,113 @@ fn bench_stairs_reports_every_seed_consistently() {
         2,
         "progress per finished seed: {stderr}"
     );
+}
+
+fn csv_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let head: Vec<String> = lines.next().unwrap().split(',').map(str::to_owned).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect();
+    (head, rows)
+}
+
+fn col(head: &[String], name: &str) -> usize {
+    head.iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+/// Three 0.08 m steps up, a landing, three down, in the `stairs` mode: the robot is told nothing
+/// about the flight. It must cross it (the one success rule), decide up -> flat -> down on its
+/// own, meet the first riser with its flat set and feel it (a blocked swing), and hold every
+/// early-landed foot where it landed until that foot's stance begins.
+#[test]
+fn the_blind_stair_gait_climbs_and_descends_three_steps_of_0_08_m() {
+    let dir = std::env::temp_dir().join(unique_prefix("st3"));
+    let (v, stderr) = sim_json(&[
+        "--world",
+        "stairs",
+        "--rise",
+        "0.08",
+        "--run",
+        "0.30",
+        "--steps",
+        "3",
+        "--down",
+        "--seed",
+        "3",
+        "--duration",
+        "22",
+        "--record-estimates",
+        "--out",
+        dir.to_str().expect("utf-8 temp dir"),
+    ]);
+    assert_eq!(v["mode"], "stairs", "a stairs world defaults to the stairs mode");
+    assert_eq!(v["success"], Value::Bool(true), "{v}\n{stderr}");
+    assert_eq!((v["steps_up"].as_u64(), v["steps_down"].as_u64()), (Some(3), Some(3)));
+    assert!(v["blocked_swings"].as_u64().unwrap() >= 1, "the first riser is felt: {v}");
+    assert!(v["mean_speed_flight_m_s"].as_f64().unwrap() >= 0.2, "{v}");
+
+    // The parameter set over time, from the gait state the planner published.
+    let (eh, est) = csv_rows(&dir.join("estimates.csv"));
+    let fam = col(&eh, "family");
+    let mut sets: Vec<&str> = Vec::new();
+    for r in &est {
+        let f = r[fam].as_str();
+        if sets.last() != Some(&f) {
+            sets.push(f);
+        }
+    }
+    let up = sets.iter().position(|f| *f == "1").expect("an up set");
+    let flat = up + sets[up..].iter().position(|f| *f == "0").expect("flat after up");
+    assert!(sets[flat..].contains(&"2"), "down after the landing: {sets:?}");
+
+    // Early touchdowns: the foot stays within 1 cm of where it landed until its stance.
+    let (th, truth) = csv_rows(&dir.join("truth.csv"));
+    let tick_t = col(&th, "tick");
+    let by_tick: std::collections::HashMap<&str, &Vec<String>> =
+        truth.iter().map(|r| (r[tick_t].as_str(), r)).collect();
+    let mut held = 0;
+    for (leg, name) in ["fr", "fl", "rr", "rl"].iter().enumerate() {
+        let early = col(&eh, &format!("early_{name}"));
+        let sched = col(&eh, &format!("sched_stance_{name}"));
+        let foot: Vec<usize> = ["x", "y", "z"]
+            .iter()
+            .map(|a| col(&th, &format!("foot_{a}_{name}_m")))
+            .collect();
+        let pos = |r: &Vec<String>| -> [f64; 3] {
+            std::array::from_fn(|k| r[foot[k]].parse::<f64>().unwrap())
+        };
+        let tick = col(&eh, "tick");
+        let mut i = 1;
+        while i < est.len() {
+            let rising = est[i][early] == "1" && est[i - 1][early] == "0" && est[i][sched] == "0";
+            if !rising {
+                i += 1;
+                continue;
+            }
+            // The planner latches on the tick after the estimate; judge from there to the stance.
+            let Some(start) = by_tick.get(est[i][tick].as_str()).map(|r| pos(r)) else {
+                i += 1;
+                continue;
+            };
+            let mut worst: f64 = 0.0;
+            let mut j = i + 1;
+            while j < est.len() && est[j][sched] == "0" {
+                if let Some(r) = by_tick.get(est[j][tick].as_str()) {
+                    let p = pos(r);
+                    let d = ((p[0] - start[0]).powi(2) + (p[1] - start[1]).powi(2) + (p[2] - start[2]).powi(2)).sqrt();
+                    worst = worst.max(d);
+                }
+                j += 1;
+            }
+            assert!(worst <= 0.01, "leg {leg}: an early-landed foot moved {worst:.4} m before its stance (tick {})", est[i][tick]);
+            held += 1;
+            i = j;
+        }
+    }
+    assert!(held >= 4, "early touchdowns on a flight: {held}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -467,9 +467,9 @@ impl ForceController {
                         &ph,
                         gait_table.family,
                         cmd,
-                        &feet_world[i],
+                        body,
+                        legs,
                         input,
-                        &rot,
                         counters,
                     )
                 } else {
@@ -630,14 +630,19 @@ impl ForceController {
         ph: &LegPhase,
         family: GaitFamily,
         cmd: &Command,
-        foot_world_m: &Vector3<f64>,
+        body: &BodyKinematics,
+        legs: &[LegKinematics; NUM_LEGS],
         input: &PlannerInput,
-        rot: &Matrix3<f64>,
         counters: &mut PlannerCounters,
     ) -> crate::swing::SwingSample {
         let sp = &ctx.params.stairs;
         let rt = self.legs[leg.index()];
-        let hip_world = rot * ctx.hips_body_m[leg.index()] + input_body_p(input);
+        let rot = &body.rot_body_to_world;
+        let lk = &legs[leg.index()];
+        let foot_world_m = body.point_to_world(&lk.p_body_m);
+        let foot_v_world = body.v_world_m_s
+            + rot * (body.omega_body_rad_s.cross(&lk.p_body_m) + lk.v_rel_body_m_s);
+        let hip_world = body.point_to_world(&ctx.hips_body_m[leg.index()]);
         let apex_cap_z_m = hip_world.z - sp.min_hip_to_apex_m;
         let plan = self.stairs.plan_swing(
             sp,
@@ -667,7 +672,8 @@ impl ForceController {
                 ph.phase,
                 ph.swing_s,
                 &sample,
-                foot_world_m,
+                &foot_world_m,
+                &foot_v_world,
                 force_world,
                 &rt.liftoff_world_m,
                 &landing,
@@ -762,11 +768,6 @@ fn mpc_lever_arms(
             legs[i].foothold_world_m - (com_world_m + t_mid_s * v_com_world_m_s)
         }
     })
-}
-
-/// The trunk position the body input carries (world).
-fn input_body_p(input: &PlannerInput) -> Vector3<f64> {
-    Vector3::from(input.body.position_world_m)
 }
 
 fn swing_gains(p: &PlannerParams) -> ServoGains {

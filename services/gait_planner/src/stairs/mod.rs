@@ -66,8 +66,11 @@ pub struct ReachParams {
 pub struct BlockedParams {
     /// Ground force against the swing direction above this: blocked.
     pub frontal_force_n: f64,
-    /// Foot behind its target along the swing direction by more than this: blocked.
+    /// Or: the foot behind its target along the swing direction by more than this while it
+    /// advances slower than `stalled_speed_m_s` (a fast swing lags its target by centimetres
+    /// while moving; a blocked foot stops).
     pub tracking_error_m: f64,
+    pub stalled_speed_m_s: f64,
     /// Only before this swing phase (later the foot is landing anyway).
     pub until_phase: f64,
     /// The re-planned swing starts this far back from where the foot was stopped.
@@ -157,6 +160,11 @@ impl StairsParams {
         check(
             pos(b.tracking_error_m),
             "stairs.blocked.tracking_error_m",
+            P,
+        )?;
+        check(
+            pos(b.stalled_speed_m_s),
+            "stairs.blocked.stalled_speed_m_s",
             P,
         )?;
         check(
@@ -355,7 +363,7 @@ impl StairsState {
     }
 
     /// The blocked-swing reflex: the foot is pushed back (ground force against the swing
-    /// direction) or lags its target along it, early in the swing. Re-plans the rest of the
+    /// direction) or lags its target along it without advancing, early in the swing. Re-plans the rest of the
     /// swing as a T from a little behind the foot, over the highest rise planned for, to the
     /// same landing. Returns true when it fired.
     #[allow(clippy::too_many_arguments)]
@@ -367,6 +375,7 @@ impl StairsState {
         swing_s: f64,
         target: &SwingSample,
         foot_world_m: &Vector3<f64>,
+        foot_v_world_m_s: &Vector3<f64>,
         force_world_n: Option<Vector3<f64>>,
         liftoff_world_m: &Vector3<f64>,
         landing_world_m: &Vector3<f64>,
@@ -387,7 +396,9 @@ impl StairsState {
         };
         let pushed_back_n = force_world_n.map_or(0.0, |f| -f.dot(&dir));
         let lag_m = (target.p_world_m - foot_world_m).dot(&dir);
-        if pushed_back_n <= b.frontal_force_n && lag_m <= b.tracking_error_m {
+        let stalled =
+            lag_m > b.tracking_error_m && foot_v_world_m_s.dot(&dir) < b.stalled_speed_m_s;
+        if pushed_back_n <= b.frontal_force_n && !stalled {
             return false;
         }
         let start = foot_world_m - dir * b.backoff_m;

@@ -1,1 +1,288 @@
+use super::*;
+use crate::params::PlannerParams;
 
+fn params() -> StairsParams {
+    PlannerParams::load(&PlannerParams::default_config_path())
+        .unwrap()
+        .stairs
+}
+
+const NO_CAP: f64 = f64::INFINITY;
+const STILL: Vector3<f64> = Vector3::new(0.0, 0.0, 0.0);
+
+fn landed(
+    s: &mut StairsState,
+    p: &StairsParams,
+    feet: [[f64; 3]; 4],
+    grounded: [bool; 4],
+    leg: Leg,
+) {
+    let feet = feet.map(Vector3::from);
+    s.on_landing(p, leg, &feet, &grounded);
+}
+
+#[test]
+fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_found_ahead() {
+    let p = params();
+    let mut s = StairsState::new();
+    let mut feet = [
+        [0.2, -0.1, 0.0],
+        [0.2, 0.1, 0.0],
+        [-0.2, -0.1, 0.0],
+        [-0.2, 0.1, 0.0],
+    ];
+    for l in Leg::ALL {
+        landed(&mut s, &p, feet, [false; 4], l);
+    }
+    // FR lands on a tread 0.12 m up at x = 0.45.
+    feet[0] = [0.45, -0.1, 0.12];
+    landed(&mut s, &p, feet, [false, true, true, true], Leg::FR);
+    assert_eq!(s.decision.family(), GaitFamily::Up);
+    // FL, still below: its apex clears the measured rise, and it aims at its own tread.
+    let lift = Vector3::new(0.2, 0.1, 0.0);
+    let SwingShape::T(t) = s.plan_swing(
+        &p,
+        GaitFamily::Up,
+        Leg::FL,
+        lift,
+        Vector3::new(0.4, 0.1, 0.0),
+        0.24,
+        0.05,
+        NO_CAP,
+    ) else {
+        panic!("the up set flies the T swing");
+    };
+    assert!(
+        (t.apex_z_m - (0.12 + p.up.clearance_m)).abs() < 1e-12,
+        "{t:?}"
+    );
+    assert_eq!(t.landing_world_m.z, 0.0);
+    // RR about to land where FR found the tread: it plans that height.
+    let SwingShape::T(t) = s.plan_swing(
+        &p,
+        GaitFamily::Up,
+        Leg::RR,
+        Vector3::new(-0.2, -0.1, 0.0),
+        Vector3::new(0.46, -0.1, 0.0),
+        0.24,
+        0.05,
+        NO_CAP,
+    ) else {
+        panic!()
+    };
+    assert!((t.landing_world_m.z - 0.12).abs() < 1e-12);
+    // The apex never comes nearer the hip than the cap.
+    let SwingShape::T(t) = s.plan_swing(
+        &p,
+        GaitFamily::Up,
+        Leg::FL,
+        lift,
+        Vector3::new(0.4, 0.1, 0.0),
+        0.24,
+        0.05,
+        0.1,
+    ) else {
+        panic!()
+    };
+    assert_eq!(t.apex_z_m, 0.1);
+}
+
+#[test]
+fn the_down_swing_aims_a_rise_lower_and_keeps_descending_by_depth() {
+    let p = params();
+    let s = StairsState::new();
+    let SwingShape::Bezier(b) = s.plan_swing(
+        &p,
+        GaitFamily::Down,
+        Leg::FR,
+        Vector3::new(0.2, -0.1, 0.3),
+        Vector3::new(0.38, -0.1, 0.3),
+        0.24,
+        0.05,
+        NO_CAP,
+    ) else {
+        panic!("the down set flies the Bezier with depth");
+    };
+    assert!((b.landing_world_m.z - (0.3 - p.default_rise_m)).abs() < 1e-12);
+    assert_eq!(b.depth_m, p.down.depth_m);
+    let end = b.sample(1.0).p_world_m.z;
+    assert!((end - (0.3 - p.default_rise_m - p.down.depth_m)).abs() < 1e-12);
+}
+
+fn sample_at(z: f64) -> SwingSample {
+    SwingSample {
+        p_world_m: Vector3::new(0.30, -0.1, z),
+        v_world_m_s: Vector3::zeros(),
+        a_world_m_s2: Vector3::zeros(),
+    }
+}
+
+#[test]
+fn a_frontal_force_early_in_the_swing_fires_the_reflex_which_lifts_over_the_riser() {
+    let p = params();
+    let mut s = StairsState::new();
+    let lift = Vector3::new(0.2, -0.1, 0.0);
+    let land = Vector3::new(0.4, -0.1, 0.0);
+    let foot = Vector3::new(0.27, -0.1, 0.03);
+    let plan = SwingShape::Bezier(SwingTrajectory {
+        start_world_m: lift,
+        landing_world_m: land,
+        height_m: 0.05,
+        depth_m: 0.0,
+        descent_fraction: 0.4,
+        duration_s: 0.15,
+    });
+    // 5 N against the swing: nothing.
+    let weak = Some(Vector3::new(-5.0, 0.0, 0.0));
+    assert!(!s.check_blocked(
+        &p,
+        Leg::FR,
+        0.3,
+        0.15,
+        &sample_at(0.04),
+        &foot,
+        &STILL,
+        weak,
+        &lift,
+        &land,
+        NO_CAP
+    ));
+    // 30 N against it: blocked, once; the rest of the swing rises over the highest rise.
+    let hit = Some(Vector3::new(-30.0, 0.0, 5.0));
+    assert!(s.check_blocked(
+        &p,
+        Leg::FR,
+        0.3,
+        0.15,
+        &sample_at(0.04),
+        &foot,
+        &STILL,
+        hit,
+        &lift,
+        &land,
+        NO_CAP
+    ));
+    assert_eq!(
+        s.decision.family(),
+        GaitFamily::Up,
+        "a riser on flat ground"
+    );
+    let apex = (0..=100)
+        .map(|k| {
+            s.sample(Leg::FR, &plan, 0.3 + 0.7 * f64::from(k) / 100.0)
+                .p_world_m
+                .z
+        })
+        .fold(f64::MIN, f64::max);
+    assert!(
+        (apex - (p.max_rise_m + p.up.clearance_m)).abs() < 1e-9,
+        "{apex}"
+    );
+    // It starts a little behind the stopped foot and ends on the planned landing.
+    let first = s.sample(Leg::FR, &plan, 0.3).p_world_m;
+    assert!((first.x - (foot.x - p.blocked.backoff_m)).abs() < 1e-12);
+    assert!((s.sample(Leg::FR, &plan, 1.0).p_world_m - land).norm() < 1e-12);
+    // Late in the swing (landing), a frontal force is not a riser.
+    let mut late = StairsState::new();
+    assert!(!late.check_blocked(
+        &p,
+        Leg::FR,
+        0.7,
+        0.15,
+        &sample_at(0.0),
+        &foot,
+        &STILL,
+        hit,
+        &lift,
+        &land,
+        NO_CAP
+    ));
+    // A foot far behind its target along the swing fires when it has stopped (no force
+    // estimate needed), not while it still advances.
+    let far_ahead = SwingSample {
+        p_world_m: foot + Vector3::new(p.blocked.tracking_error_m + 0.01, 0.0, 0.0),
+        ..sample_at(0.0)
+    };
+    let moving = Vector3::new(2.0 * p.blocked.stalled_speed_m_s, 0.0, 0.0);
+    let mut lag = StairsState::new();
+    assert!(!lag.check_blocked(
+        &p,
+        Leg::FR,
+        0.3,
+        0.15,
+        &far_ahead,
+        &foot,
+        &moving,
+        None,
+        &lift,
+        &land,
+        NO_CAP
+    ));
+    assert!(lag.check_blocked(
+        &p,
+        Leg::FR,
+        0.3,
+        0.15,
+        &far_ahead,
+        &foot,
+        &STILL,
+        None,
+        &lift,
+        &land,
+        NO_CAP
+    ));
+}
+
+#[test]
+fn a_stance_without_contact_waits_the_grace_then_reaches_down_until_it_finds_ground() {
+    let p = params();
+    let mut s = StairsState::new();
+    let foot = Vector3::new(0.3, -0.1, 0.2);
+    s.start_reach(&p, Leg::RL, foot, 100);
+    let g = u64::from(p.reach.grace_ticks);
+    for t in 100..100 + g {
+        assert_eq!(s.reach_now(&p, Leg::RL, t, 0.002, false), ReachNow::Waiting);
+    }
+    let ReachNow::Began(target, v) = s.reach_now(&p, Leg::RL, 100 + g, 0.002, false) else {
+        panic!("the reach begins after the grace");
+    };
+    assert_eq!(target, foot);
+    assert!(v.z < 0.0);
+    let ReachNow::Reaching(target, _) = s.reach_now(&p, Leg::RL, 110 + g, 0.002, false) else {
+        panic!()
+    };
+    assert!((foot.z - target.z - 10.0 * 0.002 * p.reach.speed_m_s).abs() < 1e-12);
+    assert_eq!(
+        s.reach_now(&p, Leg::RL, 111 + g, 0.002, true),
+        ReachNow::Ended { landed: true }
+    );
+    assert_eq!(
+        s.reach_now(&p, Leg::RL, 112 + g, 0.002, false),
+        ReachNow::No
+    );
+    // Nothing under the foot: the reach ends at its depth limit, not a landing.
+    s.start_reach(&p, Leg::RL, foot, 0);
+    let limit = (p.reach.max_depth_m / (p.reach.speed_m_s * 0.002)).ceil() as u64 + g + 1;
+    assert_eq!(
+        s.reach_now(&p, Leg::RL, limit, 0.002, false),
+        ReachNow::Ended { landed: false }
+    );
+}
+
+#[test]
+fn shipped_stairs_values_are_valid_and_bad_ones_name_the_field() {
+    let p = params();
+    assert!(p.validate().is_ok());
+    let mut bad = p.clone();
+    bad.max_rise_m = bad.default_rise_m / 2.0;
+    assert_eq!(bad.validate().unwrap_err().field, "stairs.max_rise_m");
+    let mut bad = p.clone();
+    bad.up.across_to = bad.up.across_from;
+    assert_eq!(bad.validate().unwrap_err().field, "stairs.up.across_from");
+    let mut bad = p;
+    bad.blocked.until_phase = 1.0;
+    assert_eq!(
+        bad.validate().unwrap_err().field,
+        "stairs.blocked.until_phase"
+    );
+}
