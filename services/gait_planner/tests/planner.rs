@@ -572,3 +572,65 @@ fn swing_inertia_feed_forward_lifts_the_foot_at_the_start_of_the_swing() {
     }
     assert!(checked >= 20);
 }
+
+/// SPEC 2.4 / 2.5 on the stair gait: a swing foot that meets something early (a block, a
+/// higher tread) past the gate is latched where it landed: its target stays there (within
+/// 1 cm) until its scheduled stance begins, its gains are lowered, it counts as a support for
+/// the MPC from the latch on; then the schedule goes on (the phases re-align at the stance).
+#[test]
+fn an_early_touchdown_holds_the_foot_where_it_landed_until_its_stance() {
+    let (mut g, mut q, mut tick) = into_force_control(OperatorMode::StairsUp, params());
+    let r = robot();
+    let foot = |q: &[f64; 12]| foot_position_body_m(&r, Leg::FR, &leg_q(q, Leg::FR));
+    let mut latch: Option<Vector3<f64>> = None;
+    let mut held_ticks = 0;
+    let mut support_in_requests = 0;
+    let mut stance_after_hold = false;
+    let mut touched = false;
+    for _ in 0..2000 {
+        let mut inp = input(tick, q, OperatorMode::StairsUp);
+        inp.command.vx_body_m_s = 0.2;
+        inp.command.step_height_m = 0.05;
+        inp.contact.legs[0].early_touchdown = touched;
+        inp.contact.legs[0].contact = touched;
+        let out = *g.step(&inp);
+        tick += 1;
+        let fr = out.gait.legs[0];
+        if fr.touchdown_latched {
+            let target = foot(&out.command.joints.map(|t| t.q_des_rad));
+            let at = *latch.get_or_insert(foot(&q));
+            let moved = (target - at).norm();
+            assert!(moved <= 0.01, "held target moved {moved:.4} m");
+            assert!(
+                out.command.joints[0].kp_nm_rad < params().swing.joint_kp_nm_rad[0],
+                "lowered gains"
+            );
+            if let Some(req) = out.mpc_request() {
+                assert_eq!(req.contact_schedule[0][0], 1, "a latched foot is a support");
+                support_in_requests += 1;
+            }
+            held_ticks += 1;
+        } else if latch.is_some() {
+            assert!(
+                fr.scheduled_stance,
+                "the hold ends only when the stance begins"
+            );
+            stance_after_hold = true;
+            break;
+        }
+        // The block: FR is stopped where it is once its stair swing is 70 % through.
+        touched |=
+            out.gait.gait == GaitId::StairsUp && !fr.scheduled_stance && fr.swing_phase >= 0.7;
+        // Perfect tracking, except the blocked foot which stays where it was stopped.
+        let mut q_next = out.command.joints.map(|t| t.q_des_rad);
+        if touched {
+            q_next[0..3].copy_from_slice(&q[0..3]);
+        }
+        q = q_next;
+    }
+    assert!(
+        held_ticks >= 10 && stance_after_hold,
+        "held {held_ticks} ticks"
+    );
+    assert!(support_in_requests >= 1);
+}

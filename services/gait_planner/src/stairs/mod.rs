@@ -36,16 +36,23 @@ pub struct UpSetParams {
     pub across_to: f64,
 }
 
-/// The down set's swing.
+/// The down set's swing: a little up (over the nose it steps off), across while still above
+/// the tread it leaves, then straight down past the expected tread by `depth_m` (CyberDog's
+/// down swing reaches the landing at 60 % and pushes on by depth; done as a Bezier, its foot
+/// was still moving forward at ~1 m/s when it met a tread and the latched foot slid 1.5-3.6 cm
+/// in simulation).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DownSetParams {
-    /// Apex above lift-off (the foot clears the nose it steps off).
+    /// Apex above lift-off.
     pub clearance_m: f64,
-    /// Keep descending this far below the expected landing after the nominal swing.
+    /// The descent ends this far below the expected landing (the tread is searched for).
     pub depth_m: f64,
-    /// Fraction of the swing used by that descent (CyberDog: 0.4).
-    pub descent_fraction: f64,
+    /// Swing phase of the apex.
+    pub apex_phase: f64,
+    /// Swing phases between which the foot moves horizontally.
+    pub across_from: f64,
+    pub across_to: f64,
 }
 
 /// A stance begun without contact: the foot keeps reaching down (out of the support set).
@@ -149,9 +156,14 @@ impl StairsParams {
         check(pos(d.clearance_m), "stairs.down.clearance_m", P)?;
         check(pos(d.depth_m), "stairs.down.depth_m", P)?;
         check(
-            d.descent_fraction > 0.0 && d.descent_fraction < 1.0,
-            "stairs.down.descent_fraction",
+            0.0 < d.apex_phase && d.apex_phase < 1.0,
+            "stairs.down.apex_phase",
             "must be in (0, 1)",
+        )?;
+        check(
+            0.0 <= d.across_from && d.across_from < d.across_to && d.across_to <= 1.0,
+            "stairs.down.across_from",
+            "must satisfy 0 <= across_from < across_to <= 1",
         )?;
         check(pos(self.reach.speed_m_s), "stairs.reach.speed_m_s", P)?;
         check(pos(self.reach.max_depth_m), "stairs.reach.max_depth_m", P)?;
@@ -325,7 +337,7 @@ impl StairsState {
                 landing_world_m: foothold_world_m,
                 height_m: step_height_m,
                 depth_m: 0.0,
-                descent_fraction: p.down.descent_fraction,
+                descent_fraction: 0.5,
                 duration_s: swing_s,
             }),
             GaitFamily::Up => {
@@ -343,12 +355,13 @@ impl StairsState {
                     duration_s: swing_s,
                 })
             }
-            GaitFamily::Down => SwingShape::Bezier(SwingTrajectory {
+            GaitFamily::Down => SwingShape::T(TSwing {
                 start_world_m: liftoff_world_m,
-                landing_world_m: at(tread_z.unwrap_or(liftoff_world_m.z - rise)),
-                height_m: p.down.clearance_m,
-                depth_m: p.down.depth_m,
-                descent_fraction: p.down.descent_fraction,
+                landing_world_m: at(tread_z.unwrap_or(liftoff_world_m.z - rise) - p.down.depth_m),
+                apex_z_m: (liftoff_world_m.z + p.down.clearance_m).min(apex_cap_z_m),
+                apex_phase: p.down.apex_phase,
+                across_from: p.down.across_from,
+                across_to: p.down.across_to,
                 duration_s: swing_s,
             }),
         }

@@ -88,25 +88,33 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
 }
 
 #[test]
-fn the_down_swing_aims_a_rise_lower_and_keeps_descending_by_depth() {
+fn the_down_swing_moves_across_above_its_tread_then_descends_past_the_expected_one() {
     let p = params();
     let s = StairsState::new();
-    let SwingShape::Bezier(b) = s.plan_swing(
+    let lift = Vector3::new(0.2, -0.1, 0.3);
+    let SwingShape::T(t) = s.plan_swing(
         &p,
         GaitFamily::Down,
         Leg::FR,
-        Vector3::new(0.2, -0.1, 0.3),
+        lift,
         Vector3::new(0.38, -0.1, 0.3),
         0.24,
         0.05,
         NO_CAP,
     ) else {
-        panic!("the down set flies the Bezier with depth");
+        panic!("the down set flies across, then down");
     };
-    assert!((b.landing_world_m.z - (0.3 - p.default_rise_m)).abs() < 1e-12);
-    assert_eq!(b.depth_m, p.down.depth_m);
-    let end = b.sample(1.0).p_world_m.z;
+    let end = t.sample(1.0).p_world_m.z;
     assert!((end - (0.3 - p.default_rise_m - p.down.depth_m)).abs() < 1e-12);
+    // While the foot moves across it stays above the tread it leaves (no forward motion below
+    // it: a foot that stays on its tread meets it moving down, not forward).
+    for k in 0..=100 {
+        let ph = f64::from(k) / 100.0;
+        let a = t.sample(ph);
+        if a.v_world_m_s.x.abs() > 1e-9 {
+            assert!(a.p_world_m.z >= lift.z - 1e-9, "phase {ph}: {a:?}");
+        }
+    }
 }
 
 fn sample_at(z: f64) -> SwingSample {
