@@ -65,6 +65,7 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
         if let Some(o) = v.as_object_mut() {
             for k in [
                 "wall_time_s",
+                "out_dir",
                 "deadline_misses",
                 "chain_over_budget_ticks",
                 "chain_compute_max_us",

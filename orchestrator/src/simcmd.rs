@@ -197,6 +197,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
     let mut j = summary;
     j.insert("mode".into(), json!(a.mode()));
+    j.insert("out_dir".into(), json!(out.display().to_string()));
     j.insert("wall_time_s".into(), json!(wall));
     let lockstep = a.clock == ClockMode::Lockstep;
     for (k, v) in counter_figures(lockstep, driver, planner, mpc, sim) {
@@ -429,11 +430,52 @@ pub fn print_readable(j: &Value) {
         count("driver_rejected_frames"),
         u("restarts")
     );
+    if j["scenario"].as_str() == Some("stairs") {
+        print_stairs(j, &count, &num);
+    }
     if let Some(m) = j["services_without_heartbeat"].as_array()
         && !m.is_empty()
     {
         println!("  no heartbeat ever from: {m:?}");
     }
+    if let Some(dir) = j["out_dir"].as_str() {
+        println!("  run folder: {dir}");
+    }
+}
+
+/// The stairs lines of the readable summary: the verdict first, then what the gait did.
+fn print_stairs(
+    j: &Value,
+    count: &dyn Fn(&str) -> String,
+    num: &dyn Fn(&str, &dyn Fn(f64) -> String) -> String,
+) {
+    let verdict = match j["success"].as_bool() {
+        Some(true) => "SUCCESS",
+        Some(false) => "FAILED",
+        None => "unknown (no data)",
+    };
+    let w = &j["world"];
+    let n_up = w["rise_up_m"].as_array().map_or(0, Vec::len);
+    let n_down = w["drop_down_m"].as_array().map_or(0, Vec::len);
+    println!(
+        "  stairs: {verdict}: {} of {n_up} steps up, {} of {n_down} down, exit reached {}; mean speed over the flight {} m/s",
+        count("steps_up"),
+        count("steps_down"),
+        match j["reached_exit"].as_bool() {
+            Some(true) => "yes",
+            Some(false) => "no",
+            None => "no data",
+        },
+        num("mean_speed_flight_m_s", &|v| format!("{v:.3}")),
+    );
+    println!(
+        "  stair gait: parameter-set changes {}, blocked swings {}, late reaches {}; touchdowns early {}, late {}",
+        count("stair_set_changes"),
+        count("blocked_swings"),
+        count("late_reaches"),
+        count("early_touchdowns"),
+        count("late_touchdowns"),
+    );
 }
 
 #[cfg(test)]

@@ -1,5 +1,5 @@
-//! `stairdog validate-estimation`: runs lockstep trot scenarios (flat, 10 deg slope up and down)
-//! with the simulator recording the estimators' output per tick (`estimates.csv`) next to ground
+//! `stairdog validate-estimation`: runs lockstep trot scenarios (flat, 10 deg slope up and down,
+//! and a 3-step 0.08 m flight up and down in the blind `stairs` mode) with the simulator recording the estimators' output per tick (`estimates.csv`) next to ground
 //! truth (`truth.csv`), joins the two on `tick` and scores the estimates against the targets.
 //!
 //! Tick alignment: truth row `k` is the state the sim published as sensor tick `k`, and the
@@ -32,6 +32,8 @@
 //!   touchdown (judged per minute of trot);
 //! - the slope estimate on every tick against the slope of the true support plane (not the
 //!   nominal ramp angle), ramp transitions included: that is where the estimate is hardest;
+//! - the stairs scenario is judged on its own ([`STAIRS_TARGETS`]: touchdown precision, recall
+//!   and latency on the stair gaits' own detector sets), not pooled with the ground-level ones;
 //! - `all_pass` also needs every scenario to have trotted to the end of its data without a fall
 //!   and with at most [`MAX_MISSING_ESTIMATE_FRACTION`] of its trot ticks lacking an estimate:
 //!   a run cut short would otherwise be scored on its easy part only. `fail_reasons` says why.
@@ -66,10 +68,25 @@ pub const MAX_MISSING_ESTIMATE_FRACTION: f64 = 0.005;
 const TICK_S: f64 = 0.002;
 const SLOPE_DEG: f64 = 10.0;
 const TROT_VX_M_S: f64 = 0.5;
-/// GaitId codes (shm_types::GaitId) that count as trotting.
-const TROT_GAITS: [u8; 2] = [
+/// GaitId codes (shm_types::GaitId) that count as trotting (the stair gaits are trots too).
+const TROT_GAITS: [u8; 4] = [
     shm_types::GaitId::Trot as u8,
     shm_types::GaitId::SlowTrot as u8,
+    shm_types::GaitId::StairsUp as u8,
+    shm_types::GaitId::StairsDown as u8,
+];
+
+/// The stairs scenario's flight (the headline target's easy gate: rise 0.08 m, run 0.30 m),
+/// walked in the `stairs` mode at this speed for at least this long (up, landing, down, exit).
+const STAIRS_FLAGS: [&str; 7] = ["--rise", "0.08", "--run", "0.30", "--steps", "3", "--down"];
+const STAIRS_VX_M_S: f64 = 0.3;
+const STAIRS_MIN_DURATION_S: f64 = 22.0;
+
+/// Touchdown detection on the stair gaits, judged on the stairs scenario alone (issue 13).
+pub const STAIRS_TARGETS: [(&str, f64, bool); 3] = [
+    ("touchdown_event_precision", 0.97, false),
+    ("touchdown_event_recall", 0.97, false),
+    ("touchdown_latency_p99_ticks", 5.0, true),
 ];
 
 /// Targets: (metric, limit, true = value must be <= limit, false = >= limit).
@@ -489,6 +506,8 @@ pub struct Scenario<'a> {
     pub name: &'a str,
     /// A ramp world: its relative height counts as "slope", not "flat".
     pub on_slope: bool,
+    /// The stairs world: judged on its own targets ([`STAIRS_TARGETS`]), not pooled.
+    pub on_stairs: bool,
     /// The simulator's summary (summary.json plus what `stairdog sim` adds); `fell` is read.
     pub summary: &'a Value,
     pub score: &'a RunScore,
@@ -574,7 +593,7 @@ pub fn metrics(scenarios: &[Scenario]) -> Value {
         RunScore::default(),
         RunScore::default(),
     );
-    for sc in scenarios {
+    for sc in scenarios.iter().filter(|sc| !sc.on_stairs) {
         all.merge(sc.score);
         if sc.on_slope { &mut slope } else { &mut flat }.merge(sc.score);
     }
@@ -626,7 +645,9 @@ pub fn metrics(scenarios: &[Scenario]) -> Value {
     if scenarios.is_empty() {
         fail_reasons.push("no scenario was run".to_owned());
     }
+    let stairs = stairs_block(scenarios, &mut fail_reasons);
     let mut m = Value::Object(m);
+    m["stairs"] = stairs;
     m["targets"] = Value::Object(targets);
     m["pass"] = Value::Object(pass);
     m["all_pass"] = json!(fail_reasons.is_empty());
@@ -636,13 +657,54 @@ pub fn metrics(scenarios: &[Scenario]) -> Value {
     m
 }
 
+/// The stairs scenario's touchdown figures against [`STAIRS_TARGETS`] (null when not run).
+fn stairs_block(scenarios: &[Scenario], fail_reasons: &mut Vec<String>) -> Value {
+    let mut st = RunScore::default();
+    let mut any = false;
+    for sc in scenarios.iter().filter(|sc| sc.on_stairs) {
+        st.merge(sc.score);
+        any = true;
+    }
+    if !any {
+        return Value::Null;
+    }
+    let stats = st.stats();
+    let mut out = serde_json::Map::new();
+    let mut pass = serde_json::Map::new();
+    let mut targets = serde_json::Map::new();
+    for (name, limit, at_most) in STAIRS_TARGETS {
+        let v = stats[name].clone();
+        let ok = v
+            .as_f64()
+            .is_some_and(|x| if at_most { x <= limit } else { x >= limit });
+        let (op, key) = if at_most {
+            ("<=", "max")
+        } else {
+            (">=", "min")
+        };
+        if !ok {
+            fail_reasons.push(format!(
+                "stairs {name} = {} (target {op} {limit})",
+                show(&v)
+            ));
+        }
+        targets.insert(name.into(), json!({ key: limit }));
+        pass.insert(name.into(), json!(ok));
+        out.insert(name.into(), v);
+    }
+    out.insert("targets".into(), Value::Object(targets));
+    out.insert("pass".into(), Value::Object(pass));
+    Value::Object(out)
+}
+
 // ---------------------------------------------------------------- the command
 
-/// The scenarios: (name, sim world, walk down from the plateau).
-const SCENARIOS: [(&str, &str, bool); 3] = [
+/// The scenarios: (name, sim world, walk down from the plateau / come back down the flight).
+const SCENARIOS: [(&str, &str, bool); 4] = [
     ("flat", "flat", false),
     ("slope_up", "slope", false),
     ("slope_down", "slope", true),
+    ("stairs", "stairs", true),
 ];
 
 /// Runs one scenario; returns the sim summary and the score.
@@ -654,15 +716,23 @@ fn run_scenario(
     shutdown: &Arc<AtomicBool>,
 ) -> Result<(Value, RunScore)> {
     let mut flags: Vec<String> = vec!["--world".into(), world.into()];
-    flags.extend([
-        "--mode".into(),
-        "walk".into(),
-        "--vx".into(),
-        TROT_VX_M_S.to_string(),
-    ]);
+    let stairs = world == "stairs";
+    let (mode, vx, duration) = if stairs {
+        (
+            "stairs",
+            STAIRS_VX_M_S,
+            a.duration.max(STAIRS_MIN_DURATION_S),
+        )
+    } else {
+        ("walk", TROT_VX_M_S, a.duration)
+    };
+    flags.extend(["--mode".into(), mode.into(), "--vx".into(), vx.to_string()]);
+    if stairs {
+        flags.extend(STAIRS_FLAGS.iter().map(|f| (*f).to_owned()));
+    }
     flags.extend([
         "--duration".into(),
-        a.duration.to_string(),
+        duration.to_string(),
         "--seed".into(),
         a.seed.to_string(),
     ]);
@@ -675,7 +745,7 @@ fn run_scenario(
     if let Some(d) = slope {
         flags.extend(["--slope-deg".into(), d.to_string()]);
     }
-    if down {
+    if down && !stairs {
         flags.push("--down".into());
     }
     if a.verbose {
@@ -708,9 +778,13 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
     for (name, world, down) in SCENARIOS {
         let dir = root.join(name);
         if !a.json {
+            let (vx, t) = if world == "stairs" {
+                (STAIRS_VX_M_S, a.duration.max(STAIRS_MIN_DURATION_S))
+            } else {
+                (TROT_VX_M_S, a.duration)
+            };
             eprintln!(
-                "validate-estimation: {name}: trot at {TROT_VX_M_S} m/s for {} s -> {}",
-                a.duration,
+                "validate-estimation: {name}: trot at {vx} m/s for {t} s -> {}",
                 dir.display()
             );
         }
@@ -728,6 +802,7 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
         .map(|(name, world, _, summary, score)| Scenario {
             name,
             on_slope: *world == "slope",
+            on_stairs: *world == "stairs",
             summary,
             score,
         })

@@ -272,12 +272,14 @@ fn judge(s: &RunScore, summary: &Value) -> Value {
         Scenario {
             name: "flat",
             on_slope: false,
+            on_stairs: false,
             summary,
             score: s,
         },
         Scenario {
             name: "slope",
             on_slope: true,
+            on_stairs: false,
             summary,
             score: s,
         },
@@ -350,6 +352,7 @@ fn score_run_on_synthetic_trot_gives_the_built_in_errors() {
     let m = metrics(&[Scenario {
         name: "flat",
         on_slope: false,
+        on_stairs: false,
         summary: &summary,
         score: &s,
     }]);
@@ -695,4 +698,82 @@ fn the_truth_row_after_the_last_step_is_not_a_trot_cut() {
     assert_eq!(s.trot_end, TrotEnd::DataEnd);
     assert!(s.trot_complete());
     assert_eq!(s.trot_ticks, 1750);
+}
+
+/// The stairs scenario is judged on its own targets (0.97, 5 ticks) and kept out of the
+/// ground-level pool: a stairs run whose precision is 34/35 (0.971) passes its 0.97 target and
+/// leaves the pooled figures those of the ground-level runs; a worse one fails `all_pass`.
+#[test]
+fn the_stairs_scenario_is_judged_on_its_own_targets_and_not_pooled() {
+    let (truth, est) = good_trot();
+    let good = score_run(&truth, &est, 0.019);
+    let mut worse_est = est.clone();
+    for (k, e) in worse_est.iter_mut().enumerate() {
+        if let Some(c) = &mut e.contact {
+            if k == 320 || k == 321 {
+                c.contact[0] = false;
+            }
+        }
+    }
+    let one_spurious = score_run(&truth, &worse_est, 0.019);
+    let mut bad_est = worse_est.clone();
+    for (k, e) in bad_est.iter_mut().enumerate() {
+        if let Some(c) = &mut e.contact {
+            if k == 620 || k == 621 || k == 920 || k == 921 {
+                c.contact[0] = false;
+            }
+        }
+    }
+    let three_spurious = score_run(&truth, &bad_est, 0.019);
+    let summary = not_fallen();
+    let with_stairs = |stairs: &RunScore| {
+        metrics(&[
+            Scenario {
+                name: "flat",
+                on_slope: false,
+                on_stairs: false,
+                summary: &summary,
+                score: &good,
+            },
+            Scenario {
+                name: "slope",
+                on_slope: true,
+                on_stairs: false,
+                summary: &summary,
+                score: &good,
+            },
+            Scenario {
+                name: "stairs",
+                on_slope: false,
+                on_stairs: true,
+                summary: &summary,
+                score: stairs,
+            },
+        ])
+    };
+    let m = with_stairs(&one_spurious);
+    assert_eq!(
+        m["touchdown_event_precision"],
+        json!(1.0),
+        "pool without stairs"
+    );
+    assert_eq!(m["stairs"]["touchdown_event_precision"], json!(34.0 / 35.0));
+    assert_eq!(
+        m["stairs"]["pass"]["touchdown_event_precision"],
+        json!(true)
+    );
+    assert_eq!(m["all_pass"], json!(true), "{}", m["fail_reasons"]);
+    let m = with_stairs(&three_spurious);
+    assert_eq!(
+        m["stairs"]["pass"]["touchdown_event_precision"],
+        json!(false)
+    );
+    assert_eq!(m["all_pass"], json!(false));
+    assert!(
+        reasons(&m)
+            .iter()
+            .any(|r| r.starts_with("stairs touchdown_event_precision"))
+    );
+    // Without a stairs scenario there is no stairs block.
+    assert_eq!(judge(&good, &summary)["stairs"], Value::Null);
 }
