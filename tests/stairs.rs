@@ -156,8 +156,9 @@ fn col(head: &[String], name: &str) -> usize {
         .unwrap_or_else(|| panic!("no column {name}"))
 }
 
-/// Three 0.08 m steps up, a landing, three down, in the `stairs` mode: the robot is told nothing
-/// about the flight. It must cross it (the one success rule), decide up -> flat -> down on its
+/// Three 0.08 m steps up, a 2.5 m landing, three down, in the `stairs` mode: the robot is told
+/// nothing about the flight. (The landing is longer than the default 1 m so that the flat set
+/// returns on it: the flight's set is kept 1.2 m past the last step.) It must cross it (the one success rule), decide up -> flat -> down on its
 /// own, meet the first riser with its flat set and feel it (a blocked swing), and hold every
 /// early-landed foot where it landed until that foot's stance begins.
 #[test]
@@ -173,10 +174,12 @@ fn the_blind_stair_gait_climbs_and_descends_three_steps_of_0_08_m() {
         "--steps",
         "3",
         "--down",
+        "--landing",
+        "2.5",
         "--seed",
         "3",
         "--duration",
-        "22",
+        "27",
         "--record-estimates",
         "--out",
         dir.to_str().expect("utf-8 temp dir"),

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-/// The sim's stairs world (services/sim/src/main.rs): first riser and top landing length.
+/// The sim's stairs world (services/sim/src/main.rs): first riser and default top landing.
 const STAIRS_START_X_M: f64 = 0.8;
 const STAIRS_LANDING_M: f64 = 1.0;
 /// The exit counts once the trunk is this far past the last edge (`sim::stairs_score`).
@@ -43,6 +43,9 @@ pub struct BenchStairsArgs {
     /// First seed; runs seeds S..S+K-1.
     #[arg(long, default_value_t = 0)]
     pub first_seed: u64,
+    /// With --down: length of the top landing between the flights (m).
+    #[arg(long, default_value_t = STAIRS_LANDING_M)]
+    pub landing: f64,
     /// Runs in parallel (each a whole stack of six processes).
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
@@ -79,10 +82,10 @@ pub struct BenchStairsArgs {
 }
 
 /// Sim time long enough to walk from the start to the exit at `vx_m_s` (see the constants).
-pub fn default_duration_s(run_m: f64, steps: u32, down: bool, vx_m_s: f64) -> f64 {
+pub fn default_duration_s(run_m: f64, steps: u32, down: bool, vx_m_s: f64, landing_m: f64) -> f64 {
     let n = f64::from(steps);
     let last_edge = if down {
-        STAIRS_START_X_M + n * run_m + STAIRS_LANDING_M + (n - 1.0) * run_m
+        STAIRS_START_X_M + n * run_m + landing_m + (n - 1.0) * run_m
     } else {
         STAIRS_START_X_M + (n - 1.0) * run_m
     };
@@ -106,6 +109,7 @@ fn sim_args(
     kv("--rise", a.rise.to_string());
     kv("--run", a.run.to_string());
     kv("--steps", a.steps.to_string());
+    kv("--landing", a.landing.to_string());
     kv("--seed", seed.to_string());
     kv("--duration", duration_s.to_string());
     kv("--mode", a.mode.clone());
@@ -135,7 +139,7 @@ pub fn run(a: &BenchStairsArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
     }
     let duration_s = a
         .duration
-        .unwrap_or_else(|| default_duration_s(a.run, a.steps, a.down, a.vx));
+        .unwrap_or_else(|| default_duration_s(a.run, a.steps, a.down, a.vx, a.landing));
     let base = a.out.clone().unwrap_or_else(|| {
         std::env::temp_dir().join(format!(
             "stairdog-bench-stairs-{}",
@@ -332,8 +336,8 @@ mod tests {
     #[test]
     fn the_default_duration_covers_the_flight() {
         // 5 steps of 0.30 m up: last riser at 2.0 m, exit at 2.3 m, + 0.1 m start offset.
-        let d = default_duration_s(0.30, 5, false, 0.3);
+        let d = default_duration_s(0.30, 5, false, 0.3, 1.0);
         assert!((d - (2.3 + 2.0 * 2.4 / 0.3 + 2.0)).abs() < 1e-9, "{d}");
-        assert!(default_duration_s(0.30, 5, true, 0.3) > d + 10.0);
+        assert!(default_duration_s(0.30, 5, true, 0.3, 1.0) > d + 10.0);
     }
 }

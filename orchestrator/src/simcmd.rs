@@ -26,6 +26,9 @@ pub struct SimArgs {
     /// Number of stairs.
     #[arg(long)]
     pub steps: Option<u32>,
+    /// Stairs with --down: length of the top landing between the flights (m, default 1.0).
+    #[arg(long)]
+    pub landing: Option<f64>,
     /// Stairs: add a flight back down after the landing. Slope: start on the plateau, facing down.
     #[arg(long)]
     pub down: bool,
@@ -152,6 +155,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     push("--rise", a.rise.map(|v| v.to_string()));
     push("--run", a.run.map(|v| v.to_string()));
     push("--steps", a.steps.map(|v| v.to_string()));
+    push("--landing", a.landing.map(|v| v.to_string()));
     push("--slope-deg", a.slope_deg.map(|v| v.to_string()));
     push("--friction", a.friction.map(|v| v.to_string()));
     push(

@@ -50,6 +50,9 @@ struct Args {
     /// Number of steps.
     #[arg(long, default_value_t = 4)]
     steps: u32,
+    /// Stairs with --down: length of the top landing between the flights (m).
+    #[arg(long, default_value_t = 1.0)]
+    landing: f64,
     /// Stairs: add a flight back down after the top landing. Slope: start on the plateau, facing down.
     #[arg(long)]
     down: bool,
@@ -145,7 +148,7 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
             run_m: a.run,
             steps: a.steps,
             width_m: 1.5,
-            landing_m: 1.0,
+            landing_m: a.landing,
             down: a.down,
             // validate() allows at most half the rise.
             rise_jitter_m: sim::stairs::RISE_JITTER_M.min(0.5 * a.rise),
