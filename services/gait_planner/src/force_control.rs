@@ -266,9 +266,13 @@ impl ForceController {
         let mut reach = [ReachNow::No; NUM_LEGS];
         let feet_world: [Vector3<f64>; NUM_LEGS] =
             std::array::from_fn(|i| body.point_to_world(&legs[i].p_body_m));
-        // Feet on the ground now (the footfall memory chains landing heights from them).
+        // Feet still standing where their last landing was recorded (the footfall memory chains
+        // landing heights from them): in stance since before this tick (a foot whose stance
+        // starts now is somewhere new, not yet recorded; one that lifted off this tick has not
+        // moved yet), not still reaching for the ground, or latched.
         let grounded: [bool; NUM_LEGS] = std::array::from_fn(|i| {
-            (phases[i].stance && contact_ok && contact.legs[i].contact) || self.legs[i].latched
+            let leg = Leg::ALL[i];
+            (self.legs[i].was_stance && !self.stairs.reach_pending(leg)) || self.legs[i].latched
         });
         for leg in Leg::ALL {
             let i = leg.index();

@@ -447,6 +447,11 @@ impl StairsState {
             Some((foot_world_m, tick + u64::from(p.reach.grace_ticks)));
     }
 
+    /// A stance begun without contact whose reach has not ended (waiting or reaching).
+    pub fn reach_pending(&self, leg: Leg) -> bool {
+        self.legs[leg.index()].reach_from.is_some()
+    }
+
     /// The reach of a stance leg this tick.
     pub fn reach_now(
         &mut self,
