@@ -219,7 +219,7 @@ fn singular_leg_is_marked_invalid_and_others_unaffected() {
 fn stair_touchdown_from_a_load_step_only_past_each_sets_gate() {
     let (robot, _, p, rot, q) = level_stand();
     let light = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 2.0); 4]);
-    let heavy = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 2.0 + 20.0); 4]); // +10000 N/s
+    let heavy = torques(&robot, &q, &[Vector3::new(0.0, 0.0, 2.0 + 30.0); 4]); // above the 24 N rise
     // (family, swing phase of the load step, touchdown expected): up accepts past its apex
     // (gate 0.55), down from 0.35 (a foot that stays on its tread meets it early). The rise
     // window opens at the gate: light samples before it do not count.
