@@ -447,12 +447,11 @@ pub fn print_readable(j: &Value) {
     }
 }
 
+/// Formats a summary figure, or "no data".
+type FigureFmt<'a> = &'a dyn Fn(&str, &dyn Fn(f64) -> String) -> String;
+
 /// The stairs lines of the readable summary: the verdict first, then what the gait did.
-fn print_stairs(
-    j: &Value,
-    count: &dyn Fn(&str) -> String,
-    num: &dyn Fn(&str, &dyn Fn(f64) -> String) -> String,
-) {
+fn print_stairs(j: &Value, count: &dyn Fn(&str) -> String, num: FigureFmt<'_>) {
     let verdict = match j["success"].as_bool() {
         Some(true) => "SUCCESS",
         Some(false) => "FAILED",

@@ -709,19 +709,19 @@ fn the_stairs_scenario_is_judged_on_its_own_targets_and_not_pooled() {
     let good = score_run(&truth, &est, 0.019);
     let mut worse_est = est.clone();
     for (k, e) in worse_est.iter_mut().enumerate() {
-        if let Some(c) = &mut e.contact {
-            if k == 320 || k == 321 {
-                c.contact[0] = false;
-            }
+        if let Some(c) = &mut e.contact
+            && (k == 320 || k == 321)
+        {
+            c.contact[0] = false;
         }
     }
     let one_spurious = score_run(&truth, &worse_est, 0.019);
     let mut bad_est = worse_est.clone();
     for (k, e) in bad_est.iter_mut().enumerate() {
-        if let Some(c) = &mut e.contact {
-            if k == 620 || k == 621 || k == 920 || k == 921 {
-                c.contact[0] = false;
-            }
+        if let Some(c) = &mut e.contact
+            && [620, 621, 920, 921].contains(&k)
+        {
+            c.contact[0] = false;
         }
     }
     let three_spurious = score_run(&truth, &bad_est, 0.019);

@@ -598,14 +598,15 @@ impl ForceController {
                     v_k.y,
                     0.0,
                 ];
-                for i in 0..NUM_LEGS {
+                for (i, r) in reach.iter().enumerate() {
                     let stance = match switch_at {
                         Some(j) if k as u32 >= j => next_table.stance_in_segment(i, k as u32 - j),
                         _ => gait_table.stance_in_segment(i, seg_now + k as u32),
                     };
+                    // Now: a reaching foot is no support, a latched one is.
                     let now = k == 0;
                     req.contact_schedule[k][i] = u8::from(
-                        (stance && !(now && reach[i].reaching())) || (now && self.legs[i].latched),
+                        (stance && !(now && r.reaching())) || (now && self.legs[i].latched),
                     );
                 }
             }
