@@ -127,6 +127,19 @@ fn pos(v: f64) -> bool {
     v.is_finite() && v > 0.0
 }
 
+/// A stair swing's phases: apex inside the swing, the horizontal move a sub-interval of it.
+fn check_shape(
+    (apex, from, to): (f64, f64, f64),
+    (apex_field, across_field): (&'static str, &'static str),
+) -> Result<(), PlannerParamsValidateError> {
+    check(0.0 < apex && apex < 1.0, apex_field, "must be in (0, 1)")?;
+    check(
+        0.0 <= from && from < to && to <= 1.0,
+        across_field,
+        "must satisfy 0 <= across_from < across_to <= 1",
+    )
+}
+
 impl StairsParams {
     pub fn validate(&self) -> Result<(), PlannerParamsValidateError> {
         const P: &str = "must be finite and > 0";
@@ -142,28 +155,16 @@ impl StairsParams {
         check(pos(self.min_hip_to_apex_m), "stairs.min_hip_to_apex_m", P)?;
         let u = &self.up;
         check(pos(u.clearance_m), "stairs.up.clearance_m", P)?;
-        check(
-            0.0 < u.apex_phase && u.apex_phase < 1.0,
-            "stairs.up.apex_phase",
-            "must be in (0, 1)",
-        )?;
-        check(
-            0.0 <= u.across_from && u.across_from < u.across_to && u.across_to <= 1.0,
-            "stairs.up.across_from",
-            "must satisfy 0 <= across_from < across_to <= 1",
+        check_shape(
+            (u.apex_phase, u.across_from, u.across_to),
+            ("stairs.up.apex_phase", "stairs.up.across_from"),
         )?;
         let d = &self.down;
         check(pos(d.clearance_m), "stairs.down.clearance_m", P)?;
         check(pos(d.depth_m), "stairs.down.depth_m", P)?;
-        check(
-            0.0 < d.apex_phase && d.apex_phase < 1.0,
-            "stairs.down.apex_phase",
-            "must be in (0, 1)",
-        )?;
-        check(
-            0.0 <= d.across_from && d.across_from < d.across_to && d.across_to <= 1.0,
-            "stairs.down.across_from",
-            "must satisfy 0 <= across_from < across_to <= 1",
+        check_shape(
+            (d.apex_phase, d.across_from, d.across_to),
+            ("stairs.down.apex_phase", "stairs.down.across_from"),
         )?;
         check(pos(self.reach.speed_m_s), "stairs.reach.speed_m_s", P)?;
         check(pos(self.reach.max_depth_m), "stairs.reach.max_depth_m", P)?;

@@ -10,6 +10,19 @@ fn params() -> StairsParams {
 const NO_CAP: f64 = f64::INFINITY;
 const STILL: Vector3<f64> = Vector3::new(0.0, 0.0, 0.0);
 
+/// A 0.24 s stair swing with the shipped parameters (0.05 m ordinary step height).
+fn plan(
+    s: &StairsState,
+    p: &StairsParams,
+    family: GaitFamily,
+    leg: Leg,
+    lift: Vector3<f64>,
+    land: Vector3<f64>,
+    cap_z_m: f64,
+) -> SwingShape {
+    s.plan_swing(p, family, leg, lift, land, 0.24, 0.05, cap_z_m)
+}
+
 fn landed(
     s: &mut StairsState,
     p: &StairsParams,
@@ -40,14 +53,13 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
     assert_eq!(s.decision.family(), GaitFamily::Up);
     // FL, still below: its apex clears the measured rise, and it aims at its own tread.
     let lift = Vector3::new(0.2, 0.1, 0.0);
-    let SwingShape::T(t) = s.plan_swing(
+    let SwingShape::T(t) = plan(
+        &s,
         &p,
         GaitFamily::Up,
         Leg::FL,
         lift,
         Vector3::new(0.4, 0.1, 0.0),
-        0.24,
-        0.05,
         NO_CAP,
     ) else {
         panic!("the up set flies the T swing");
@@ -58,28 +70,26 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
     );
     assert_eq!(t.landing_world_m.z, 0.0);
     // RR about to land where FR found the tread: it plans that height.
-    let SwingShape::T(t) = s.plan_swing(
+    let SwingShape::T(t) = plan(
+        &s,
         &p,
         GaitFamily::Up,
         Leg::RR,
         Vector3::new(-0.2, -0.1, 0.0),
         Vector3::new(0.46, -0.1, 0.0),
-        0.24,
-        0.05,
         NO_CAP,
     ) else {
         panic!()
     };
     assert!((t.landing_world_m.z - 0.12).abs() < 1e-12);
     // The apex never comes nearer the hip than the cap.
-    let SwingShape::T(t) = s.plan_swing(
+    let SwingShape::T(t) = plan(
+        &s,
         &p,
         GaitFamily::Up,
         Leg::FL,
         lift,
         Vector3::new(0.4, 0.1, 0.0),
-        0.24,
-        0.05,
         0.1,
     ) else {
         panic!()
@@ -92,14 +102,13 @@ fn the_down_swing_moves_across_above_its_tread_then_descends_past_the_expected_o
     let p = params();
     let s = StairsState::new();
     let lift = Vector3::new(0.2, -0.1, 0.3);
-    let SwingShape::T(t) = s.plan_swing(
+    let SwingShape::T(t) = plan(
+        &s,
         &p,
         GaitFamily::Down,
         Leg::FR,
         lift,
         Vector3::new(0.38, -0.1, 0.3),
-        0.24,
-        0.05,
         NO_CAP,
     ) else {
         panic!("the down set flies across, then down");
