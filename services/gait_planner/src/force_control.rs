@@ -242,7 +242,7 @@ impl ForceController {
             && terrain.plane_abc.iter().all(|v| v.is_finite())
             && terrain.desired_roll_rad.is_finite()
             && terrain.desired_pitch_rad.is_finite();
-        let (plane_abc, roll_des, pitch_des) = if terrain_ok {
+        let (plane_abc, mut roll_des, mut pitch_des) = if terrain_ok {
             (
                 terrain.plane_abc,
                 terrain.desired_roll_rad,
@@ -255,6 +255,19 @@ impl ForceController {
                 0.0,
                 0.0,
             )
+        };
+
+        // On a flight the trunk follows the support plane's tilt only in part (the plane's
+        // pitch on 0.12 / 0.26 m stairs is 0.43 rad; followed fully, the trunk overshot past
+        // 0.6 rad), and stands higher (head and belly clear the noses, the hips reach higher).
+        let on_flight = stairs_mode && gait_table.family != GaitFamily::Ordinary;
+        let body_height_m = if on_flight {
+            let k = p.stairs.attitude_scale[usize::from(gait_table.family == GaitFamily::Down)];
+            roll_des *= k;
+            pitch_des *= k;
+            p.stairs.body_height_m
+        } else {
+            cmd.body_height_m
         };
 
         // Swing bookkeeping: lift-off points, early-touchdown latch, footholds.
@@ -365,7 +378,7 @@ impl ForceController {
                 counters.mpc_fallback_ticks += 1;
                 let fb = &p.fallback;
                 let v = body.v_world_m_s;
-                let height_err_m = cmd.body_height_m - body.relative_height_m;
+                let height_err_m = body_height_m - body.relative_height_m;
                 let att_err = Vector3::new(
                     roll_des - body.rpy_rad.x,
                     pitch_des - body.rpy_rad.y,
@@ -563,7 +576,7 @@ impl ForceController {
                 v_com.z,
             ];
             let dt = req.dt_s;
-            let z0 = com_world.z + (cmd.body_height_m - body.relative_height_m);
+            let z0 = com_world.z + (body_height_m - body.relative_height_m);
             let mut xy = com_world;
             // Unwrapped next to the measured yaw in x0 (no 2 pi jump between x0 and x_ref).
             let yaw_des = yaw + wrap_angle(self.desired_yaw_rad - yaw);

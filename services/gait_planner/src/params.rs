@@ -448,6 +448,13 @@ impl PlannerParams {
             ));
         }
         self.stairs.validate()?;
+        let h = self.stairs.body_height_m;
+        if h < c.min_body_height_m || h > c.max_body_height_m {
+            return Err(err(
+                "stairs.body_height_m",
+                "must lie within command_limits' body heights",
+            ));
+        }
         if !self.gaits.stand.is_full_stance() {
             return Err(err(
                 "gaits.stand",

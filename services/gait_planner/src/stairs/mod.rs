@@ -105,6 +105,10 @@ pub struct StairsParams {
     /// nearer, the knee saturates, the swing lags and the force estimate reads the leg's own
     /// torques as a 50-300 N contact (measured in simulation).
     pub min_hip_to_apex_m: f64,
+    /// On the up and down sets ([up, down]) the trunk takes this fraction of the support
+    /// plane's roll and pitch, and stands `body_height_m` above the plane.
+    pub attitude_scale: [f64; 2],
+    pub body_height_m: f64,
     pub up: UpSetParams,
     pub down: DownSetParams,
     pub reach: ReachParams,
@@ -153,6 +157,12 @@ impl StairsParams {
         )?;
         check(pos(self.tread_match_m), "stairs.tread_match_m", P)?;
         check(pos(self.min_hip_to_apex_m), "stairs.min_hip_to_apex_m", P)?;
+        check(
+            self.attitude_scale.iter().all(|a| (0.0..=1.0).contains(a)),
+            "stairs.attitude_scale",
+            "must be in [0, 1]",
+        )?;
+        check(pos(self.body_height_m), "stairs.body_height_m", P)?;
         let u = &self.up;
         check(pos(u.clearance_m), "stairs.up.clearance_m", P)?;
         check_shape(
