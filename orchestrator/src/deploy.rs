@@ -2,11 +2,13 @@
 //! operator command. Strict: unknown keys, unknown services, missing files are errors naming the
 //! file and the key.
 
+use crate::policy::{OnLoss, Policy};
 use anyhow::{Context, Result, bail};
 use sd_runtime::ClockMode;
 use serde::Deserialize;
 use shm_types::ServiceId;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 /// A whole deployment (one `stairdog up`).
 #[derive(Debug, Clone, Deserialize)]
@@ -28,10 +30,9 @@ pub struct RunSection {
     pub clock: ClockMode,
     /// SIGTERM -> SIGKILL grace period when stopping.
     pub grace_period_s: f64,
-    /// How long a started service may take to publish its first heartbeat.
+    /// How long a started service may take to publish its first heartbeat (a restarted one
+    /// without a first heartbeat by then is killed).
     pub ready_timeout_s: f64,
-    /// A running service silent for longer than this is reported stalled.
-    pub heartbeat_timeout_s: f64,
     /// Robot parameter file passed to every service.
     pub robot_config: PathBuf,
 }
@@ -94,6 +95,21 @@ pub enum RestartPolicy {
     Always,
 }
 
+impl RestartPolicy {
+    /// The deployment-file name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RestartPolicy::Never => "never",
+            RestartPolicy::OnFailure => "on_failure",
+            RestartPolicy::Always => "always",
+        }
+    }
+}
+
+/// Shortest accepted `heartbeat_timeout_s`: three heartbeat periods, so that one late
+/// heartbeat never kills a healthy service.
+pub const MIN_HEARTBEAT_TIMEOUT_S: f64 = 3.0 / shm_types::topics::HEARTBEAT_HZ;
+
 /// One process of the deployment.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -103,9 +119,16 @@ pub struct ServiceSpec {
     /// Its config file (relative to the deployment file).
     pub config: Option<PathBuf>,
     pub restart: RestartPolicy,
-    /// At most this many restarts within `restart_window_s`; then the run is stopped.
+    /// At most this many restarts within `restart_window_s`; one more exit gives the service
+    /// up: safe stop for the rest of the run.
     pub max_restarts: u32,
     pub restart_window_s: f64,
+    /// A running service silent for longer (hung, SIGSTOPped) is killed with SIGKILL, then
+    /// restarted per `restart`.
+    pub heartbeat_timeout_s: f64,
+    /// While the service is lost: `degrade` (nothing more) or `safe_stop` (the orchestrator
+    /// orders the driver to damp until the service is back).
+    pub on_loss: OnLoss,
     /// Services that must be ready before this one starts.
     #[serde(default)]
     pub depends_on: Vec<String>,
@@ -122,6 +145,45 @@ impl ServiceSpec {
     /// The service's id (validated at load).
     pub fn id(&self) -> ServiceId {
         ServiceId::from_binary_name(&self.name).unwrap_or(ServiceId::Orchestrator)
+    }
+
+    /// Its supervision policy (`ready_timeout_s` is run-wide).
+    pub fn policy(&self, run: &RunSection) -> Policy {
+        Policy {
+            restart: self.restart,
+            max_restarts: self.max_restarts,
+            restart_window: Duration::from_secs_f64(self.restart_window_s),
+            heartbeat_timeout: Duration::from_secs_f64(self.heartbeat_timeout_s),
+            ready_timeout: Duration::from_secs_f64(run.ready_timeout_s),
+            on_loss: self.on_loss,
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        let name = &self.name;
+        if !(self.restart_window_s.is_finite()
+            && self.restart_window_s > 0.0
+            && self.restart_window_s <= 3600.0)
+        {
+            bail!(
+                "service {name:?}: restart_window_s = {}: must be in (0, 3600] s",
+                self.restart_window_s
+            );
+        }
+        if self.restart != RestartPolicy::Never && self.max_restarts == 0 {
+            bail!(
+                "service {name:?}: max_restarts = 0 with restart = {}: it would never restart (write restart = \"never\")",
+                self.restart.as_str()
+            );
+        }
+        let hb = self.heartbeat_timeout_s;
+        if !(hb.is_finite() && (MIN_HEARTBEAT_TIMEOUT_S..=600.0).contains(&hb)) {
+            bail!(
+                "service {name:?}: heartbeat_timeout_s = {hb}: must be in [{MIN_HEARTBEAT_TIMEOUT_S:.1}, 600] s (heartbeats come at {} Hz)",
+                shm_types::topics::HEARTBEAT_HZ
+            );
+        }
+        Ok(())
     }
 }
 
@@ -160,7 +222,6 @@ impl Deployment {
         for (k, v) in [
             ("run.grace_period_s", r.grace_period_s),
             ("run.ready_timeout_s", r.ready_timeout_s),
-            ("run.heartbeat_timeout_s", r.heartbeat_timeout_s),
         ] {
             if !(v.is_finite() && v > 0.0 && v <= 600.0) {
                 bail!("{k} = {v}: must be in (0, 600] s");
@@ -225,9 +286,7 @@ impl Deployment {
                     self.resolve(c).display()
                 );
             }
-            if !(s.restart_window_s.is_finite() && s.restart_window_s > 0.0) {
-                bail!("service {:?}: restart_window_s must be > 0", s.name);
-            }
+            s.validate()?;
             seen.push(&s.name);
         }
         Ok(())
@@ -272,3 +331,7 @@ pub fn find_binary(name: &str) -> Result<PathBuf> {
         exe.display()
     )
 }
+
+#[cfg(test)]
+#[path = "deploy_tests.rs"]
+mod tests;

@@ -3,6 +3,9 @@
 mod benchmpc;
 mod benchstairs;
 mod deploy;
+mod faults;
+mod notify;
+mod policy;
 mod runfile;
 mod simcmd;
 mod status;
@@ -29,12 +32,18 @@ struct Cli {
 enum Cmd {
     /// Start every process of a deployment file and supervise them until Ctrl-C / SIGTERM.
     Up {
-        /// Deployment file (e.g. orchestrator/config/sim.toml).
+        /// Deployment file. Without it: $STAIRDOG_CONFIG_DIR/stairdog.toml, then
+        /// /etc/stairdog/stairdog.toml (scripts/install.sh), then the source tree's
+        /// orchestrator/config/sim.toml (the simulated robot); the first that exists.
         #[arg(long)]
-        config: PathBuf,
+        config: Option<PathBuf>,
         /// iceoryx2 prefix for the run (default: a fresh unique one).
         #[arg(long)]
         prefix: Option<String>,
+        /// Load and validate the deployment (and the files it names), print where it was
+        /// found, start nothing.
+        #[arg(long)]
+        check: bool,
     },
     /// Show each service of a live run: pid, state, rate, cycle times (from heartbeats).
     Status {
@@ -80,7 +89,33 @@ fn real_main() -> Result<()> {
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .context("cannot install the signal handler")?;
     match cli.command {
-        Cmd::Up { config, prefix } => up(&config, prefix, shutdown),
+        Cmd::Up {
+            config,
+            prefix,
+            check,
+        } => {
+            let config = sd_runtime::lookup::find_config(
+                config.as_deref(),
+                "stairdog.toml",
+                &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml"),
+            )?;
+            if check {
+                let d = deploy::Deployment::load(&config)?;
+                d.check_operator_limits()?;
+                println!(
+                    "{}: valid, {} services: {}",
+                    config.display(),
+                    d.services.len(),
+                    d.services
+                        .iter()
+                        .map(|s| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                );
+                return Ok(());
+            }
+            up(&config, prefix, shutdown)
+        }
         Cmd::Status {
             prefix,
             once,
@@ -95,6 +130,7 @@ fn real_main() -> Result<()> {
                 println!("{j}");
             } else {
                 simcmd::print_readable(&j);
+                faults::print_readable(&j);
             }
             Ok(())
         }
@@ -107,9 +143,11 @@ fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool
     let prefix = prefix.unwrap_or_else(new_prefix);
     sd_runtime::validate_prefix(&prefix)?;
     let mut sup = Supervisor::new(deployment, prefix.clone(), shutdown, false)?;
+    sup.notify_systemd();
     sup.start_all()?;
     eprintln!(
-        "[stairdog] run {prefix}: all {} services up; Ctrl-C stops",
+        "[stairdog] run {prefix} ({}): all {} services up; Ctrl-C stops",
+        config.display(),
         sup.services.len()
     );
     let end = sup.supervise(None);

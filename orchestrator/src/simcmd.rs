@@ -82,6 +82,11 @@ pub struct SimArgs {
     /// Have the simulator also write estimates.csv (the estimators' output per tick) into --out.
     #[arg(long)]
     pub record_estimates: bool,
+    /// Inject a process fault (repeatable): kill:SERVICE@T (SIGKILL at sim time T s) or
+    /// stop:SERVICE@T+D (SIGSTOP at T, SIGCONT D s of wall time later unless the supervisor
+    /// killed it first). With --json the summary's `faults` says what became of each.
+    #[arg(long = "fault", value_name = "SPEC")]
+    pub faults: Vec<crate::faults::FaultSpec>,
 }
 
 /// Parses `stairdog sim` flags, so that fields added to SimArgs later keep their defaults.
@@ -130,6 +135,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     d.operator.vy_m_s = a.vy;
     d.operator.wz_rad_s = a.wz;
     d.check_operator_limits()?;
+    crate::faults::check(&a.faults, &d, a.duration)?;
     // The simulator's own world flags come from this command, not from the deployment file.
     for s in &mut d.services {
         if s.name == "sim" {
@@ -170,7 +176,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let t0 = Instant::now();
     let mut sup = Supervisor::new(d, prefix, shutdown, !a.verbose)?;
     sup.add_args(ServiceId::Sim, &sim_args);
-    if let Err(e) = sup.start_all() {
+    if let Err(e) = sup.inject(&a.faults).and_then(|()| sup.start_all()) {
         let _ = sup.finish();
         return Err(e);
     }
@@ -184,6 +190,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let contact = sup.counters_of(ServiceId::ContactTerrain);
     let restarts = sup.restarts();
     let missing = sup.services_without_heartbeat();
+    let faults = sup.fault_report();
     let _ = sup.finish();
     match end {
         SuperviseEnd::Finished(_) => {}
@@ -227,6 +234,9 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         "restarts_by_service".into(),
         Value::Object(restarts.into_iter().map(|(k, n)| (k, json!(n))).collect()),
     );
+    if let Some(f) = faults {
+        j.insert("faults".into(), f);
+    }
     Ok(Value::Object(j))
 }
 

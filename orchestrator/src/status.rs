@@ -3,7 +3,7 @@
 use crate::runfile::RunFile;
 use anyhow::{Result, bail};
 use sd_runtime::{LatestSubscriber, Received, open_node};
-use shm_types::{HeartbeatV1, ServiceId, ServiceState, topics};
+use shm_types::{HeartbeatV2, ServiceId, ServiceState, topics};
 use std::time::{Duration, Instant};
 
 /// Prints the status of one run (or every live run) once or every `interval`.
@@ -31,7 +31,7 @@ pub fn run(
     for id in &ids {
         subs.push(LatestSubscriber::new(&node, &topics::heartbeat(*id))?);
     }
-    let mut last: Vec<Option<(HeartbeatV1, Instant)>> = vec![None; ids.len()];
+    let mut last: Vec<Option<(HeartbeatV2, Instant)>> = vec![None; ids.len()];
     let mut rate: Vec<f64> = vec![f64::NAN; ids.len()];
     // Two heartbeats are needed for a rate: sample for a little over two heartbeat periods first.
     let warmup = Duration::from_secs_f64(2.5 / topics::HEARTBEAT_HZ);
@@ -70,7 +70,7 @@ pub fn run(
 fn print_table(
     run: &RunFile,
     ids: &[ServiceId],
-    last: &[Option<(HeartbeatV1, Instant)>],
+    last: &[Option<(HeartbeatV2, Instant)>],
     rate: &[f64],
 ) {
     println!(

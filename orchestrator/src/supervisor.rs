@@ -1,7 +1,10 @@
 //! Starts the processes of a deployment in dependency order, forwards their output with a name
 //! prefix, watches exits and heartbeats, restarts per policy, and stops everything cleanly.
 
-use crate::deploy::{Deployment, RestartPolicy, ServiceSpec, find_binary};
+use crate::deploy::{Deployment, ServiceSpec, find_binary};
+use crate::faults::{FaultRun, FaultSpec};
+use crate::notify::Notifier;
+use crate::policy::{Action, Event, ServiceEvent, Supervision};
 use crate::runfile::RunFile;
 use anyhow::{Context, Result, bail};
 use nix::sys::signal::{Signal, kill};
@@ -11,10 +14,9 @@ use sd_runtime::{
     remove_domain_files,
 };
 use shm_types::{
-    HEARTBEAT_COUNTERS, HeartbeatV1, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId,
+    HEARTBEAT_COUNTERS, HeartbeatV2, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId,
     Zeroed, counters, topics,
 };
-use std::collections::VecDeque;
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -28,15 +30,13 @@ pub struct Managed {
     pub id: ServiceId,
     child: Option<Child>,
     pub pid: u32,
-    restarts: VecDeque<Instant>,
     pub total_restarts: u32,
-    heartbeat: LatestSubscriber<HeartbeatV1>,
-    pub last_heartbeat: Option<(HeartbeatV1, Instant)>,
+    heartbeat: LatestSubscriber<HeartbeatV2>,
+    pub last_heartbeat: Option<(HeartbeatV2, Instant)>,
     /// The last counters of every earlier instance (oldest first): a restart must not erase
     /// what happened before it.
     retired_counters: Vec<[u64; HEARTBEAT_COUNTERS]>,
     pub last_exit: Option<String>,
-    stalled_reported: bool,
     extra_args: Vec<String>,
     /// The newest error line the process printed (its own one-line reason when it fails).
     last_error: Arc<std::sync::Mutex<Option<String>>>,
@@ -49,7 +49,7 @@ pub enum SuperviseEnd {
     Interrupted,
     /// The watched service exited with status 0 (e.g. the simulator finished its run).
     Finished(String),
-    /// A service failed beyond its restart policy.
+    /// The watched service (`finish_on`) failed.
     Failed(String),
 }
 
@@ -66,7 +66,23 @@ pub struct Supervisor {
     runfile: Option<RunFile>,
     quiet: bool,
     last_operator: Option<Instant>,
+    /// The decision core (restarts, kills, safe stop); this file only carries out its actions.
+    policy: Supervision,
+    /// Actions decided but not yet carried out.
+    pending: Vec<Action>,
+    /// When the safe stop was last (re-)published, while it is active.
+    last_safety: Option<Instant>,
+    /// Faults to inject (`stairdog sim --fault`).
+    faults: Option<FaultRun>,
+    /// systemd notifications (`stairdog up`).
+    notifier: Option<Notifier>,
 }
+
+/// How often the supervision loop looks at the processes: an exit is noticed within this.
+const POLL: Duration = Duration::from_millis(5);
+/// Re-publishing period of the operator command and an active safe stop (a late subscriber,
+/// e.g. a restarted driver, gets the latest sample only when the publisher sends again).
+const REFRESH: Duration = Duration::from_millis(100);
 
 /// A fresh, short, unique iceoryx2 prefix for one run.
 pub fn new_prefix() -> String {
@@ -87,6 +103,13 @@ impl Supervisor {
         let node = open_node(&prefix, "orchestrator")?;
         let operator = LatestPublisher::new(&node, &topics::OPERATOR_COMMAND)?;
         let safety = LatestPublisher::new(&node, &topics::SAFETY_COMMAND)?;
+        let policy = Supervision::new(
+            deployment
+                .services
+                .iter()
+                .map(|s| s.policy(&deployment.run))
+                .collect(),
+        );
         let mut services = Vec::new();
         for spec in &deployment.services {
             let id = spec.id();
@@ -95,13 +118,11 @@ impl Supervisor {
                 id,
                 child: None,
                 pid: 0,
-                restarts: VecDeque::new(),
                 total_restarts: 0,
                 heartbeat: LatestSubscriber::new(&node, &topics::heartbeat(id))?,
                 last_heartbeat: None,
                 retired_counters: Vec::new(),
                 last_exit: None,
-                stalled_reported: false,
                 extra_args: Vec::new(),
                 last_error: Arc::default(),
             });
@@ -117,6 +138,11 @@ impl Supervisor {
             runfile: None,
             quiet,
             last_operator: None,
+            policy,
+            pending: Vec::new(),
+            last_safety: None,
+            faults: None,
+            notifier: None,
         })
     }
 
@@ -129,14 +155,61 @@ impl Supervisor {
         }
     }
 
+    /// Tells systemd (when it started us) READY=1 after the start and WATCHDOG=1 while healthy.
+    pub fn notify_systemd(&mut self) {
+        self.notifier = Some(Notifier::from_env());
+    }
+
+    /// Injects `faults` during supervision, on the simulator's clock.
+    pub fn inject(&mut self, faults: &[FaultSpec]) -> Result<()> {
+        if !faults.is_empty() {
+            self.faults = Some(FaultRun::new(&self._node, faults)?);
+        }
+        Ok(())
+    }
+
+    /// The `faults` array of the run summary (None: no faults were asked for).
+    pub fn fault_report(&self) -> Option<serde_json::Value> {
+        self.faults.as_ref().map(FaultRun::to_json)
+    }
+
+    /// Sends the fault signals due now.
+    fn poll_faults(&mut self) {
+        let Some(faults) = &mut self.faults else {
+            return;
+        };
+        let services = &self.services;
+        let pid_of = |id: ServiceId| {
+            services
+                .iter()
+                .find(|m| m.id == id && m.child.is_some())
+                .map(|m| m.pid)
+        };
+        let driver = services
+            .iter()
+            .find(|m| m.id == ServiceId::CanDriver)
+            .and_then(|m| m.last_heartbeat.as_ref())
+            .map(|(hb, _)| &hb.counters);
+        for inject in faults.poll(pid_of, driver) {
+            let _ = kill(Pid::from_raw(inject.pid as i32), inject.signal);
+            eprintln!(
+                "[stairdog] fault: {} to {} (pid {})",
+                inject.signal.as_str(),
+                inject.target.binary_name(),
+                inject.pid
+            );
+        }
+    }
+
     /// Re-publishes the operator command at 10 Hz: iceoryx2 hands a late subscriber the history
     /// sample only when the publisher next sends, so a one-shot command could go unseen.
     fn refresh_operator(&mut self) {
-        if self
-            .last_operator
-            .is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
-        {
+        if self.last_operator.is_none_or(|t| t.elapsed() >= REFRESH) {
             let _ = self.publish_operator();
+        }
+        if self.policy.safe_stop_active() && self.last_safety.is_none_or(|t| t.elapsed() >= REFRESH)
+        {
+            self.publish_safety(SafetyAction::Damp);
         }
     }
 
@@ -160,8 +233,9 @@ impl Supervisor {
         Ok(())
     }
 
-    /// Orders the driver into a safe state now.
+    /// Orders the driver into a safe state now (or releases it: `SafetyAction::None`).
     pub fn publish_safety(&mut self, action: SafetyAction) {
+        self.last_safety = (action != SafetyAction::None).then(Instant::now);
         let mut c = SafetyCommandV1::zeroed();
         c.action = action.as_u8();
         let _ = self.safety.publish(c);
@@ -191,6 +265,10 @@ impl Supervisor {
             cmd.arg("--rt-priority").arg(p.to_string());
         }
         cmd.args(&m.spec.args).args(&m.extra_args);
+        // systemd's notification socket is the orchestrator's alone.
+        cmd.env_remove("NOTIFY_SOCKET")
+            .env_remove("WATCHDOG_USEC")
+            .env_remove("WATCHDOG_PID");
         cmd.stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
@@ -234,7 +312,6 @@ impl Supervisor {
         if let Some((hb, _)) = m.last_heartbeat.take() {
             m.retired_counters.push(hb.counters);
         }
-        m.stalled_reported = false;
         self.log(&format!("started {} (pid {pid})", name));
         Ok(())
     }
@@ -252,12 +329,28 @@ impl Supervisor {
                 .collect::<Vec<_>>(),
         )?);
         for i in 0..self.services.len() {
-            if let Err(e) = self.spawn(i).and_then(|()| self.wait_ready(i)) {
+            if let Err(e) = self.spawn(i).and_then(|()| {
+                self.feed(Event::Service(i, ServiceEvent::Started));
+                self.wait_ready(i)
+            }) {
                 self.stop_all();
                 return Err(e);
             }
         }
+        // A first start decides nothing (no loss, no timeout checked yet).
+        debug_assert!(self.pending.is_empty(), "{:?}", self.pending);
+        self.pending.clear();
+        let n = self.services.len();
+        if let Some(notifier) = &mut self.notifier {
+            notifier.ready(n);
+        }
         Ok(())
+    }
+
+    /// Hands one event to the decision core; its actions wait in `pending`.
+    fn feed(&mut self, event: Event) {
+        let actions = self.policy.on_event(Instant::now(), event);
+        self.pending.extend(actions);
     }
 
     fn wait_ready(&mut self, i: usize) -> Result<()> {
@@ -306,11 +399,14 @@ impl Supervisor {
     }
 
     fn poll_heartbeats(&mut self) {
-        for m in &mut self.services {
+        for i in 0..self.services.len() {
+            let m = &mut self.services[i];
             if let sd_runtime::Received::New(hb) = m.heartbeat.receive() {
                 // A heartbeat from a previous incarnation (other pid) does not count.
                 if hb.pid == m.pid {
                     m.last_heartbeat = Some((hb, Instant::now()));
+                    let seq = hb.header.seq;
+                    self.feed(Event::Service(i, ServiceEvent::Heartbeat { seq }));
                 }
             }
         }
@@ -324,78 +420,95 @@ impl Supervisor {
         }
     }
 
-    /// Supervises until interrupted, until `finish_on` exits with status 0, or until a service fails
-    /// beyond its restart policy.
+    /// Supervises until interrupted or until `finish_on` exits (status 0: finished; otherwise
+    /// failed). Restarts, kills and safe stops are the decision core's (`policy.rs`).
     pub fn supervise(&mut self, finish_on: Option<ServiceId>) -> SuperviseEnd {
-        let hb_timeout = Duration::from_secs_f64(self.deployment.run.heartbeat_timeout_s);
         loop {
             if self.shutdown.load(Ordering::SeqCst) {
                 return SuperviseEnd::Interrupted;
             }
             self.poll_heartbeats();
-            self.refresh_operator();
+            self.poll_faults();
             for i in 0..self.services.len() {
                 if let Some(status) = self.try_reap(i) {
                     let name = self.services[i].spec.name.clone();
-                    let what = describe(status);
-                    if Some(self.services[i].id) == finish_on && status.success() {
-                        return SuperviseEnd::Finished(name);
+                    let how = describe(status);
+                    if Some(self.services[i].id) == finish_on {
+                        return if status.success() {
+                            SuperviseEnd::Finished(name)
+                        } else {
+                            SuperviseEnd::Failed(format!("{name} {how}"))
+                        };
                     }
-                    // Unexpected exits are always reported, quiet or not.
-                    eprintln!("[stairdog] {name} (pid {}) {what}", self.services[i].pid);
-                    match self.maybe_restart(i, status) {
-                        Ok(true) => {}
-                        Ok(false) => return SuperviseEnd::Failed(format!("{name} {what}")),
-                        Err(e) => {
-                            return SuperviseEnd::Failed(format!("{name}: restart failed: {e:#}"));
-                        }
-                    }
-                }
-                let m = &mut self.services[i];
-                if let Some((_, at)) = m.last_heartbeat
-                    && m.child.is_some()
-                    && at.elapsed() > hb_timeout
-                    && !m.stalled_reported
-                {
-                    m.stalled_reported = true;
-                    // A stall (e.g. SIGSTOP) is invisible to iceoryx2; always report it.
-                    eprintln!(
-                        "[stairdog] {} (pid {}) stalled: no heartbeat for {:.1} s",
-                        m.spec.name,
-                        m.pid,
-                        at.elapsed().as_secs_f64()
-                    );
+                    let success = status.success();
+                    self.feed(Event::Service(i, ServiceEvent::Exited { success, how }));
                 }
             }
-            std::thread::sleep(Duration::from_millis(20));
+            self.feed(Event::Tick);
+            self.carry_out();
+            self.refresh_operator();
+            if let Some(notifier) = &mut self.notifier {
+                let (policy, services) = (&self.policy, &self.services);
+                notifier.cycle(policy.healthy(), || {
+                    let names: Vec<&str> = policy
+                        .given_up()
+                        .into_iter()
+                        .map(|i| services[i].spec.name.as_str())
+                        .collect();
+                    format!("given up: {}", names.join(", "))
+                });
+            }
+            std::thread::sleep(POLL);
         }
     }
 
-    /// Applies the restart policy. `Ok(false)` = the restart budget is exhausted: stop the run.
-    fn maybe_restart(&mut self, i: usize, status: ExitStatus) -> Result<bool> {
-        let m = &mut self.services[i];
-        let wanted = match m.spec.restart {
-            // Not restarted, but the run goes on: the driver's safety layer and the motors'
-            // own timeouts put the robot in a safe state.
-            RestartPolicy::Never => return Ok(true),
-            RestartPolicy::OnFailure => !status.success(),
-            RestartPolicy::Always => true,
-        };
-        if !wanted {
-            return Ok(true);
+    /// Carries out the decided actions (a restart's outcome is fed back at once).
+    fn carry_out(&mut self) {
+        while !self.pending.is_empty() {
+            for action in std::mem::take(&mut self.pending) {
+                self.carry_out_one(action);
+            }
         }
-        let window = Duration::from_secs_f64(m.spec.restart_window_s);
-        while m.restarts.front().is_some_and(|t| t.elapsed() > window) {
-            m.restarts.pop_front();
+    }
+
+    fn carry_out_one(&mut self, action: Action) {
+        match action {
+            Action::Restart(i) => {
+                self.services[i].total_restarts += 1;
+                let _ = cleanup_domain(&self.prefix);
+                let event = match self.spawn(i) {
+                    Ok(()) => ServiceEvent::Started,
+                    Err(e) => ServiceEvent::StartFailed {
+                        why: format!("{e:#}"),
+                    },
+                };
+                self.feed(Event::Service(i, event));
+            }
+            Action::Kill(i) => {
+                if let Some(c) = &mut self.services[i].child {
+                    let _ = c.kill();
+                }
+            }
+            Action::SafeStop { cause } => {
+                eprintln!(
+                    "[stairdog] safe stop: {} is lost: the driver is ordered to damp",
+                    self.services[cause].spec.name
+                );
+                self.publish_safety(SafetyAction::Damp);
+            }
+            Action::ReleaseSafeStop => {
+                eprintln!("[stairdog] safe stop released: every service is back");
+                self.publish_safety(SafetyAction::None);
+            }
+            Action::Report(i, report) => {
+                if let Some(f) = &mut self.faults {
+                    f.on_report(self.services[i].id, &report);
+                }
+                // Always printed, quiet or not: the operator must see every loss.
+                let m = &self.services[i];
+                eprintln!("[stairdog] {} (pid {}) {report}", m.spec.name, m.pid);
+            }
         }
-        if m.restarts.len() as u32 >= m.spec.max_restarts {
-            return Ok(false);
-        }
-        m.restarts.push_back(Instant::now());
-        m.total_restarts += 1;
-        let _ = cleanup_domain(&self.prefix);
-        self.spawn(i)?;
-        Ok(true)
     }
 
     /// Stops every process: damping request to the driver, SIGTERM (controllers first, then the
@@ -403,6 +516,15 @@ impl Supervisor {
     /// shared-memory resources and its run file.
     pub fn stop_all(&mut self) {
         self.publish_safety(SafetyAction::Damp);
+        if let Some(notifier) = &mut self.notifier {
+            notifier.stopping();
+        }
+        // A process a fault left stopped could not stop on SIGTERM.
+        if let Some(f) = &mut self.faults {
+            for pid in f.stopped() {
+                let _ = kill(Pid::from_raw(pid as i32), Signal::SIGCONT);
+            }
+        }
         let order = |id: ServiceId| match id {
             ServiceId::CanDriver => 1,
             ServiceId::Sim => 2,

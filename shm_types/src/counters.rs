@@ -1,5 +1,5 @@
 //! The service-specific heartbeat counters: one list per service, shared by the services that
-//! fill `HeartbeatV1::counters` and by the orchestrator that reports them, so an index means the
+//! fill `HeartbeatV2::counters` and by the orchestrator that reports them, so an index means the
 //! same thing on both sides and every report can name what it prints.
 
 use crate::{HEARTBEAT_COUNTERS, ServiceId};
@@ -56,6 +56,12 @@ pub mod driver {
     pub const SAFETY_PASSIVE_REQUEST_ENTRIES: usize = 14;
     /// Start-up sequences sent again because a motor did not confirm it was enabled.
     pub const STARTUP_RETRIES: usize = 15;
+    /// Tick of the newest entry into hold (`SAFETY_HOLD_ENTRIES`), 0 = none yet: with the
+    /// counters at 10 Hz, the tick says when, to the tick (fault-injection reports).
+    pub const SAFETY_HOLD_ENTRY_TICK: usize = 16;
+    /// Tick of the newest entry into damping or passive of any cause (the sum of
+    /// `SAFETY_DAMP_*_ENTRIES` and `SAFETY_PASSIVE_REQUEST_ENTRIES` grew), 0 = none yet.
+    pub const SAFETY_DAMP_ENTRY_TICK: usize = 17;
 }
 
 /// contact_terrain.
@@ -165,6 +171,16 @@ const DRIVER: &[CounterDef] = &[
         Cumulative,
     ),
     c(driver::STARTUP_RETRIES, "startup_retries", Cumulative),
+    c(
+        driver::SAFETY_HOLD_ENTRY_TICK,
+        "safety_hold_entry_tick",
+        Gauge,
+    ),
+    c(
+        driver::SAFETY_DAMP_ENTRY_TICK,
+        "safety_damp_entry_tick",
+        Gauge,
+    ),
 ];
 const CONTACT: &[CounterDef] = &[
     c(contact::CONTACTS, "contacts", Gauge),

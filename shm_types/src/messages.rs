@@ -358,8 +358,8 @@ impl Validate for OperatorCommandV1 {
 /// lockstep runs is not needed: services publish at `heartbeat_hz`. Producer: every service.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[repr(C)]
-#[type_name("stairdog.Heartbeat.v1")]
-pub struct HeartbeatV1 {
+#[type_name("stairdog.Heartbeat.v2")]
+pub struct HeartbeatV2 {
     pub header: Header,
     /// Loop cycles since start.
     pub cycles: u64,
@@ -381,7 +381,7 @@ pub struct HeartbeatV1 {
     pub _pad: [u8; 2],
 }
 
-impl Validate for HeartbeatV1 {
+impl Validate for HeartbeatV2 {
     fn validate(&self) -> Result<(), MessageRejectError> {
         ServiceId::try_from(self.service)?;
         ServiceState::try_from(self.state)?;
@@ -553,7 +553,7 @@ impl_message!(
     MpcRequestV1,
     MpcSolutionV1,
     OperatorCommandV1,
-    HeartbeatV1,
+    HeartbeatV2,
     SafetyCommandV1,
     CanFrameBatchV1,
     ImuSampleV1,
@@ -602,7 +602,7 @@ layout!(
 );
 layout!(OperatorCommandV1, crate::HEADER_BYTES + 5 * 8 + 8, _pad, 6);
 layout!(
-    HeartbeatV1,
+    HeartbeatV2,
     crate::HEADER_BYTES + (6 + HEARTBEAT_COUNTERS) * 8 + 8,
     _pad,
     2

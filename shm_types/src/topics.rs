@@ -17,7 +17,7 @@
 //! | `stairdog/mpc_solution` | MpcSolutionV1 | mpc_solver -> gait_planner | 500/M Hz |
 //! | `stairdog/operator_command` | OperatorCommandV1 | orchestrator -> gait_planner | on change |
 //! | `stairdog/safety_command` | SafetyCommandV1 | orchestrator -> can_driver | on change, 10 Hz |
-//! | `stairdog/heartbeat/<service>` | HeartbeatV1 | each service -> orchestrator | 10 Hz |
+//! | `stairdog/heartbeat/<service>` | HeartbeatV2 | each service -> orchestrator | 10 Hz |
 //! | `stairdog/sim/can_tx` | CanFrameBatchV1 | can_driver -> sim | 500 Hz |
 //! | `stairdog/sim/can_rx` | CanFrameBatchV1 | sim -> can_driver | 500 Hz |
 //! | `stairdog/sim/imu` | ImuSampleV1 | sim -> can_driver | 500 Hz |
@@ -105,7 +105,7 @@ pub const SIM_GROUND_TRUTH: Topic<GroundTruthV1> =
     Topic::new("stairdog/sim/ground_truth", Sim, &[Orchestrator], 500.0);
 
 /// The heartbeat topic of one service.
-pub const fn heartbeat(service: ServiceId) -> Topic<HeartbeatV1> {
+pub const fn heartbeat(service: ServiceId) -> Topic<HeartbeatV2> {
     let name = match service {
         CanDriver => "stairdog/heartbeat/can_driver",
         Estimator => "stairdog/heartbeat/estimator",

@@ -15,7 +15,7 @@ fn sizes_are_multiples_of_eight_and_stable() {
     assert_eq!(offset_of!(JointCommandV1, q_des_rad), 40);
     assert_eq!(offset_of!(JointCommandV1, tau_ff_nm), 40 + 4 * 96);
     assert_eq!(
-        size_of::<HeartbeatV1>(),
+        size_of::<HeartbeatV2>(),
         40 + (6 + HEARTBEAT_COUNTERS) * 8 + 8
     );
     assert_eq!(
@@ -109,7 +109,7 @@ fn mpc_request_rejects_horizon_out_of_range() {
 #[test]
 fn freshness() {
     use shm_types::Validate as _;
-    let _ = HeartbeatV1::zeroed().validate();
+    let _ = HeartbeatV2::zeroed().validate();
     assert!(shm_types_fresh(10, 10, 0).is_ok());
     assert!(matches!(
         shm_types_fresh(11, 10, 5),

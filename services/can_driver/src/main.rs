@@ -118,6 +118,8 @@ fn run() -> Result<()> {
     let mut targets: JointTargets = [JointTarget::default(); 12];
     let mut safety = SafetyRequest::None;
     let mut missed_commands: u64 = 0;
+    // Safety entries (hold, damp of any cause) at the previous tick.
+    let mut seen_entries: (u64, u64) = (0, 0);
     shell.stats.state = ServiceState::Running;
     shell.heartbeat_if_due(true);
 
@@ -285,6 +287,18 @@ fn run() -> Result<()> {
         ] {
             shell.stats.counters[i] = v;
         }
+        // When the newest safety entries happened, to the tick (heartbeats come at 10 Hz).
+        let damp_entries = dc.safety_damp_stale_entries
+            + dc.safety_damp_unhealthy_entries
+            + dc.safety_damp_request_entries
+            + dc.safety_passive_request_entries;
+        if dc.safety_hold_entries != seen_entries.0 {
+            shell.stats.counters[counter::SAFETY_HOLD_ENTRY_TICK] = tick;
+        }
+        if damp_entries != seen_entries.1 {
+            shell.stats.counters[counter::SAFETY_DAMP_ENTRY_TICK] = tick;
+        }
+        seen_entries = (dc.safety_hold_entries, damp_entries);
         send_all(
             &mut buses,
             &frames,

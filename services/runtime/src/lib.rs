@@ -9,6 +9,8 @@
 //!   service's step closure, publish, and publish a heartbeat at [`shm_types::topics::HEARTBEAT_HZ`].
 //! - [`LatestPublisher`] / [`LatestSubscriber`]: "latest value" topics with a notification event.
 //! - [`load_config`]: strict TOML config loading with errors that name the file and key.
+//! - [`lookup`]: where a configuration file is found without `--config` ($STAIRDOG_CONFIG_DIR,
+//!   /etc/stairdog, the source tree).
 //! - [`realtime`]: SCHED_FIFO + mlockall for `--rt-priority` (the robot's deployment).
 //! - [`clock`]: CLOCK_MONOTONIC timestamps and an absolute-time ticker for the robot's 500 Hz loop.
 //!
@@ -18,6 +20,7 @@
 pub mod clock;
 mod config;
 mod domain;
+pub mod lookup;
 mod ports;
 pub mod realtime;
 mod shell;

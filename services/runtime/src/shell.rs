@@ -7,7 +7,7 @@ use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder, ZeroCopySend};
 use shm_types::topics::{self, Topic};
-use shm_types::{HeartbeatV1, ServiceId, ServiceState, Validate};
+use shm_types::{HeartbeatV2, ServiceId, ServiceState, Validate};
 use std::fmt::Debug;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -21,7 +21,8 @@ pub struct ServiceArgs {
     /// iceoryx2 prefix of the run's domain (e.g. `sd_1a2b3c_`); isolates runs from each other.
     #[arg(long, env = "STAIRDOG_PREFIX")]
     pub prefix: String,
-    /// The service's TOML configuration file.
+    /// The service's TOML configuration file. Without it: $STAIRDOG_CONFIG_DIR/<service>.toml,
+    /// then /etc/stairdog/<service>.toml, then the source tree's default (the first that exists).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// The robot parameter file (defaults to the shipped CyberDog 2 file).
@@ -40,11 +41,19 @@ pub struct ServiceArgs {
 }
 
 impl ServiceArgs {
-    /// The `--config` file, which this service requires; the error names an example file.
-    pub fn required_config(&self, example: &str) -> anyhow::Result<PathBuf> {
-        self.config
-            .clone()
-            .ok_or_else(|| anyhow::anyhow!("--config is required (e.g. {example})"))
+    /// The service's config file: `--config`, else `<service>.toml` in $STAIRDOG_CONFIG_DIR,
+    /// then /etc/stairdog, else `source_default` (a path relative to the repository root, e.g.
+    /// `services/estimator/config/estimator.toml`). `<service>` is the binary's name.
+    pub fn required_config(&self, source_default: &str) -> anyhow::Result<PathBuf> {
+        let name = std::env::current_exe()
+            .ok()
+            .and_then(|p| p.file_stem().map(|s| s.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| "service".to_owned());
+        Ok(crate::lookup::find_config(
+            self.config.as_deref(),
+            &format!("{name}.toml"),
+            &crate::lookup::source_root().join(source_default),
+        )?)
     }
 }
 
@@ -106,7 +115,7 @@ pub struct Shell {
     service: ServiceId,
     node: Node<Ipc>,
     shutdown: Arc<AtomicBool>,
-    heartbeat: LatestPublisher<HeartbeatV1>,
+    heartbeat: LatestPublisher<HeartbeatV2>,
     parent_pid: i32,
     /// Loop statistics, published in heartbeats.
     pub stats: LoopStats,

@@ -1,6 +1,6 @@
 //! Loop counters published in heartbeats (no logging per cycle).
 
-use shm_types::{HeartbeatV1, ServiceId, ServiceState, Zeroed};
+use shm_types::{HeartbeatV2, ServiceId, ServiceState, Zeroed};
 
 /// Per-service loop statistics.
 #[derive(Debug, Clone)]
@@ -70,8 +70,8 @@ impl LoopStats {
     }
 
     /// Fills a heartbeat message (header set by the publisher).
-    pub fn to_heartbeat(&self, service: ServiceId) -> HeartbeatV1 {
-        let mut hb = HeartbeatV1::zeroed();
+    pub fn to_heartbeat(&self, service: ServiceId) -> HeartbeatV2 {
+        let mut hb = HeartbeatV2::zeroed();
         hb.cycles = self.cycles;
         hb.last_step_ns = self.last_step_ns;
         hb.max_step_ns = self.max_step_ns;

@@ -1,0 +1,105 @@
+//! Every shipped deployment file loads; bad supervision settings are refused naming the key.
+
+use super::*;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// Every deployment file the repository ships: orchestrator/config/*.toml, tests/scenarios/*.toml.
+fn shipped() -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    for dir in ["orchestrator/config", "tests/scenarios"] {
+        for e in std::fs::read_dir(root().join(dir)).expect(dir).flatten() {
+            if e.path().extension().is_some_and(|x| x == "toml") {
+                v.push(e.path());
+            }
+        }
+    }
+    v.sort();
+    v
+}
+
+#[test]
+fn every_shipped_deployment_loads_with_a_policy_for_each_service() {
+    let files = shipped();
+    assert!(
+        files.len() >= 3,
+        "sim, robot and a test scenario: {files:?}"
+    );
+    for f in files {
+        let d = Deployment::load(&f).unwrap_or_else(|e| panic!("{e:#}"));
+        for s in &d.services {
+            let p = s.policy(&d.run);
+            assert!(p.heartbeat_timeout.as_secs_f64() >= MIN_HEARTBEAT_TIMEOUT_S);
+            // The MPC's loss is covered by the planner; the chain's is not.
+            let expect = match s.id() {
+                ServiceId::Estimator | ServiceId::ContactTerrain | ServiceId::GaitPlanner => {
+                    Some(OnLoss::SafeStop)
+                }
+                ServiceId::MpcSolver => Some(OnLoss::Degrade),
+                _ => None,
+            };
+            if let Some(e) = expect {
+                assert_eq!(p.on_loss, e, "{}: {}", f.display(), s.name);
+            }
+        }
+        d.check_operator_limits()
+            .unwrap_or_else(|e| panic!("{}: {e:#}", f.display()));
+    }
+}
+
+/// The shipped sim deployment with `from` replaced by `to`, loaded from a temporary copy.
+fn load_edited(from: &str, to: &str) -> Result<Deployment> {
+    let path = root().join("orchestrator/config/sim.toml");
+    let text = std::fs::read_to_string(&path).expect("sim.toml");
+    assert!(text.contains(from), "{from:?} not in sim.toml");
+    let text = text.replacen(from, to, 1).replace(
+        "../../",
+        &format!("{}/", root().canonicalize().expect("root").display()),
+    );
+    let dir = std::env::temp_dir().join(format!("sd-deploy-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp");
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+    let file = dir.join(format!("edited{n}.toml"));
+    std::fs::write(&file, text).expect("write");
+    let r = Deployment::load(&file);
+    let _ = std::fs::remove_file(&file);
+    r
+}
+
+#[test]
+fn bad_supervision_settings_are_refused_naming_the_key() {
+    for (from, to, expect) in [
+        (
+            "heartbeat_timeout_s = 0.5     # silent",
+            "heartbeat_timeout_s = 0.1     # silent",
+            "\"mpc_solver\": heartbeat_timeout_s = 0.1: must be in [0.3, 600] s",
+        ),
+        (
+            "on_loss = \"degrade\"           # its loss",
+            "on_loss = \"panic\"           # its loss",
+            "unknown variant `panic`, expected `degrade` or `safe_stop`",
+        ),
+        (
+            "max_restarts = 5",
+            "max_restarts = 0",
+            "max_restarts = 0 with restart = on_failure: it would never restart",
+        ),
+        (
+            "restart_window_s = 30.0",
+            "restart_window_s = -1.0",
+            "restart_window_s = -1: must be in (0, 3600] s",
+        ),
+        (
+            "heartbeat_timeout_s = 0.5     # silent",
+            "heartbeat_timeout_secs = 0.5     # silent",
+            "unknown field `heartbeat_timeout_secs`",
+        ),
+    ] {
+        let e = format!("{:#}", load_edited(from, to).expect_err(to));
+        assert!(e.contains(expect), "{to}: {e}");
+    }
+    assert!(load_edited("max_restarts = 5", "max_restarts = 5").is_ok());
+}
