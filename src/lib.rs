@@ -43,11 +43,17 @@ pub struct Run {
 impl Run {
     /// Starts `stairdog up --config FILE --prefix P` with stderr captured to a file.
     pub fn up(config: &str, prefix: &str) -> Result<Run> {
+        Self::up_with_env(config, prefix, &[])
+    }
+
+    /// [`Run::up`] with extra environment variables (e.g. systemd's `NOTIFY_SOCKET`).
+    pub fn up_with_env(config: &str, prefix: &str, env: &[(&str, &str)]) -> Result<Run> {
         let log = std::env::temp_dir().join(format!("{prefix}up.log"));
         let child = Command::new(target_bin("stairdog")?)
             .args(["up", "--config"])
             .arg(repo_root().join(config))
             .args(["--prefix", prefix])
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(&log)?)

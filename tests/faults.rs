@@ -67,6 +67,8 @@ fn a_killed_estimator_is_noticed_at_once_the_driver_holds_and_it_is_restarted() 
         "{stderr}"
     );
     assert!(stderr.contains("safe stop: estimator is lost"), "{stderr}");
+    // Only the estimator: a restart must not make the supervisor kill anything else.
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
     assert_eq!(
         v["restarts_by_service"]["estimator"].as_u64(),
         Some(1),
@@ -78,6 +80,9 @@ fn a_killed_estimator_is_noticed_at_once_the_driver_holds_and_it_is_restarted() 
     // The chain stops at once: the driver holds the last command from the next tick on.
     let safe = u(&f, "safe_after_ticks");
     assert!(safe <= 3, "driver safe after {safe} ticks: {f}");
+    // The supervisor's Damp (on_loss = safe_stop) reaches the driver within a few ticks.
+    let damped = u(&f, "damped_after_ticks");
+    assert!(damped <= detected + 10, "damped after {damped} ticks: {f}");
     let back = f["recovered_after_ms"].as_f64().expect("recovered");
     assert!(back < 3000.0, "estimator back after {back} ms: {f}");
     // The robot was damped while the estimator was gone: it sat down softly or stayed up.
@@ -91,7 +96,7 @@ fn a_killed_estimator_is_noticed_at_once_the_driver_holds_and_it_is_restarted() 
 #[test]
 fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
     let _one = one_stack();
-    let (v, f, stderr) = standing_with("stop:gait_planner@4+2", "10", "fsp");
+    let (v, f, stderr) = standing_with("stop:gait_planner@4+4", "12", "fsp");
     assert_eq!(
         (f["kind"].as_str(), f["target"].as_str()),
         (Some("stop"), Some("gait_planner"))
@@ -104,16 +109,17 @@ fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
         stderr.contains("killed by signal SIGKILL: restart 1 of at most 5"),
         "{stderr}"
     );
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
     assert_eq!(
         v["restarts_by_service"]["gait_planner"].as_u64(),
         Some(1),
         "{v}"
     );
-    // Heartbeat timeout 1.5 s (750 ticks) after the last heartbeat (<= 100 ms before the stop),
-    // and before the fault's own SIGCONT at 2 s (1000 ticks).
+    // Heartbeat timeout 2.5 s (1250 ticks) after the last heartbeat (<= 100 ms before the
+    // stop), and before the fault's own SIGCONT at 4 s (2000 ticks).
     let detected = u(&f, "detected_after_ticks");
     assert!(
-        (650..1000).contains(&detected),
+        (1150..2000).contains(&detected),
         "detected after {detected} ticks: {f}"
     );
     // The driver holds at once, then damps after damp_ticks (25) of stale commands.
@@ -124,11 +130,142 @@ fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
         (20..=30).contains(&damped),
         "damped after {damped} ticks: {f}"
     );
+    // Detection plus the new instance's start (measured 0.15-1.9 s: iceoryx2 waits up to its
+    // 1 s creation_timeout for connections; docs/ARCHITECTURE.md, known compromises).
     let back = f["recovered_after_ms"].as_f64().expect("recovered");
     assert!(
-        (1300.0..4000.0).contains(&back),
+        (2300.0..8000.0).contains(&back),
         "planner back after {back} ms: {f}"
     );
     let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
     assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+}
+
+/// A deployment that gives the estimator up after one restart, written into a temp dir.
+fn one_restart_deployment(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(stairdog::repo_root().join("orchestrator/config/sim.toml"))
+        .unwrap()
+        .replace("../../", &format!("{}/", stairdog::repo_root().display()));
+    let at = text.find("name = \"estimator\"").unwrap();
+    let (head, tail) = text.split_at(at);
+    let tail = tail.replacen("max_restarts = 5", "max_restarts = 1", 1);
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("one_restart.toml");
+    std::fs::write(&path, format!("{head}{tail}")).unwrap();
+    path
+}
+
+#[test]
+fn systemd_gets_ready_then_watchdog_pings_only_while_supervision_is_healthy() {
+    use std::os::unix::net::UnixDatagram;
+    use std::time::{Duration, Instant};
+    let _one = one_stack();
+    let prefix = unique_prefix("wd");
+    let dir = std::env::temp_dir().join(&prefix);
+    let config = one_restart_deployment(&dir);
+    let socket_path = dir.join("notify.sock");
+    let socket = UnixDatagram::bind(&socket_path).unwrap();
+    socket
+        .set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
+    let mut run = stairdog::Run::up_with_env(
+        config.to_str().unwrap(),
+        &prefix,
+        &[
+            ("NOTIFY_SOCKET", socket_path.to_str().unwrap()),
+            ("WATCHDOG_USEC", "400000"),
+        ],
+    )
+    .unwrap();
+    let mut messages: Vec<(Instant, String)> = Vec::new();
+    let receive_for = |d: Duration, messages: &mut Vec<(Instant, String)>| {
+        let t0 = Instant::now();
+        let mut buf = [0u8; 512];
+        while t0.elapsed() < d {
+            if let Ok(n) = socket.recv(&mut buf) {
+                messages.push((
+                    Instant::now(),
+                    String::from_utf8_lossy(&buf[..n]).trim().to_owned(),
+                ));
+            }
+        }
+    };
+    // READY=1 once every service is up, then WATCHDOG=1 about every 0.2 s.
+    let t0 = Instant::now();
+    while !messages.iter().any(|(_, m)| m.contains("READY=1"))
+        && t0.elapsed() < Duration::from_secs(60)
+    {
+        receive_for(Duration::from_millis(200), &mut messages);
+    }
+    assert!(
+        messages.iter().any(|(_, m)| m.contains("READY=1")),
+        "no READY=1:\n{}",
+        run.log()
+    );
+    messages.clear();
+    receive_for(Duration::from_secs(1), &mut messages);
+    let pings = messages.iter().filter(|(_, m)| m == "WATCHDOG=1").count();
+    assert!(
+        (3..=7).contains(&pings),
+        "{pings} pings in 1 s: {messages:?}"
+    );
+    // Kill the estimator twice: one restart is allowed, the second exit gives it up.
+    let estimator = || {
+        stairdog::pids_with_arg(&prefix).into_iter().find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/comm"))
+                .is_ok_and(|c| c.trim() == "estimator")
+        })
+    };
+    for round in 0..2 {
+        let pid =
+            estimator().unwrap_or_else(|| panic!("no estimator in round {round}:\n{}", run.log()));
+        if round == 1 {
+            // Forget the pings queued so far: from here on only those after the give-up count.
+            socket.set_nonblocking(true).unwrap();
+            let mut buf = [0u8; 512];
+            while socket.recv(&mut buf).is_ok() {}
+            socket.set_nonblocking(false).unwrap();
+            messages.clear();
+        }
+        let _ = std::process::Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status();
+        let t0 = Instant::now();
+        while estimator() == Some(pid) && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // Wait for the new instance (round 0) to be up before the next kill.
+        let t0 = Instant::now();
+        while round == 0
+            && estimator().is_none_or(|p| p == pid)
+            && t0.elapsed() < Duration::from_secs(10)
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    receive_for(Duration::from_secs(1), &mut messages);
+    let log = run.log();
+    assert!(
+        log.contains("restart budget exhausted (1 restarts in 30 s): given up, safe stop"),
+        "{log}"
+    );
+    // ~1.5 s since the last kill: a healthy supervisor would have pinged ~7 times; at most the
+    // one that may have gone out in the 5 ms before it noticed the exit.
+    let late = messages.iter().filter(|(_, m)| m == "WATCHDOG=1").count();
+    assert!(
+        late <= 1,
+        "watchdog still fed after the give-up: {messages:?}"
+    );
+    assert!(
+        estimator().is_none(),
+        "a given-up service is not started again"
+    );
+    run.signal(15);
+    assert!(
+        run.wait_exit(Duration::from_secs(10)).is_some(),
+        "{}",
+        run.log()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

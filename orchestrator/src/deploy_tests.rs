@@ -73,7 +73,7 @@ fn load_edited(from: &str, to: &str) -> Result<Deployment> {
 fn bad_supervision_settings_are_refused_naming_the_key() {
     for (from, to, expect) in [
         (
-            "heartbeat_timeout_s = 0.5     # silent",
+            "heartbeat_timeout_s = 2.0     # silent",
             "heartbeat_timeout_s = 0.1     # silent",
             "\"mpc_solver\": heartbeat_timeout_s = 0.1: must be in [0.3, 600] s",
         ),
@@ -93,8 +93,8 @@ fn bad_supervision_settings_are_refused_naming_the_key() {
             "restart_window_s = -1: must be in (0, 3600] s",
         ),
         (
-            "heartbeat_timeout_s = 0.5     # silent",
-            "heartbeat_timeout_secs = 0.5     # silent",
+            "heartbeat_timeout_s = 2.0     # silent",
+            "heartbeat_timeout_secs = 2.0     # silent",
             "unknown field `heartbeat_timeout_secs`",
         ),
     ] {

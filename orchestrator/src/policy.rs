@@ -366,7 +366,13 @@ impl Supervision {
         match (self.safe_stop, cause) {
             (false, Some(cause)) => {
                 self.safe_stop = true;
-                out.push(Action::SafeStop { cause });
+                // Before a restart: starting a process (and cleaning its predecessor's
+                // resources) takes tens of ms the driver must not wait for.
+                let at = out
+                    .iter()
+                    .position(|a| matches!(a, Action::Restart(_)))
+                    .unwrap_or(out.len());
+                out.insert(at, Action::SafeStop { cause });
             }
             (true, None) => {
                 self.safe_stop = false;

@@ -265,8 +265,9 @@ fn the_safe_stop_lasts_while_any_safe_stop_service_is_lost() {
         !a.iter().any(|k| k.starts_with("safe_stop")),
         "degrade: {a:?}"
     );
+    // The safe stop comes before the (slow) restart.
     let a = kinds(&s.on_event(t(200), exited(0, false)));
-    assert_eq!(a.last().map(String::as_str), Some("safe_stop 0"));
+    assert_eq!(a[1..], ["safe_stop 0", "restart 0"], "{a:?}");
     // A second loss does not ask again.
     let a = kinds(&s.on_event(t(300), exited(1, false)));
     assert!(!a.iter().any(|k| k.starts_with("safe_stop")), "{a:?}");
