@@ -144,7 +144,11 @@ fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool
     sd_runtime::validate_prefix(&prefix)?;
     let mut sup = Supervisor::new(deployment, prefix.clone(), shutdown, false)?;
     sup.notify_systemd();
-    sup.start_all()?;
+    if let Err(e) = sup.start_all() {
+        // start_all stopped what it had started; the domain's files must go too.
+        let _ = sup.finish();
+        return Err(e);
+    }
     eprintln!(
         "[stairdog] run {prefix} ({}): all {} services up; Ctrl-C stops",
         config.display(),
