@@ -111,6 +111,17 @@ pub fn run(a: &BenchArgs, shutdown: &Arc<AtomicBool>) -> Result<()> {
 /// Kills the solver process when the benchmark ends, however it ends.
 struct SolverProcess(Child);
 
+/// Removes the bench's iceoryx2 domain when dropped (a refused `--rt-priority` or a solver that
+/// never answered left its `node.0_10_0.global_mgmt` file in /dev/shm).
+struct DomainFiles(String);
+
+impl Drop for DomainFiles {
+    fn drop(&mut self) {
+        let _ = sd_runtime::cleanup_domain(&self.0);
+        let _ = sd_runtime::remove_domain_files(&self.0);
+    }
+}
+
 impl Drop for SolverProcess {
     fn drop(&mut self) {
         let _ = self.0.kill();
@@ -144,6 +155,8 @@ fn live(
     shutdown: &Arc<AtomicBool>,
 ) -> Result<serde_json::Value> {
     let prefix = new_prefix();
+    // Declared before the node and the solver: dropped after them, on every way out.
+    let _domain = DomainFiles(prefix.clone());
     let node = sd_runtime::open_node(&prefix, "bench_mpc")?;
     let mut requests = LatestPublisher::<MpcRequestV1>::new(&node, &topics::MPC_REQUEST)?;
     let mut solutions = LatestSubscriber::<MpcSolutionV1>::new(&node, &topics::MPC_SOLUTION)?;
@@ -265,7 +278,6 @@ fn live(
             eprintln!("  {} / {} requests, {behind} behind", i + 1, a.solves);
         }
     }
-    let _ = sd_runtime::remove_domain_files(&prefix);
     Ok(json!({
         "mode": "live",
         "horizon": a.horizon,

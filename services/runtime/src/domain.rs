@@ -127,6 +127,25 @@ pub fn remove_domain_files(prefix: &str) -> Result<usize, DomainError> {
             }
         }
     }
+    // A node's folder is named by its id, not the prefix: one whose files all belong to this
+    // domain is a node of this run that died without cleaning up.
+    if let Ok(nodes) = std::fs::read_dir(root.join("nodes")) {
+        for node in nodes.flatten() {
+            let files: Vec<String> = std::fs::read_dir(node.path())
+                .map(|d| {
+                    d.flatten()
+                        .map(|e| e.file_name().to_string_lossy().into_owned())
+                        .collect()
+                })
+                .unwrap_or_default();
+            if !files.is_empty()
+                && files.iter().all(|f| f.starts_with(prefix))
+                && std::fs::remove_dir_all(node.path()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+    }
     Ok(removed)
 }
 
