@@ -269,3 +269,22 @@ fn systemd_gets_ready_then_watchdog_pings_only_while_supervision_is_healthy() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_killed_mpc_solver_degrades_without_a_safe_stop() {
+    let _one = one_stack();
+    let (v, f, stderr) = standing_with("kill:mpc_solver@4", "8", "fkm");
+    // on_loss = "degrade": the planner's static force distribution carries the robot.
+    assert!(!stderr.contains("safe stop"), "{stderr}");
+    assert!(u(&f, "detected_after_ticks") <= 15, "{f}");
+    assert!(
+        f["recovered_after_ms"]
+            .as_f64()
+            .is_some_and(|ms| ms < 3000.0),
+        "{f}"
+    );
+    // No damping while it was gone (a realtime hold of a tick or two may happen anyway).
+    assert_eq!(f["damped_after_ticks"], Value::Null, "{f}");
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
+}

@@ -9,7 +9,9 @@
 //! number), so a fault lands and is measured to the tick. Per fault the report has:
 //! `detected_after_ticks` (the supervisor noticed the exit or the heartbeat timeout),
 //! `safe_after_ticks` / `damped_after_ticks` (the driver's first hold or damping entry, from its
-//! heartbeat counters `safety_*_entry_tick`, which carry the tick of the newest entry), and
+//! heartbeat counters `safety_*_entry_tick`, which carry the tick of the newest entry; only
+//! entries until the fault's effect ends count: the new instance's first heartbeat, or the
+//! SIGCONT), and
 //! `recovered_after_ms` (the restarted instance's first heartbeat, wall time after the
 //! injection). Each is null when it did not happen. A fault on can_driver has no safe figure:
 //! without a driver the motors' own timeout damps, which no heartbeat reports.
@@ -212,6 +214,9 @@ struct Fault {
     stage: Stage,
     injected: Option<(u64, f64, Instant)>,
     detected_tick: Option<u64>,
+    /// The fault's effect ends here (sim tick): the restarted instance's first heartbeat, or
+    /// the SIGCONT. Driver entries after it are not the fault's doing (realtime jitter).
+    window_end_tick: Option<u64>,
     held_tick: Option<u64>,
     damped_tick: Option<u64>,
     recovered_ms: Option<f64>,
@@ -238,6 +243,7 @@ impl FaultRun {
                     stage: Stage::Pending,
                     injected: None,
                     detected_tick: None,
+                    window_end_tick: None,
                     held_tick: None,
                     damped_tick: None,
                     recovered_ms: None,
@@ -277,10 +283,11 @@ impl FaultRun {
                 // The newest entries' ticks: the first ones at or after the fault count.
                 let hold = c[driver::SAFETY_HOLD_ENTRY_TICK];
                 let damp = c[driver::SAFETY_DAMP_ENTRY_TICK];
-                if f.held_tick.is_none() && hold >= f0 && hold > 0 {
+                let within = |t: u64| t >= f0 && t > 0 && f.window_end_tick.is_none_or(|e| t <= e);
+                if f.held_tick.is_none() && within(hold) {
                     f.held_tick = Some(hold);
                 }
-                if f.damped_tick.is_none() && damp >= f0 && damp > 0 {
+                if f.damped_tick.is_none() && within(damp) {
                     f.damped_tick = Some(damp);
                 }
             }
@@ -313,6 +320,7 @@ impl FaultRun {
                         f.stage = Stage::Done;
                     } else if wall >= until {
                         out.push(signal(Signal::SIGCONT, pid));
+                        f.window_end_tick = now.map(|(t, _)| t);
                         f.stage = Stage::Done;
                     }
                 }
@@ -354,6 +362,7 @@ impl FaultRun {
                 Report::Recovered { .. } => {
                     if f.recovered_ms.is_none() && f.detected_tick.is_some() {
                         f.recovered_ms = Some(at.elapsed().as_secs_f64() * 1e3);
+                        f.window_end_tick = tick;
                     }
                 }
             }
