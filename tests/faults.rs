@@ -1,0 +1,290 @@
+//! Process-level fault injection (`stairdog sim --fault`): a killed estimator and a SIGSTOPped
+//! planner while standing, in realtime (in lockstep a dead chain makes the sim wait 500 ms per
+//! tick, so sim time crawls and nothing is learnt about the robot). Asserted: the supervisor's
+//! detection (ticks), the driver's hold/damping (ticks), the restart and the robot's outcome.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
+
+use serde_json::Value;
+use stairdog::{pids_with_arg, sim_json, unique_prefix};
+
+/// One stack at a time (see tests/sim.rs): a realtime run must not share the two cores with
+/// another stack.
+static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_stack() -> std::sync::MutexGuard<'static, ()> {
+    ONE_STACK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn u(f: &Value, k: &str) -> u64 {
+    f[k].as_u64()
+        .unwrap_or_else(|| panic!("{k} missing or null in {f}"))
+}
+
+/// A realtime standing run with `fault`; returns the summary, its one fault and stderr.
+fn standing_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, String) {
+    let prefix = unique_prefix(tag);
+    let dir = std::env::temp_dir().join(&prefix);
+    let (v, stderr) = sim_json(&[
+        "--clock",
+        "realtime",
+        "--duration",
+        duration,
+        "--mode",
+        "stand",
+        "--fault",
+        fault,
+        "--prefix",
+        &prefix,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
+    let faults = v["faults"].as_array().expect("faults array").clone();
+    assert_eq!(faults.len(), 1, "{v}");
+    let f = faults[0].clone();
+    // It stood before the fault (stands in ~1.1 s; the fault comes at 4 s of sim time).
+    assert!(
+        v["stand_time_s"].as_f64().is_some_and(|t| t < 4.0),
+        "{v}\n{stderr}"
+    );
+    let at = f["injected_at_s"].as_f64().expect("injected");
+    assert!((4.0..4.05).contains(&at), "injected at {at} s: {f}");
+    (v, f, stderr)
+}
+
+#[test]
+fn a_killed_estimator_is_noticed_at_once_the_driver_holds_and_it_is_restarted() {
+    let _one = one_stack();
+    let (v, f, stderr) = standing_with("kill:estimator@4", "9", "fke");
+    assert_eq!(
+        (f["kind"].as_str(), f["target"].as_str()),
+        (Some("kill"), Some("estimator"))
+    );
+    assert!(
+        stderr.contains("estimator (pid")
+            && stderr.contains("killed by signal SIGKILL: restart 1 of at most 5"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("safe stop: estimator is lost"), "{stderr}");
+    // Only the estimator: a restart must not make the supervisor kill anything else.
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
+    assert_eq!(
+        v["restarts_by_service"]["estimator"].as_u64(),
+        Some(1),
+        "{v}"
+    );
+    // The exit is noticed within a few supervision polls (5 ms) of a 2 ms tick.
+    let detected = u(&f, "detected_after_ticks");
+    assert!(detected <= 15, "detected after {detected} ticks: {f}");
+    // The chain stops at once: the driver holds the last command from the next tick on.
+    let safe = u(&f, "safe_after_ticks");
+    assert!(safe <= 3, "driver safe after {safe} ticks: {f}");
+    // The supervisor's Damp (on_loss = safe_stop) reaches the driver within a few ticks.
+    let damped = u(&f, "damped_after_ticks");
+    assert!(damped <= detected + 10, "damped after {damped} ticks: {f}");
+    let back = f["recovered_after_ms"].as_f64().expect("recovered");
+    assert!(back < 3000.0, "estimator back after {back} ms: {f}");
+    // The robot was damped while the estimator was gone: it sat down softly or stayed up.
+    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
+    assert!(
+        v["fell"] == Value::Bool(false) || impact < 1.0,
+        "hard landing at {impact} m/s: {v}"
+    );
+}
+
+#[test]
+fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
+    let _one = one_stack();
+    let (v, f, stderr) = standing_with("stop:gait_planner@4+4", "12", "fsp");
+    assert_eq!(
+        (f["kind"].as_str(), f["target"].as_str()),
+        (Some("stop"), Some("gait_planner"))
+    );
+    assert!(
+        stderr.contains("gait_planner (pid") && stderr.contains("stalled: no heartbeat for"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("killed by signal SIGKILL: restart 1 of at most 5"),
+        "{stderr}"
+    );
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
+    assert_eq!(
+        v["restarts_by_service"]["gait_planner"].as_u64(),
+        Some(1),
+        "{v}"
+    );
+    // Heartbeat timeout 2.5 s (1250 ticks) after the last heartbeat (<= 100 ms before the
+    // stop), and before the fault's own SIGCONT at 4 s (2000 ticks).
+    let detected = u(&f, "detected_after_ticks");
+    assert!(
+        (1150..2000).contains(&detected),
+        "detected after {detected} ticks: {f}"
+    );
+    // The driver holds at once, then damps after damp_ticks (25) of stale commands.
+    let safe = u(&f, "safe_after_ticks");
+    assert!(safe <= 3, "driver safe after {safe} ticks: {f}");
+    let damped = u(&f, "damped_after_ticks");
+    assert!(
+        (20..=30).contains(&damped),
+        "damped after {damped} ticks: {f}"
+    );
+    // Detection plus the new instance's start (measured 0.15-1.9 s: iceoryx2 waits up to its
+    // 1 s creation_timeout for connections; docs/ARCHITECTURE.md, known compromises).
+    let back = f["recovered_after_ms"].as_f64().expect("recovered");
+    assert!(
+        (2300.0..8000.0).contains(&back),
+        "planner back after {back} ms: {f}"
+    );
+    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
+    assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+}
+
+/// A deployment that gives the estimator up after one restart, written into a temp dir.
+fn one_restart_deployment(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(stairdog::repo_root().join("orchestrator/config/sim.toml"))
+        .unwrap()
+        .replace("../../", &format!("{}/", stairdog::repo_root().display()));
+    let at = text.find("name = \"estimator\"").unwrap();
+    let (head, tail) = text.split_at(at);
+    let tail = tail.replacen("max_restarts = 5", "max_restarts = 1", 1);
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("one_restart.toml");
+    std::fs::write(&path, format!("{head}{tail}")).unwrap();
+    path
+}
+
+#[test]
+fn systemd_gets_ready_then_watchdog_pings_only_while_supervision_is_healthy() {
+    use std::os::unix::net::UnixDatagram;
+    use std::time::{Duration, Instant};
+    let _one = one_stack();
+    let prefix = unique_prefix("wd");
+    let dir = std::env::temp_dir().join(&prefix);
+    let config = one_restart_deployment(&dir);
+    let socket_path = dir.join("notify.sock");
+    let socket = UnixDatagram::bind(&socket_path).unwrap();
+    socket
+        .set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
+    let mut run = stairdog::Run::up_with_env(
+        config.to_str().unwrap(),
+        &prefix,
+        &[
+            ("NOTIFY_SOCKET", socket_path.to_str().unwrap()),
+            ("WATCHDOG_USEC", "400000"),
+        ],
+    )
+    .unwrap();
+    let mut messages: Vec<(Instant, String)> = Vec::new();
+    let receive_for = |d: Duration, messages: &mut Vec<(Instant, String)>| {
+        let t0 = Instant::now();
+        let mut buf = [0u8; 512];
+        while t0.elapsed() < d {
+            if let Ok(n) = socket.recv(&mut buf) {
+                messages.push((
+                    Instant::now(),
+                    String::from_utf8_lossy(&buf[..n]).trim().to_owned(),
+                ));
+            }
+        }
+    };
+    // READY=1 once every service is up, then WATCHDOG=1 about every 0.2 s.
+    let t0 = Instant::now();
+    while !messages.iter().any(|(_, m)| m.contains("READY=1"))
+        && t0.elapsed() < Duration::from_secs(60)
+    {
+        receive_for(Duration::from_millis(200), &mut messages);
+    }
+    assert!(
+        messages.iter().any(|(_, m)| m.contains("READY=1")),
+        "no READY=1:\n{}",
+        run.log()
+    );
+    messages.clear();
+    receive_for(Duration::from_secs(1), &mut messages);
+    let pings = messages.iter().filter(|(_, m)| m == "WATCHDOG=1").count();
+    assert!(
+        (3..=7).contains(&pings),
+        "{pings} pings in 1 s: {messages:?}"
+    );
+    // Kill the estimator twice: one restart is allowed, the second exit gives it up.
+    let estimator = || {
+        stairdog::pids_with_arg(&prefix).into_iter().find(|p| {
+            std::fs::read_to_string(format!("/proc/{p}/comm"))
+                .is_ok_and(|c| c.trim() == "estimator")
+        })
+    };
+    for round in 0..2 {
+        let pid =
+            estimator().unwrap_or_else(|| panic!("no estimator in round {round}:\n{}", run.log()));
+        if round == 1 {
+            // Forget the pings queued so far: from here on only those after the give-up count.
+            socket.set_nonblocking(true).unwrap();
+            let mut buf = [0u8; 512];
+            while socket.recv(&mut buf).is_ok() {}
+            socket.set_nonblocking(false).unwrap();
+            messages.clear();
+        }
+        let _ = std::process::Command::new("kill")
+            .args(["-KILL", &pid.to_string()])
+            .status();
+        let t0 = Instant::now();
+        while estimator() == Some(pid) && t0.elapsed() < Duration::from_secs(5) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        // Wait for the new instance (round 0) to be up before the next kill.
+        let t0 = Instant::now();
+        while round == 0
+            && estimator().is_none_or(|p| p == pid)
+            && t0.elapsed() < Duration::from_secs(10)
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    receive_for(Duration::from_secs(1), &mut messages);
+    let log = run.log();
+    assert!(
+        log.contains("restart budget exhausted (1 restarts in 30 s): given up, safe stop"),
+        "{log}"
+    );
+    // ~1.5 s since the last kill: a healthy supervisor would have pinged ~7 times; at most the
+    // one that may have gone out in the 5 ms before it noticed the exit.
+    let late = messages.iter().filter(|(_, m)| m == "WATCHDOG=1").count();
+    assert!(
+        late <= 1,
+        "watchdog still fed after the give-up: {messages:?}"
+    );
+    assert!(
+        estimator().is_none(),
+        "a given-up service is not started again"
+    );
+    run.signal(15);
+    assert!(
+        run.wait_exit(Duration::from_secs(10)).is_some(),
+        "{}",
+        run.log()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_killed_mpc_solver_degrades_without_a_safe_stop() {
+    let _one = one_stack();
+    let (v, f, stderr) = standing_with("kill:mpc_solver@4", "8", "fkm");
+    // on_loss = "degrade": the planner's static force distribution carries the robot.
+    assert!(!stderr.contains("safe stop"), "{stderr}");
+    assert!(u(&f, "detected_after_ticks") <= 15, "{f}");
+    assert!(
+        f["recovered_after_ms"]
+            .as_f64()
+            .is_some_and(|ms| ms < 3000.0),
+        "{f}"
+    );
+    // No damping while it was gone (a realtime hold of a tick or two may happen anyway).
+    assert_eq!(f["damped_after_ticks"], Value::Null, "{f}");
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
+}
