@@ -37,10 +37,12 @@ fn main() {
 fn run() -> Result<()> {
     let args = Args::parse();
     let robot = load_robot(&args.shell)?;
-    let params = match &args.shell.config {
-        Some(p) => PlannerParams::load(p).with_context(|| format!("loading {}", p.display()))?,
-        None => PlannerParams::load(&PlannerParams::default_config_path())?,
-    };
+    // --config, else the lookup order ($STAIRDOG_CONFIG_DIR, /etc/stairdog, the source tree).
+    let path = args
+        .shell
+        .required_config("services/gait_planner/config/planner.toml")?;
+    let params =
+        PlannerParams::load(&path).with_context(|| format!("loading {}", path.display()))?;
     let limits = params.command_limits.clone();
     let mut planner = GaitPlanner::new(params, robot).context("setting up the planner")?;
     let mut shell = Shell::start(
