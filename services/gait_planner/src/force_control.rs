@@ -477,28 +477,30 @@ impl ForceController {
                     counters,
                 )
             } else {
+                // The walk mode's swing; the stair modes fly it on their flat set.
+                let ordinary = SwingTrajectory {
+                    start_world_m: rt.liftoff_world_m,
+                    landing_world_m: rt.foothold_world_m,
+                    height_m: cmd.step_height_m,
+                    depth_m: p.swing.depth_m,
+                    descent_fraction: p.swing.descent_fraction,
+                    duration_s: ph.swing_s,
+                };
                 let sample = if stairs_mode {
                     self.stair_swing_sample(
                         ctx,
                         leg,
                         &ph,
                         gait_table.family,
-                        cmd,
+                        &ordinary,
+                        &feet_world[i],
                         body,
-                        legs,
+                        lk,
                         input,
                         counters,
                     )
                 } else {
-                    SwingTrajectory {
-                        start_world_m: rt.liftoff_world_m,
-                        landing_world_m: rt.foothold_world_m,
-                        height_m: cmd.step_height_m,
-                        depth_m: p.swing.depth_m,
-                        descent_fraction: p.swing.descent_fraction,
-                        duration_s: ph.swing_s,
-                    }
-                    .sample(ph.phase)
+                    ordinary.sample(ph.phase)
                 };
                 let gains = swing_gains(p);
                 servo_foot(
@@ -647,41 +649,28 @@ impl ForceController {
         leg: Leg,
         ph: &LegPhase,
         family: GaitFamily,
-        cmd: &Command,
+        ordinary: &SwingTrajectory,
+        foot_world_m: &Vector3<f64>,
         body: &BodyKinematics,
-        legs: &[LegKinematics; NUM_LEGS],
+        lk: &LegKinematics,
         input: &PlannerInput,
         counters: &mut PlannerCounters,
     ) -> crate::swing::SwingSample {
         let sp = &ctx.params.stairs;
-        let rt = self.legs[leg.index()];
         let rot = &body.rot_body_to_world;
-        let lk = &legs[leg.index()];
-        let foot_world_m = body.point_to_world(&lk.p_body_m);
         let foot_v_world = body.v_world_m_s
             + rot * (body.omega_body_rad_s.cross(&lk.p_body_m) + lk.v_rel_body_m_s);
         let hip_world = body.point_to_world(&ctx.hips_body_m[leg.index()]);
         let apex_cap_z_m = hip_world.z - sp.min_hip_to_apex_m;
-        let plan = self.stairs.plan_swing(
-            sp,
-            family,
-            leg,
-            rt.liftoff_world_m,
-            rt.foothold_world_m,
-            ph.swing_s,
-            cmd.step_height_m,
-            apex_cap_z_m,
-        );
+        let plan = self
+            .stairs
+            .plan_swing(sp, family, leg, ordinary, apex_cap_z_m);
         let sample = self.stairs.sample(leg, &plan, ph.phase);
         let c = &input.contact;
         let l = &c.legs[leg.index()];
         let force_world =
             (c.valid && l.force_valid && l.force_body_n.iter().all(|v| v.is_finite()))
                 .then(|| rot * Vector3::from(l.force_body_n));
-        let landing = match plan {
-            crate::stairs::SwingShape::Bezier(b) => b.landing_world_m,
-            crate::stairs::SwingShape::T(t) => t.landing_world_m,
-        };
         // Going down, a force against the swing is the foot meeting its tread, not a riser.
         if family != GaitFamily::Down
             && self.stairs.check_blocked(
@@ -690,11 +679,11 @@ impl ForceController {
                 ph.phase,
                 ph.swing_s,
                 &sample,
-                &foot_world_m,
+                foot_world_m,
                 &foot_v_world,
                 force_world,
-                &rt.liftoff_world_m,
-                &landing,
+                &ordinary.start_world_m,
+                &plan.landing_world_m(),
                 apex_cap_z_m,
             )
         {

@@ -211,6 +211,14 @@ pub enum SwingShape {
 }
 
 impl SwingShape {
+    /// Where the swing ends.
+    pub fn landing_world_m(&self) -> Vector3<f64> {
+        match self {
+            SwingShape::Bezier(b) => b.landing_world_m,
+            SwingShape::T(t) => t.landing_world_m,
+        }
+    }
+
     pub fn sample(&self, phase: f64) -> SwingSample {
         match self {
             SwingShape::Bezier(b) => b.sample(phase),
@@ -315,20 +323,21 @@ impl StairsState {
         l.reach_from = None;
     }
 
-    /// The swing to fly for `family` from lift-off to the foothold's horizontal position; no
-    /// stair apex above `apex_cap_z_m` (world: the hip's height less `min_hip_to_apex_m`).
-    #[allow(clippy::too_many_arguments)]
+    /// The swing to fly for `family`. `ordinary` is the walk mode's swing (lift-off, foothold,
+    /// duration): flown as it is on the flat set, its ends and duration used by the stair
+    /// sets, which land at the foothold's horizontal position; no stair apex above
+    /// `apex_cap_z_m` (world: the hip's height less `min_hip_to_apex_m`).
     pub fn plan_swing(
         &self,
         p: &StairsParams,
         family: GaitFamily,
         leg: Leg,
-        liftoff_world_m: Vector3<f64>,
-        foothold_world_m: Vector3<f64>,
-        swing_s: f64,
-        step_height_m: f64,
+        ordinary: &SwingTrajectory,
         apex_cap_z_m: f64,
     ) -> SwingShape {
+        let liftoff_world_m = ordinary.start_world_m;
+        let foothold_world_m = ordinary.landing_world_m;
+        let swing_s = ordinary.duration_s;
         let rise = self
             .memory
             .expected_step_m(p.default_rise_m)
@@ -343,14 +352,7 @@ impl StairsState {
         };
         let at = |z: f64| Vector3::new(foothold_world_m.x, foothold_world_m.y, z);
         match family {
-            GaitFamily::Ordinary => SwingShape::Bezier(SwingTrajectory {
-                start_world_m: liftoff_world_m,
-                landing_world_m: foothold_world_m,
-                height_m: step_height_m,
-                depth_m: 0.0,
-                descent_fraction: 0.5,
-                duration_s: swing_s,
-            }),
+            GaitFamily::Ordinary => SwingShape::Bezier(*ordinary),
             GaitFamily::Up => {
                 // Aim low (the same tread): a higher tread is met on the way down and latched.
                 let landing_z = tread_z.unwrap_or(liftoff_world_m.z);

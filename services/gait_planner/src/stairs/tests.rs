@@ -20,7 +20,15 @@ fn plan(
     land: Vector3<f64>,
     cap_z_m: f64,
 ) -> SwingShape {
-    s.plan_swing(p, family, leg, lift, land, 0.24, 0.05, cap_z_m)
+    let ordinary = SwingTrajectory {
+        start_world_m: lift,
+        landing_world_m: land,
+        height_m: 0.05,
+        depth_m: 0.0,
+        descent_fraction: 0.4,
+        duration_s: 0.24,
+    };
+    s.plan_swing(p, family, leg, &ordinary, cap_z_m)
 }
 
 fn landed(
