@@ -707,6 +707,19 @@ const SCENARIOS: [(&str, &str, bool); 4] = [
     ("stairs", "stairs", true),
 ];
 
+/// How a scenario walks: (operator mode, forward speed, sim time), from `--duration`.
+fn walk_of(world: &str, duration_s: f64) -> (&'static str, f64, f64) {
+    if world == "stairs" {
+        (
+            "stairs",
+            STAIRS_VX_M_S,
+            duration_s.max(STAIRS_MIN_DURATION_S),
+        )
+    } else {
+        ("walk", TROT_VX_M_S, duration_s)
+    }
+}
+
 /// Runs one scenario; returns the sim summary and the score.
 fn run_scenario(
     (world, down): (&str, bool),
@@ -717,15 +730,7 @@ fn run_scenario(
 ) -> Result<(Value, RunScore)> {
     let mut flags: Vec<String> = vec!["--world".into(), world.into()];
     let stairs = world == "stairs";
-    let (mode, vx, duration) = if stairs {
-        (
-            "stairs",
-            STAIRS_VX_M_S,
-            a.duration.max(STAIRS_MIN_DURATION_S),
-        )
-    } else {
-        ("walk", TROT_VX_M_S, a.duration)
-    };
+    let (mode, vx, duration) = walk_of(world, a.duration);
     flags.extend(["--mode".into(), mode.into(), "--vx".into(), vx.to_string()]);
     if stairs {
         flags.extend(STAIRS_FLAGS.iter().map(|f| (*f).to_owned()));
@@ -778,11 +783,7 @@ pub fn run(a: &ValidateArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
     for (name, world, down) in SCENARIOS {
         let dir = root.join(name);
         if !a.json {
-            let (vx, t) = if world == "stairs" {
-                (STAIRS_VX_M_S, a.duration.max(STAIRS_MIN_DURATION_S))
-            } else {
-                (TROT_VX_M_S, a.duration)
-            };
+            let (_, vx, t) = walk_of(world, a.duration);
             eprintln!(
                 "validate-estimation: {name}: trot at {vx} m/s for {t} s -> {}",
                 dir.display()
