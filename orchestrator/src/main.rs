@@ -70,8 +70,8 @@ enum Cmd {
     /// Run one stair flight (--rise, --run, --steps, --down) over seeds S..S+K-1, each world
     /// randomised by its seed, in parallel lockstep runs; print a table of the per-seed
     /// verdicts (success = every step crossed, exit reached, no fall, no trunk contact,
-    /// |roll|, |pitch| <= 0.6 rad, no safety stop). Mode `walk` is today's only walking mode:
-    /// the stair gait does not exist yet, so this measures the flat trot on stairs.
+    /// |roll|, |pitch| <= 0.6 rad, no safety stop). The mode defaults to `stairs`, the blind
+    /// stair gait; `--mode walk` measures the flat trot on the same flights as a baseline.
     BenchStairs(benchstairs::BenchStairsArgs),
 }
 

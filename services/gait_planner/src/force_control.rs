@@ -257,17 +257,42 @@ impl ForceController {
             )
         };
 
-        // On a flight the trunk follows the support plane's tilt only in part (the plane's
-        // pitch on 0.12 / 0.26 m stairs is 0.43 rad; followed fully, the trunk overshot past
-        // 0.6 rad), and stands higher (head and belly clear the noses, the hips reach higher).
+        // On a flight the trunk pitches with the flight as its footfalls measure it (the
+        // support plane through the stance feet jumps with the treads they straddle), follows
+        // the tilt only in part (fully, on 0.12 / 0.26 m stairs, it overshot past 0.6 rad), and
+        // stands higher (head and belly clear the noses, the hips reach higher).
         let on_flight = stairs_mode && gait_table.family != GaitFamily::Ordinary;
         let body_height_m = if on_flight {
-            let k = p.stairs.attitude_scale[usize::from(gait_table.family == GaitFamily::Down)];
+            let set = usize::from(gait_table.family == GaitFamily::Down);
+            let k = p.stairs.attitude_scale[set];
+            let heading_xy = [yaw.cos(), yaw.sin()];
+            if let Some((along, across)) = self.stairs.memory.flight_slopes(
+                heading_xy,
+                p.stairs.slope_footfalls,
+                p.stairs.slope_min_span_m,
+            ) {
+                // ZYX angles of the plane z = s * along + l * across in the yaw frame.
+                pitch_des = -along.atan();
+                roll_des = (across / (1.0 + along * along + across * across).sqrt()).asin();
+            }
             roll_des *= k;
             pitch_des *= k;
-            p.stairs.body_height_m
+            p.stairs.body_height_m[set]
         } else {
             cmd.body_height_m
+        };
+        // On a flight the trunk goes slower than commanded by the set's `speed_scale` (down,
+        // a trunk at the operator's 0.3 m/s ran away to 0.6-0.9 m/s within a few steps).
+        let flight_cmd;
+        let cmd = if on_flight {
+            let set = usize::from(gait_table.family == GaitFamily::Down);
+            flight_cmd = Command {
+                v_yaw_frame_m_s: cmd.v_yaw_frame_m_s * p.stairs.speed_scale[set],
+                ..*cmd
+            };
+            &flight_cmd
+        } else {
+            cmd
         };
 
         // Swing bookkeeping: lift-off points, early-touchdown latch, footholds.
@@ -279,14 +304,6 @@ impl ForceController {
         let mut reach = [ReachNow::No; NUM_LEGS];
         let feet_world: [Vector3<f64>; NUM_LEGS] =
             std::array::from_fn(|i| body.point_to_world(&legs[i].p_body_m));
-        // Feet still standing where their last landing was recorded (the footfall memory chains
-        // landing heights from them): in stance since before this tick (a foot whose stance
-        // starts now is somewhere new, not yet recorded; one that lifted off this tick has not
-        // moved yet), not still reaching for the ground, or latched.
-        let grounded: [bool; NUM_LEGS] = std::array::from_fn(|i| {
-            let leg = Leg::ALL[i];
-            (self.legs[i].was_stance && !self.stairs.reach_pending(leg)) || self.legs[i].latched
-        });
         for leg in Leg::ALL {
             let i = leg.index();
             let ph = phases[i];
@@ -294,11 +311,11 @@ impl ForceController {
             let rt = &mut self.legs[i];
             let in_contact = contact_ok && contact.legs[i].contact;
             if ph.stance {
-                if stairs_mode && !rt.was_stance && !rt.latched {
-                    // A stance begun in contact is a landing; without, the foot keeps reaching.
+                if stairs_mode && !rt.was_stance {
+                    // A stance begun in contact (latched or not) is a landing; without, the
+                    // foot keeps reaching.
                     if in_contact {
-                        self.stairs
-                            .on_landing(&p.stairs, leg, &feet_world, &grounded);
+                        self.stairs.on_landing(&p.stairs, leg, p_world);
                     } else {
                         self.stairs.start_reach(&p.stairs, leg, p_world, tick);
                     }
@@ -316,10 +333,6 @@ impl ForceController {
                     rt.latched = true;
                     rt.latch_world_m = p_world;
                     counters.early_touchdowns += 1;
-                    if stairs_mode {
-                        self.stairs
-                            .on_landing(&p.stairs, leg, &feet_world, &grounded);
-                    }
                 }
                 if !rt.latched {
                     let fh = compute_foothold(
@@ -350,8 +363,7 @@ impl ForceController {
             match reach[i] {
                 ReachNow::Began(..) => counters.late_reaches += 1,
                 ReachNow::Ended { landed: true } => {
-                    self.stairs
-                        .on_landing(&p.stairs, leg, &feet_world, &grounded);
+                    self.stairs.on_landing(&p.stairs, leg, p_world);
                 }
                 _ => {}
             }

@@ -448,8 +448,12 @@ impl PlannerParams {
             ));
         }
         self.stairs.validate()?;
-        let h = self.stairs.body_height_m;
-        if h < c.min_body_height_m || h > c.max_body_height_m {
+        if self
+            .stairs
+            .body_height_m
+            .iter()
+            .any(|h| *h < c.min_body_height_m || *h > c.max_body_height_m)
+        {
             return Err(err(
                 "stairs.body_height_m",
                 "must lie within command_limits' body heights",

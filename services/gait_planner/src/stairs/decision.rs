@@ -4,6 +4,9 @@
 //! a flight down; a swing blocked by a riser while on flat ground means a flight up begins.
 //! Hind-leg steps say "still on the flight" without choosing a direction (they follow the front
 //! legs by a body length). After `flat_after_m` of travel with no step, the flat set returns.
+//! A reversal (up to down, down to up) needs two front-leg steps in a row that say so: one
+//! landing's height is read from the odometry, +-0.03 m between two landings, and a single
+//! false "down" in the middle of a 0.12 m climb threw the robot over (simulation, seed 9).
 //! The switch itself happens at the gait's next safe boundary (the force controller's rule).
 
 use crate::gait::GaitFamily;
@@ -13,6 +16,8 @@ use crate::stairs::footfall::StepEvent;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StairDecision {
     family: GaitFamily,
+    /// A reversal seen once, waiting for a second front step that agrees.
+    pending: Option<GaitFamily>,
     travel_since_step_m: f64,
     /// Decisions that changed the set (for the counter).
     pub changes: u64,
@@ -28,6 +33,7 @@ impl StairDecision {
     pub fn new() -> Self {
         Self {
             family: GaitFamily::Ordinary,
+            pending: None,
             travel_since_step_m: 0.0,
             changes: 0,
         }
@@ -48,13 +54,21 @@ impl StairDecision {
     /// A step measured by a landing.
     pub fn on_step(&mut self, e: &StepEvent) {
         self.travel_since_step_m = 0.0;
-        if e.leg.is_front() {
-            self.set(if e.dz_m > 0.0 {
-                GaitFamily::Up
-            } else {
-                GaitFamily::Down
-            });
+        if !e.leg.is_front() {
+            return;
         }
+        let want = if e.dz_m > 0.0 {
+            GaitFamily::Up
+        } else {
+            GaitFamily::Down
+        };
+        let reversal = self.family != GaitFamily::Ordinary && self.family != want;
+        if reversal && self.pending != Some(want) {
+            self.pending = Some(want);
+            return;
+        }
+        self.pending = None;
+        self.set(want);
     }
 
     /// A swing blocked by something in front of the foot: on flat ground, a riser.
@@ -69,6 +83,7 @@ impl StairDecision {
     pub fn on_travel(&mut self, d_m: f64, flat_after_m: f64) {
         self.travel_since_step_m += d_m.abs();
         if self.travel_since_step_m >= flat_after_m {
+            self.pending = None;
             self.set(GaitFamily::Ordinary);
         }
     }
@@ -112,11 +127,33 @@ mod tests {
     }
 
     #[test]
+    fn one_contrary_front_step_in_a_flight_is_not_a_reversal_two_are() {
+        let mut d = StairDecision::new();
+        d.on_step(&step(Leg::FR, 0.12));
+        assert_eq!(d.family(), GaitFamily::Up);
+        // A false "down" (odometry noise) between true steps up is ignored.
+        d.on_step(&step(Leg::FL, -0.05));
+        assert_eq!(d.family(), GaitFamily::Up);
+        d.on_step(&step(Leg::FR, 0.12));
+        d.on_step(&step(Leg::FL, -0.05));
+        assert_eq!(
+            d.family(),
+            GaitFamily::Up,
+            "the earlier contrary step was forgotten"
+        );
+        // The top of a flight going straight down: two front steps down switch.
+        d.on_step(&step(Leg::FR, -0.12));
+        assert_eq!(d.family(), GaitFamily::Down);
+        assert_eq!(d.changes, 2);
+    }
+
+    #[test]
     fn a_blocked_swing_on_flat_ground_starts_the_up_set_but_not_on_the_way_down() {
         let mut d = StairDecision::new();
         d.on_blocked_swing();
         assert_eq!(d.family(), GaitFamily::Up);
         d.on_step(&step(Leg::FR, -0.1));
+        d.on_step(&step(Leg::FL, -0.1));
         d.on_blocked_swing();
         assert_eq!(d.family(), GaitFamily::Down);
     }

@@ -1,15 +1,18 @@
 //! A short memory of where the feet landed, so a blind robot learns the flight from its own
 //! feet: the hind legs take the height of the tread a front foot found near their landing
-//! point, the front legs plan for the last rise they measured.
+//! point, the front legs plan for the last rise they measured, and the trunk pitches with the
+//! plane fitted through the footfalls.
 //!
-//! Heights are chained from foot to foot, not read from the odometry z: a landing's height is
-//! the stored height of each foot on the ground plus the landing's height above that foot now
-//! (leg kinematics and the IMU's attitude at one instant), averaged. The odometry's z drifted
-//! 0.2 m over one 5-step flight in simulation and its error between two landings of one leg
-//! (0.6 s apart) was +-0.03 m, as large as the steps to be told apart; the chain has no drift
-//! while the feet on the ground do not slip. Horizontal positions are the odometry's.
+//! Positions are the odometry's (the estimator's trunk pose plus leg kinematics). Measured in
+//! simulation on six 0.12 m steps: the odometry's height error moved by +-0.07 m over the whole
+//! climb and +-0.03 m between two landings of a leg. Heights chained from foot to foot (each
+//! landing from the stored heights of the feet still standing) were tried first and drifted
+//! +0.3 m over the same climb: a foot latched at its first touch sank or slid off a nose after
+//! it was recorded, and every landing chained from it read high, enough to see "up" steps on
+//! the way down. A single landing can still read 0.03 m off, so the decision asks two front
+//! steps before it reverses (decision.rs).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector2, Vector3};
 use robot::{Leg, NUM_LEGS};
 
 /// Footfalls kept per leg (a front foot takes ~2-3 steps per tread at 0.3 m/s).
@@ -71,42 +74,14 @@ impl FootfallMemory {
             .copied()
     }
 
-    /// The chained height of a point whose odometry z is `z_m`, from the feet on the ground
-    /// now (`grounded[j]`, at `feet_world_m[j]`) that have a landing stored; `None` without one.
-    pub fn chained_z(
-        &self,
-        z_m: f64,
-        feet_world_m: &[Vector3<f64>; NUM_LEGS],
-        grounded: &[bool; NUM_LEGS],
-    ) -> Option<f64> {
-        let (mut sum, mut n) = (0.0, 0.0);
-        for leg in Leg::ALL {
-            let j = leg.index();
-            if let (true, Some(f)) = (grounded[j], self.latest(leg)) {
-                sum += f.p_world_m.z + (z_m - feet_world_m[j].z);
-                n += 1.0;
-            }
-        }
-        (n > 0.0).then(|| sum / n)
-    }
-
-    /// Records a landing of `leg` at `p_world_m` (odometry), its height chained from the other
-    /// feet on the ground (the odometry z when none has a landing stored yet); returns the step
-    /// event when it differs from the leg's previous landing by more than `step_event_m`.
+    /// Records a landing of `leg` at `p_world_m` (odometry); returns the step event when it
+    /// differs in height from the leg's previous landing by more than `step_event_m`.
     pub fn record(
         &mut self,
         leg: Leg,
         p_world_m: Vector3<f64>,
-        feet_world_m: &[Vector3<f64>; NUM_LEGS],
-        grounded: &[bool; NUM_LEGS],
         step_event_m: f64,
     ) -> Option<StepEvent> {
-        let mut others = *grounded;
-        others[leg.index()] = false;
-        let z = self
-            .chained_z(p_world_m.z, feet_world_m, &others)
-            .unwrap_or(p_world_m.z);
-        let p_world_m = Vector3::new(p_world_m.x, p_world_m.y, z);
         let prev = self.latest(leg);
         let i = leg.index();
         self.seq += 1;
@@ -150,6 +125,50 @@ impl FootfallMemory {
             .map(|f| f.p_world_m.z)
     }
 
+    /// The flight's plane as the feet found it: the least-squares plane z = a + b s + c l
+    /// through the newest `newest` footfalls (every leg), s their distance along `heading_xy`
+    /// (a unit vector) and l to its left; returns `(b, c)`, the slopes along and across the
+    /// heading. `None` while the footfalls span less than `min_span_m` along the heading.
+    ///
+    /// Why not the support plane: on a flight the stance feet straddle one tread or two (the
+    /// hips are 0.33 m apart, a run is 0.25-0.30 m), so the plane through them jumped between
+    /// ~0.35 and ~0.65 rad of pitch on 0.12 / 0.26 m stairs (inclination 0.43 rad), and rolled
+    /// by up to 0.5 rad when the diagonal feet of a trot stood on different treads; the trunk
+    /// followed both past 0.6 rad. A fit over two strides of footfalls sees the flight.
+    pub fn flight_slopes(
+        &self,
+        heading_xy: [f64; 2],
+        newest: usize,
+        min_span_m: f64,
+    ) -> Option<(f64, f64)> {
+        let mut all = [None::<Footfall>; KEPT * NUM_LEGS];
+        for (slot, f) in all.iter_mut().zip(self.falls.iter().flatten()) {
+            *slot = *f;
+        }
+        // Newest first; empty slots last.
+        all.sort_unstable_by_key(|f| std::cmp::Reverse(f.map_or(0, |f| f.seq)));
+        let (h, l) = (
+            Vector2::new(heading_xy[0], heading_xy[1]),
+            Vector2::new(-heading_xy[1], heading_xy[0]),
+        );
+        let (mut ata, mut atz) = (Matrix3::<f64>::zeros(), Vector3::<f64>::zeros());
+        let (mut s_min, mut s_max) = (f64::MAX, f64::MIN);
+        for f in all.iter().take(newest).flatten() {
+            let xy = Vector2::new(f.p_world_m.x, f.p_world_m.y);
+            let row = Vector3::new(1.0, h.dot(&xy), l.dot(&xy));
+            ata += row * row.transpose();
+            atz += row * f.p_world_m.z;
+            s_min = s_min.min(row.y);
+            s_max = s_max.max(row.y);
+        }
+        if s_max - s_min < min_span_m {
+            return None;
+        }
+        // Feet on one line (too few, or all on one side): no plane.
+        let x = ata.cholesky()?.solve(&atz);
+        (x.iter().all(|v| v.is_finite())).then_some((x.y, x.z))
+    }
+
     /// The largest step height measured recently, `default_m` before any.
     pub fn expected_step_m(&self, default_m: f64) -> f64 {
         let seen = self.events_abs_dz_m.iter().copied().fold(0.0, f64::max);
@@ -161,31 +180,22 @@ impl FootfallMemory {
 mod tests {
     use super::*;
 
-    const NONE: [bool; NUM_LEGS] = [false; NUM_LEGS];
-    const NONE_FEET: [Vector3<f64>; NUM_LEGS] = [Vector3::new(0.0, 0.0, 0.0); NUM_LEGS];
-
     #[test]
-    fn heights_chain_from_the_feet_on_the_ground_not_from_the_drifting_odometry() {
+    fn a_hind_foot_about_to_land_finds_the_height_of_the_tread_a_front_foot_found() {
         let mut m = FootfallMemory::new();
-        // Four feet land on the floor; the odometry says z = 0.
-        let mut feet = [
-            Vector3::new(0.2, -0.1, 0.0),
-            Vector3::new(0.2, 0.1, 0.0),
-            Vector3::new(-0.2, -0.1, 0.0),
-            Vector3::new(-0.2, 0.1, 0.0),
-        ];
-        for l in Leg::ALL {
-            m.record(l, feet[l.index()], &feet, &NONE, 0.04);
+        for (l, x, y) in [
+            (Leg::FR, 0.2, -0.1),
+            (Leg::FL, 0.2, 0.1),
+            (Leg::RR, -0.2, -0.1),
+            (Leg::RL, -0.2, 0.1),
+        ] {
+            assert_eq!(m.record(l, Vector3::new(x, y, 0.01), 0.04), None);
         }
-        // The odometry drifts up 0.05 m; FR lands 0.08 above the other feet (on a step).
-        for f in &mut feet {
-            f.z += 0.05;
-        }
-        let landing = Vector3::new(0.4, -0.1, 0.13);
-        let grounded = [false, true, true, true];
-        let e = m.record(Leg::FR, landing, &feet, &grounded, 0.04).unwrap();
+        // FR lands 0.08 above its last landing (on a step).
+        let e = m
+            .record(Leg::FR, Vector3::new(0.4, -0.1, 0.09), 0.04)
+            .unwrap();
         assert!((e.dz_m - 0.08).abs() < 1e-12, "{e:?}");
-        assert!((m.latest(Leg::FR).unwrap().p_world_m.z - 0.08).abs() < 1e-12);
         // A hind foot about to land there is 0.08 below that tread.
         let dz = m.front_tread_dz_near(Leg::RR, &Vector3::new(0.41, -0.1, 0.0), 0.05);
         assert!((dz.unwrap() - 0.08).abs() < 1e-12);
@@ -194,57 +204,24 @@ mod tests {
     #[test]
     fn a_rise_between_two_landings_of_one_leg_is_a_step_event() {
         let mut m = FootfallMemory::new();
+        assert_eq!(m.record(Leg::FR, Vector3::new(0.5, -0.1, 0.0), 0.035), None);
         assert_eq!(
-            m.record(
-                Leg::FR,
-                Vector3::new(0.5, -0.1, 0.0),
-                &NONE_FEET,
-                &NONE,
-                0.035
-            ),
-            None
-        );
-        assert_eq!(
-            m.record(
-                Leg::FR,
-                Vector3::new(0.6, -0.1, 0.01),
-                &NONE_FEET,
-                &NONE,
-                0.035
-            ),
+            m.record(Leg::FR, Vector3::new(0.6, -0.1, 0.01), 0.035),
             None
         );
         let e = m
-            .record(
-                Leg::FR,
-                Vector3::new(0.85, -0.1, 0.13),
-                &NONE_FEET,
-                &NONE,
-                0.035,
-            )
+            .record(Leg::FR, Vector3::new(0.85, -0.1, 0.13), 0.035)
             .unwrap();
         assert_eq!(e.leg, Leg::FR);
         assert!((e.dz_m - 0.12).abs() < 1e-12);
         // Another leg's first landing is no event (nothing to compare with).
         assert_eq!(
-            m.record(
-                Leg::FL,
-                Vector3::new(0.85, 0.1, 0.13),
-                &NONE_FEET,
-                &NONE,
-                0.035
-            ),
+            m.record(Leg::FL, Vector3::new(0.85, 0.1, 0.13), 0.035),
             None
         );
         assert!((m.expected_step_m(0.1) - 0.12).abs() < 1e-12);
         let down = m
-            .record(
-                Leg::FR,
-                Vector3::new(1.0, -0.1, 0.02),
-                &NONE_FEET,
-                &NONE,
-                0.035,
-            )
+            .record(Leg::FR, Vector3::new(1.0, -0.1, 0.02), 0.035)
             .unwrap();
         assert!(down.dz_m < 0.0);
         assert!((m.expected_step_m(0.1) - 0.12).abs() < 1e-12);
@@ -254,65 +231,58 @@ mod tests {
     fn a_hind_foot_finds_the_newest_front_footfall_near_its_landing() {
         let mut m = FootfallMemory::new();
         assert_eq!(m.expected_step_m(0.1), 0.1);
-        m.record(
-            Leg::FR,
-            Vector3::new(0.9, -0.1, 0.12),
-            &NONE_FEET,
-            &NONE,
-            0.035,
-        );
-        m.record(
-            Leg::FL,
-            Vector3::new(1.2, 0.1, 0.24),
-            &NONE_FEET,
-            &NONE,
-            0.035,
-        );
+        m.record(Leg::FR, Vector3::new(0.9, -0.1, 0.12), 0.035);
+        m.record(Leg::FL, Vector3::new(1.2, 0.1, 0.24), 0.035);
         // A hind landing near the FR footfall takes its tread height.
         let z = m.front_tread_z_near(&Vector3::new(0.93, -0.12, 0.0), 0.08);
         assert_eq!(z, Some(0.12));
         // Hind footfalls are not treads found ahead.
-        m.record(
-            Leg::RR,
-            Vector3::new(0.5, -0.1, 0.0),
-            &NONE_FEET,
-            &NONE,
-            0.035,
-        );
+        m.record(Leg::RR, Vector3::new(0.5, -0.1, 0.0), 0.035);
         assert_eq!(
             m.front_tread_z_near(&Vector3::new(0.5, -0.1, 0.0), 0.08),
             None
         );
         // A newer front footfall at the same place wins.
-        m.record(
-            Leg::FR,
-            Vector3::new(0.91, -0.1, 0.125),
-            &NONE_FEET,
-            &NONE,
-            0.035,
-        );
+        m.record(Leg::FR, Vector3::new(0.91, -0.1, 0.125), 0.035);
         let z = m.front_tread_z_near(&Vector3::new(0.93, -0.12, 0.0), 0.08);
         assert_eq!(z, Some(0.125));
     }
 
     #[test]
+    fn the_flight_plane_is_fitted_over_the_footfalls_not_the_feet_standing_now() {
+        let mut m = FootfallMemory::new();
+        assert_eq!(m.flight_slopes([1.0, 0.0], 12, 0.3), None);
+        // Stairs of rise 0.12 / run 0.26 m (0.43 rad), level across: a trot's feet land on
+        // treads at many x, the left and right feet on different treads.
+        let tread_z = |x: f64| (x / 0.26).floor() * 0.12;
+        let mut x = 0.05;
+        for k in 0..16 {
+            let leg = Leg::ALL[k % 4];
+            let y = if leg.index() % 2 == 0 { -0.1 } else { 0.1 };
+            let xf = x + if k % 2 == 0 { 0.0 } else { 0.13 };
+            m.record(leg, Vector3::new(xf, y, tread_z(xf)), 0.04);
+            x += 0.09;
+        }
+        let (b, c) = m.flight_slopes([1.0, 0.0], 12, 0.3).unwrap();
+        assert!(
+            (b.atan() - (0.12f64 / 0.26).atan()).abs() < 0.08,
+            "{}",
+            b.atan()
+        );
+        assert!(c.abs() < 0.15, "a level flight read a cross slope {c}");
+        // Walking the other way the flight goes down.
+        let (b, _) = m.flight_slopes([-1.0, 0.0], 12, 0.3).unwrap();
+        assert!(b < -0.3, "{b}");
+        // Along the treads the footfalls span too little: no estimate.
+        assert_eq!(m.flight_slopes([0.0, 1.0], 12, 0.3), None);
+    }
+
+    #[test]
     fn old_footfalls_are_forgotten_after_the_ring_wraps() {
         let mut m = FootfallMemory::new();
-        m.record(
-            Leg::FL,
-            Vector3::new(0.0, 0.1, 0.0),
-            &NONE_FEET,
-            &NONE,
-            0.035,
-        );
+        m.record(Leg::FL, Vector3::new(0.0, 0.1, 0.0), 0.035);
         for k in 1..=KEPT {
-            m.record(
-                Leg::FL,
-                Vector3::new(k as f64, 0.1, 0.0),
-                &NONE_FEET,
-                &NONE,
-                0.035,
-            );
+            m.record(Leg::FL, Vector3::new(k as f64, 0.1, 0.0), 0.035);
         }
         assert_eq!(
             m.front_tread_z_near(&Vector3::new(0.0, 0.1, 0.0), 0.05),

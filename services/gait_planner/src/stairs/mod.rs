@@ -105,10 +105,16 @@ pub struct StairsParams {
     /// nearer, the knee saturates, the swing lags and the force estimate reads the leg's own
     /// torques as a 50-300 N contact (measured in simulation).
     pub min_hip_to_apex_m: f64,
-    /// On the up and down sets ([up, down]) the trunk takes this fraction of the support
-    /// plane's roll and pitch, and stands `body_height_m` above the plane.
+    /// On the up and down sets ([up, down]) the trunk takes this fraction of the flight's
+    /// roll and pitch (the plane fitted over the footfalls, `slope_footfalls` newest spanning
+    /// `slope_min_span_m`; the support plane's until then), and stands `body_height_m` [up,
+    /// down] above its feet.
     pub attitude_scale: [f64; 2],
-    pub body_height_m: f64,
+    pub slope_footfalls: usize,
+    pub slope_min_span_m: f64,
+    pub body_height_m: [f64; 2],
+    /// On the up and down sets the commanded speed is scaled by this ([up, down]).
+    pub speed_scale: [f64; 2],
     pub up: UpSetParams,
     pub down: DownSetParams,
     pub reach: ReachParams,
@@ -162,7 +168,22 @@ impl StairsParams {
             "stairs.attitude_scale",
             "must be in [0, 1]",
         )?;
-        check(pos(self.body_height_m), "stairs.body_height_m", P)?;
+        check(
+            self.body_height_m.iter().all(|h| pos(*h)),
+            "stairs.body_height_m",
+            P,
+        )?;
+        check(
+            (3..=24).contains(&self.slope_footfalls),
+            "stairs.slope_footfalls",
+            "must be in 3..=24 (the memory keeps 6 per leg)",
+        )?;
+        check(pos(self.slope_min_span_m), "stairs.slope_min_span_m", P)?;
+        check(
+            self.speed_scale.iter().all(|k| *k > 0.0 && *k <= 1.0),
+            "stairs.speed_scale",
+            "must be in (0, 1]",
+        )?;
         let u = &self.up;
         check(pos(u.clearance_m), "stairs.up.clearance_m", P)?;
         check_shape(
@@ -297,20 +318,10 @@ impl StairsState {
         self.last_body_xy_m = Some(xy);
     }
 
-    /// A foot landed (latched early touchdown, a stance begun in contact, or a reach ended);
-    /// `feet_world_m` / `grounded` are every foot now and which are on the ground.
-    pub fn on_landing(
-        &mut self,
-        p: &StairsParams,
-        leg: Leg,
-        feet_world_m: &[Vector3<f64>; NUM_LEGS],
-        grounded: &[bool; NUM_LEGS],
-    ) {
-        let p_world_m = feet_world_m[leg.index()];
-        if let Some(e) = self
-            .memory
-            .record(leg, p_world_m, feet_world_m, grounded, p.step_event_m)
-        {
+    /// A foot landed (a stance begun in contact, latched or not, or a reach ended) at
+    /// `p_world_m` (odometry).
+    pub fn on_landing(&mut self, p: &StairsParams, leg: Leg, p_world_m: Vector3<f64>) {
+        if let Some(e) = self.memory.record(leg, p_world_m, p.step_event_m) {
             self.decision.on_step(&e);
         }
     }
@@ -458,11 +469,6 @@ impl StairsState {
     ) {
         self.legs[leg.index()].reach_from =
             Some((foot_world_m, tick + u64::from(p.reach.grace_ticks)));
-    }
-
-    /// A stance begun without contact whose reach has not ended (waiting or reaching).
-    pub fn reach_pending(&self, leg: Leg) -> bool {
-        self.legs[leg.index()].reach_from.is_some()
     }
 
     /// The reach of a stance leg this tick.

@@ -31,15 +31,8 @@ fn plan(
     s.plan_swing(p, family, leg, &ordinary, cap_z_m)
 }
 
-fn landed(
-    s: &mut StairsState,
-    p: &StairsParams,
-    feet: [[f64; 3]; 4],
-    grounded: [bool; 4],
-    leg: Leg,
-) {
-    let feet = feet.map(Vector3::from);
-    s.on_landing(p, leg, &feet, &grounded);
+fn landed(s: &mut StairsState, p: &StairsParams, feet: [[f64; 3]; 4], leg: Leg) {
+    s.on_landing(p, leg, Vector3::from(feet[leg.index()]));
 }
 
 #[test]
@@ -53,11 +46,11 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
         [-0.2, 0.1, 0.0],
     ];
     for l in Leg::ALL {
-        landed(&mut s, &p, feet, [false; 4], l);
+        landed(&mut s, &p, feet, l);
     }
     // FR lands on a tread 0.12 m up at x = 0.45.
     feet[0] = [0.45, -0.1, 0.12];
-    landed(&mut s, &p, feet, [false, true, true, true], Leg::FR);
+    landed(&mut s, &p, feet, Leg::FR);
     assert_eq!(s.decision.family(), GaitFamily::Up);
     // FL, still below: its apex clears the measured rise, and it aims at its own tread.
     let lift = Vector3::new(0.2, 0.1, 0.0);
