@@ -96,6 +96,14 @@ impl Leg {
         matches!(self, Leg::FR | Leg::FL)
     }
 
+    /// The front leg of this leg's side (FR for FR and RR, FL for FL and RL).
+    pub fn front_of_side(self) -> Leg {
+        match self {
+            Leg::FR | Leg::RR => Leg::FR,
+            Leg::FL | Leg::RL => Leg::FL,
+        }
+    }
+
     /// "FR", "FL", "RR" or "RL".
     pub fn name(self) -> &'static str {
         ["FR", "FL", "RR", "RL"][self.index()]

@@ -112,7 +112,25 @@ impl FootfallMemory {
             .map(|z| z - from)
     }
 
-    /// Chained height of the newest front-leg footfall within `radius_m` of `p_world_m`.
+    /// The newest footfall of `front` within `radius_m` (horizontally) of `p_world_m`.
+    pub fn front_footfall_near(
+        &self,
+        front: Leg,
+        p_world_m: &Vector3<f64>,
+        radius_m: f64,
+    ) -> Option<Footfall> {
+        self.falls[front.index()]
+            .iter()
+            .flatten()
+            .filter(|f| {
+                let d = f.p_world_m - p_world_m;
+                d.x.hypot(d.y) <= radius_m
+            })
+            .max_by_key(|f| f.seq)
+            .copied()
+    }
+
+    /// Height of the newest front-leg footfall within `radius_m` of `p_world_m`.
     pub fn front_tread_z_near(&self, p_world_m: &Vector3<f64>, radius_m: f64) -> Option<f64> {
         [Leg::FR, Leg::FL]
             .iter()

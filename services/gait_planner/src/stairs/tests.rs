@@ -83,6 +83,25 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
         panic!()
     };
     assert!((t.landing_world_m.z - 0.12).abs() < 1e-12);
+    // It lands where FR stood (0.45), not at its own foothold 1 cm beyond: a proven place.
+    assert_eq!(
+        [t.landing_world_m.x, t.landing_world_m.y],
+        [0.45, -0.1],
+        "{t:?}"
+    );
+    // FL's footfalls are the other side's: RL does not follow them across.
+    let SwingShape::T(t) = plan(
+        &s,
+        &p,
+        GaitFamily::Up,
+        Leg::RL,
+        Vector3::new(-0.2, 0.1, 0.0),
+        Vector3::new(0.44, -0.05, 0.0),
+        NO_CAP,
+    ) else {
+        panic!()
+    };
+    assert_eq!([t.landing_world_m.x, t.landing_world_m.y], [0.44, -0.05]);
     // The apex never comes nearer the hip than the cap.
     let SwingShape::T(t) = plan(
         &s,
