@@ -112,7 +112,8 @@ impl FootfallMemory {
             .map(|z| z - from)
     }
 
-    /// The newest footfall of `front` within `radius_m` (horizontally) of `p_world_m`.
+    /// The newest footfall of `front` (any leg, in fact) within `radius_m` (horizontally) of
+    /// `p_world_m`.
     pub fn front_footfall_near(
         &self,
         front: Leg,
@@ -134,11 +135,7 @@ impl FootfallMemory {
     pub fn front_tread_z_near(&self, p_world_m: &Vector3<f64>, radius_m: f64) -> Option<f64> {
         [Leg::FR, Leg::FL]
             .iter()
-            .flat_map(|l| self.falls[l.index()].iter().flatten())
-            .filter(|f| {
-                let d = f.p_world_m - p_world_m;
-                d.x.hypot(d.y) <= radius_m
-            })
+            .filter_map(|l| self.front_footfall_near(*l, p_world_m, radius_m))
             .max_by_key(|f| f.seq)
             .map(|f| f.p_world_m.z)
     }
