@@ -6,10 +6,10 @@ use crate::deploy::find_binary;
 use crate::supervisor::new_prefix;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use mpc_solver::bench::percentile;
 use mpc_solver::wire::request_from_input;
 use mpc_solver::{MpcParams, TrotScenario};
 use sd_runtime::clock::{Ticker, now_ns};
+use sd_runtime::percentile::Percentiles;
 use sd_runtime::{LatestPublisher, LatestSubscriber, Received, doorbell};
 use serde_json::json;
 use shm_types::{MpcRequestV1, MpcSolutionV1, MpcStatusCode, topics};
@@ -129,12 +129,13 @@ impl Drop for SolverProcess {
     }
 }
 
-fn percentiles_us(mut v: Vec<f64>) -> serde_json::Value {
-    v.sort_by(f64::total_cmp);
+fn percentiles_us(v: Vec<f64>) -> serde_json::Value {
+    const NS_PER_US: f64 = 1e3;
+    let p = Percentiles::of_f64(v, NS_PER_US);
     json!({
-        "p50_us": percentile(&v, 0.5),
-        "p99_us": percentile(&v, 0.99),
-        "max_us": v.last().copied().unwrap_or(0.0),
+        "p50_us": p.quantile_f64(0.5, NS_PER_US),
+        "p99_us": p.quantile_f64(0.99, NS_PER_US),
+        "max_us": p.quantile_f64(1.0, NS_PER_US),
     })
 }
 

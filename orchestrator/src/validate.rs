@@ -181,16 +181,13 @@ pub fn rms(e: &[f64]) -> Option<f64> {
     (!e.is_empty()).then(|| (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt())
 }
 
-/// Nearest-rank percentile (p in [0, 100]) of unsorted values.
-pub fn percentile(values: &[i64], p: f64) -> Option<i64> {
-    let mut v = values.to_vec();
-    v.sort_unstable();
-    let n = v.len();
-    if n == 0 {
-        return None;
-    }
-    let rank = ((p / 100.0) * n as f64).ceil().max(1.0) as usize;
-    v.get(rank.min(n) - 1).copied()
+/// Nearest-rank percentile (p in [0, 100]) of unsorted non-negative tick counts (the shared
+/// `sd_runtime::percentile`; negative values count as 0).
+pub fn percentile(values: &[i64], p: f64) -> Option<u64> {
+    sd_runtime::percentile::quantile(
+        values.iter().map(|v| u64::try_from(*v).unwrap_or(0)),
+        p / 100.0,
+    )
 }
 
 /// Least-squares plane z = a + b x + c y through >= 3 non-collinear points.

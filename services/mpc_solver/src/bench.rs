@@ -12,6 +12,7 @@ use crate::problem::MpcOutput;
 use crate::reference::ReferenceSolver;
 use crate::scenario::TrotScenario;
 use crate::solver::{MpcSetupError, MpcSolver};
+use sd_runtime::percentile::Percentiles;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -126,14 +127,10 @@ pub struct BenchReport {
     pub error: Option<String>,
 }
 
-/// The `q` quantile (0..=1, nearest rank) of ascending `sorted`; 0 when empty.
-pub fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let idx = ((sorted.len() - 1) as f64 * q).round() as usize;
-    sorted[idx.min(sorted.len() - 1)]
-}
+/// Solve times are recorded at ns resolution (us values x 1000).
+const NS_PER_US: f64 = 1e3;
+/// Force differences are recorded at nN resolution.
+const NN_PER_N: f64 = 1e9;
 
 /// Per-solve times, iterations and failures of one solver (or one subset of its solves).
 #[derive(Default)]
@@ -164,13 +161,12 @@ impl Tally {
     }
 
     fn stats(&self) -> SolverStats {
-        let mut t = self.times_us.clone();
-        t.sort_by(f64::total_cmp);
-        let (t, n) = (&t, t.len());
+        let t = Percentiles::of_f64(self.times_us.iter().copied(), NS_PER_US);
+        let n = self.times_us.len();
         SolverStats {
-            p50_us: percentile(t, 0.5),
-            p99_us: percentile(t, 0.99),
-            max_us: t.last().copied().unwrap_or(0.0),
+            p50_us: t.quantile_f64(0.5, NS_PER_US),
+            p99_us: t.quantile_f64(0.99, NS_PER_US),
+            max_us: t.quantile_f64(1.0, NS_PER_US),
             mean_iterations: if n > 0 {
                 self.iterations as f64 / n as f64
             } else {
@@ -285,7 +281,7 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
     }
     let clarabel = all_c.stats();
     let reference_stats = all_r.stats();
-    diffs.sort_by(f64::total_cmp);
+    let diff_dist = Percentiles::of_f64(diffs.iter().copied(), NN_PER_N);
     let counters = solver.counters();
     Ok(BenchReport {
         horizon: cfg.horizon,
@@ -299,8 +295,8 @@ fn run(cfg: &BenchConfig) -> Result<BenchReport, MpcSetupError> {
         reference: reference_stats,
         clarabel_quiet_host: quiet_c.stats(),
         blocks: block_stats,
-        max_force_diff_n: diffs.last().copied().unwrap_or(0.0),
-        p99_force_diff_n: percentile(&diffs, 0.99),
+        max_force_diff_n: diffs.iter().copied().fold(0.0, f64::max),
+        p99_force_diff_n: diff_dist.quantile_f64(0.99, NN_PER_N),
         mean_sum_fz_over_mg: if n_ratio > 0 {
             sum_ratio / n_ratio as f64
         } else {

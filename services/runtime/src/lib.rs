@@ -12,6 +12,7 @@
 //! - [`lookup`]: where a configuration file is found without `--config` ($STAIRDOG_CONFIG_DIR,
 //!   /etc/stairdog, the source tree).
 //! - [`realtime`]: SCHED_FIFO + mlockall for `--rt-priority` (the robot's deployment).
+//! - [`percentile`]: the one percentile implementation of every report (hdrhistogram).
 //! - [`clock`]: CLOCK_MONOTONIC timestamps and an absolute-time ticker for the robot's 500 Hz loop.
 //!
 //! Nothing here allocates per cycle except inside iceoryx2 itself (its WaitSet collects triggered
@@ -21,6 +22,7 @@ pub mod clock;
 mod config;
 mod domain;
 pub mod lookup;
+pub mod percentile;
 mod ports;
 pub mod realtime;
 mod shell;
