@@ -153,21 +153,22 @@ pub const SERVICES: [&str; 6] = [
     "sim",
 ];
 
-/// Counter `index` of `service` in a `stairdog status --once` text (the
-/// `name [c0, c1, ...]` lines); `None` if the service or the index is not there.
-pub fn status_counter(status: &str, service: &str, index: usize) -> Option<u64> {
-    let line = status
+/// Counter `name` of `service` in a `stairdog status --once` text (its `service name=value ...`
+/// counter lines); `None` if the service or the counter is not there.
+pub fn status_counter(status: &str, service: &str, name: &str) -> Option<u64> {
+    let key = format!("{name}=");
+    status
         .lines()
-        .find(|l| l.split_whitespace().next() == Some(service) && l.contains('['))?;
-    let inner = line.split('[').nth(1)?.split(']').next()?;
-    inner.split(',').nth(index)?.trim().parse().ok()
+        .filter(|l| l.split_whitespace().next() == Some(service))
+        .flat_map(|l| l.split_whitespace().skip(1))
+        .find_map(|item| item.strip_prefix(key.as_str())?.parse().ok())
 }
 
-/// Waits until the simulator's clock (its `SIM_TIME_MS` counter, index 3) reaches
+/// Waits until the simulator's clock (its `sim_time_ms` counter) reaches
 /// `sim_time_ms`: a wait in simulated time, which a loaded machine cannot shorten.
 pub fn wait_sim_time(prefix: &str, sim_time_ms: u64, timeout: Duration) -> String {
     wait_status(prefix, timeout, Duration::from_millis(100), |s| {
-        status_counter(s, "sim", 3).is_some_and(|t| t >= sim_time_ms)
+        status_counter(s, "sim", "sim_time_ms").is_some_and(|t| t >= sim_time_ms)
     })
     .unwrap_or_else(|last| {
         panic!("sim time below {sim_time_ms} ms after {timeout:?}; last status:\n{last}")
@@ -242,16 +243,17 @@ mod tests {
     use super::status_counter;
 
     #[test]
-    fn status_counters_are_read_by_service_and_index() {
+    fn status_counters_are_read_by_service_and_name() {
         let s = "service               pid state\n\
                  sim                 19243 running  493.2\n\
-                 counters (service-specific, named in shm_types/src/counters.rs):\n\
-                 mpc_solver       [0, 0, 0, 0, 0, 0, 0, 0]\n\
-                 sim              [0, 812, 811, 1620, 0, 0, 0, 0]\n";
-        assert_eq!(status_counter(s, "sim", 3), Some(1620));
-        assert_eq!(status_counter(s, "sim", 1), Some(812));
-        assert_eq!(status_counter(s, "mpc_solver", 0), Some(0));
-        assert_eq!(status_counter(s, "sim", 8), None);
-        assert_eq!(status_counter(s, "estimator", 0), None);
+                 counters:\n\
+                 mpc_solver       solves=0 unusable=0\n\
+                 sim              lockstep_timeouts=0 frames_in=812 frames_out=811\n\
+                 sim              sim_time_ms=1620 bus_over_budget_ticks=0\n";
+        assert_eq!(status_counter(s, "sim", "sim_time_ms"), Some(1620));
+        assert_eq!(status_counter(s, "sim", "frames_in"), Some(812));
+        assert_eq!(status_counter(s, "mpc_solver", "solves"), Some(0));
+        assert_eq!(status_counter(s, "sim", "time_ms"), None);
+        assert_eq!(status_counter(s, "estimator", "solves"), None);
     }
 }

@@ -6,6 +6,7 @@ mod deploy;
 mod faults;
 mod notify;
 mod policy;
+mod profile;
 mod runfile;
 mod simcmd;
 mod status;
@@ -73,6 +74,12 @@ enum Cmd {
     /// |roll|, |pitch| <= 0.6 rad, no safety stop). Mode `walk` is today's only walking mode:
     /// the stair gait does not exist yet, so this measures the flat trot on stairs.
     BenchStairs(benchstairs::BenchStairsArgs),
+    /// Profile a realtime run (the `sim` flags, --clock realtime): latency per stage of the
+    /// 2 ms tick from the message headers, end to end, MPC request -> solution, each service's
+    /// step compute and CPU time per tick, deadline misses with the stage that caused each,
+    /// against the machine's floor (a 2 ms absolute-sleep probe) in the same run. Writes
+    /// report.json and SVG pictures into --out.
+    Profile(Box<profile::ProfileArgs>),
 }
 
 fn main() {
@@ -124,6 +131,7 @@ fn real_main() -> Result<()> {
         Cmd::BenchMpc(a) => benchmpc::run(&a, &shutdown),
         Cmd::BenchStairs(a) => benchstairs::run(&a, shutdown),
         Cmd::ValidateEstimation(a) => validate::run(&a, shutdown),
+        Cmd::Profile(a) => profile::run(&a, shutdown),
         Cmd::Sim(a) => {
             let j = simcmd::run(&a, shutdown)?;
             if a.json {

@@ -125,8 +125,25 @@ impl SimArgs {
     }
 }
 
+/// Something that watches a run from inside this process (`stairdog profile`).
+pub trait RunHook {
+    /// The stack is up: the run's prefix and each service's (name, pid).
+    fn started(&mut self, prefix: &str, pids: &[(String, u32)]) -> Result<()>;
+    /// Supervision ended; nothing is stopped or removed yet (drop every port of the run here).
+    fn ended(&mut self);
+}
+
 /// Runs one simulation; returns the summary JSON object.
 pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
+    run_with(a, shutdown, None)
+}
+
+/// [`run`], with `hook` told when the stack is up and when its supervision ended.
+pub fn run_with(
+    a: &SimArgs,
+    shutdown: Arc<AtomicBool>,
+    mut hook: Option<&mut dyn RunHook>,
+) -> Result<Value> {
     if !(a.duration.is_finite() && a.duration > 0.0 && a.duration <= 3600.0) {
         bail!("--duration {}: must be in (0, 3600] s", a.duration);
     }
@@ -184,7 +201,23 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         let _ = sup.finish();
         return Err(e);
     }
+    if let Some(h) = hook.as_deref_mut() {
+        let pids: Vec<(String, u32)> = sup
+            .services
+            .iter()
+            .map(|m| (m.spec.name.clone(), m.pid))
+            .collect();
+        if let Err(e) = h.started(&sup.prefix, &pids) {
+            h.ended();
+            sup.stop_all();
+            let _ = sup.finish();
+            return Err(e);
+        }
+    }
     let end = sup.supervise(Some(ServiceId::Sim));
+    if let Some(h) = hook.as_deref_mut() {
+        h.ended();
+    }
     sup.stop_all();
     let wall = t0.elapsed().as_secs_f64();
     let driver = sup.counters_of(ServiceId::CanDriver);
@@ -193,6 +226,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let sim = sup.counters_of(ServiceId::Sim);
     let contact = sup.counters_of(ServiceId::ContactTerrain);
     let restarts = sup.restarts();
+    let named_counters = named_counters(&sup);
     let missing = sup.services_without_heartbeat();
     let faults = sup.fault_report();
     let _ = sup.finish();
@@ -252,7 +286,24 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     if let Some(f) = faults {
         j.insert("faults".into(), f);
     }
+    j.insert("counters".into(), named_counters);
     Ok(Value::Object(j))
+}
+
+/// Every service's counters by name (every instance combined): `{service: {counter: value}}`.
+fn named_counters(sup: &Supervisor) -> Value {
+    let by_service: Map<String, Value> = sup
+        .services
+        .iter()
+        .filter_map(|m| {
+            let c = sup.counters_of(m.id)?;
+            let named: Map<String, Value> = shm_types::counters::named(m.id, &c)
+                .map(|(k, v)| (k.to_owned(), json!(v)))
+                .collect();
+            Some((m.spec.name.clone(), Value::Object(named)))
+        })
+        .collect();
+    Value::Object(by_service)
 }
 
 /// A stairs run's verdict: the sim's ground-truth part (`success_from_truth`: every step, the

@@ -273,6 +273,15 @@ pub fn defs(service: ServiceId) -> &'static [CounterDef] {
     }
 }
 
+/// The counters a service fills, each with its name: what `stairdog status` and the run
+/// summaries print (never a bare array that only the code can decode).
+pub fn named(
+    service: ServiceId,
+    counters: &[u64; HEARTBEAT_COUNTERS],
+) -> impl Iterator<Item = (&'static str, u64)> + '_ {
+    defs(service).iter().map(|d| (d.name, counters[d.index]))
+}
+
 /// Combines the counters of a service's instances (oldest first) into the run's figures.
 pub fn combine(
     service: ServiceId,
@@ -309,6 +318,18 @@ mod tests {
                 assert_eq!(def.index, i, "{s:?} {}", def.name);
             }
         }
+    }
+
+    #[test]
+    fn named_gives_every_defined_counter_its_value() {
+        let mut c = [0u64; HEARTBEAT_COUNTERS];
+        c[mpc::SOLVES] = 41;
+        c[mpc::SKIPPED_REQUESTS] = 3;
+        let n: Vec<_> = named(ServiceId::MpcSolver, &c).collect();
+        assert_eq!(n.len(), defs(ServiceId::MpcSolver).len());
+        assert_eq!(n[0], ("solves", 41));
+        assert_eq!(n[mpc::SKIPPED_REQUESTS], ("skipped_requests", 3));
+        assert_eq!(named(ServiceId::Orchestrator, &c).count(), 0);
     }
 
     #[test]

@@ -305,9 +305,16 @@ fn run() -> Result<()> {
             &mut shell.stats.counters[counter::BUS_ERRORS],
         );
         if let TickSource::Sim(link) = &source {
+            // The batch's compute_ns: the chain's step time that made these frames (this tick's
+            // command's, else the driver's decode only) plus the driver's own since the command.
+            let upstream_ns = match commands.latest() {
+                Some(c) if got_current => c.header.compute_ns,
+                _ => msg.header.compute_ns,
+            };
             link.borrow_mut().flush(Header {
                 tick,
                 t_sensor_ns,
+                compute_ns: upstream_ns.saturating_add(now_ns().saturating_sub(t_cmd)),
                 ..Header::default()
             })?;
         }

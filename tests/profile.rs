@@ -1,0 +1,109 @@
+//! `stairdog profile`: a short realtime trot profiled; the report's schema (every figure the
+//! report promises is there and consistent), the pictures, nothing left behind. Timing values
+//! are the host's and are not asserted.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
+
+use serde_json::Value;
+use stairdog::{command_json, unique_prefix};
+
+#[test]
+fn a_realtime_trot_profile_reports_every_figure() {
+    let prefix = unique_prefix("prof");
+    let dir = std::env::temp_dir().join(&prefix);
+    let (r, stderr) = command_json(
+        "profile",
+        &[
+            "--mode",
+            "walk",
+            "--vx",
+            "0.3",
+            "--clock",
+            "realtime",
+            "--duration",
+            "7",
+            "--warmup-s",
+            "3",
+            "--prefix",
+            &prefix,
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    let num = |k: &str| {
+        r[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} missing or null: {r}\n{stderr}"))
+    };
+    // About 4 s of ticks after the warm-up (the observer may miss a few; the end is cut).
+    let ticks = num("ticks");
+    assert!((1000.0..=2100.0).contains(&ticks), "ticks {ticks}: {r}");
+    assert!(num("deadline_misses") <= ticks);
+    for k in [
+        "e2e_p50_us",
+        "e2e_p99_us",
+        "e2e_max_us",
+        "floor_p50_us",
+        "floor_p99_us",
+        "cpu_per_tick_us",
+        "step_compute_per_tick_us",
+        "rss_mb",
+    ] {
+        assert!(num(k) > 0.0, "{k} = {}: {r}", r[k]);
+    }
+    assert!(num("e2e_p50_us") <= num("e2e_p99_us"));
+    assert!(num("e2e_p99_us") <= num("e2e_max_us"));
+    for s in [
+        "driver",
+        "contact_terrain",
+        "estimator",
+        "gait_planner",
+        "driver_command",
+        "e2e",
+        "mpc_request_to_solution",
+    ] {
+        let st = &r["stages"][s];
+        for q in ["p50", "p99", "max"] {
+            assert!(st[q].as_f64().is_some_and(|v| v >= 0.0), "{s}.{q}: {r}");
+        }
+        assert!(st["count"].as_u64().is_some_and(|n| n > 0), "{s}: {r}");
+    }
+    // The stages' medians add up to no more than the end-to-end maximum.
+    let sum_p50: f64 = ["driver", "contact_terrain", "estimator", "gait_planner"]
+        .iter()
+        .map(|s| r["stages"][s]["p50"].as_f64().unwrap())
+        .sum();
+    assert!(sum_p50 <= num("e2e_max_us"), "{r}");
+    // Every miss is attributed to a stage.
+    let by = r["deadline"]["misses_by_stage"].as_object().unwrap();
+    let attributed: u64 = by
+        .values()
+        .map(|v| {
+            ["late", "missing", "not_observed"]
+                .iter()
+                .map(|k| v[k].as_u64().unwrap())
+                .sum::<u64>()
+        })
+        .sum();
+    assert_eq!(attributed, r["deadline_misses"].as_u64().unwrap(), "{r}");
+    for svc in [
+        "can_driver",
+        "contact_terrain",
+        "estimator",
+        "gait_planner",
+        "mpc_solver",
+    ] {
+        assert!(r["cpu_us_per_tick"][svc].as_f64().is_some(), "{svc}: {r}");
+        assert!(
+            r["step_compute_us_per_tick"][svc].as_f64().is_some(),
+            "{svc}: {r}"
+        );
+    }
+    let file: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(file, r, "report.json is what --json printed");
+    for pic in ["histograms.svg", "timeline.svg"] {
+        let svg = std::fs::read_to_string(dir.join(pic)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("e2e"), "{pic}");
+    }
+    let left = sd_runtime::shm_files_of_prefix(&prefix);
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
