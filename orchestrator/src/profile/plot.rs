@@ -36,6 +36,8 @@ fn histogram_points(p: &Percentiles) -> Vec<(f64, f64)> {
     p.log_buckets(1000, BUCKET_GROWTH)
         .into_iter()
         .map(|(lo, hi, n)| (((lo.max(1) as f64) * hi as f64).sqrt() / 1e3, n as f64))
+        // The axis starts at 1 us; what is below is in the report's figures, not drawn.
+        .filter(|(us, _)| *us >= US_AXIS.start)
         .collect()
 }
 

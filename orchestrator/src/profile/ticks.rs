@@ -105,7 +105,8 @@ impl TickHeaders {
             gap(p(&self.contact), p(&self.sensor)),
             gap(p(&self.body), p(&self.contact)),
             gap(p(&self.command), p(&self.body)),
-            gap(p(&self.frames), p(&self.command)),
+            // Frames sent before the command came (a miss) did not carry it: no such stage.
+            gap(p(&self.frames), p(&self.command)).filter(|_| p(&self.frames) >= p(&self.command)),
         ];
         let driver_compute = match (c(&self.sensor), gap(c(&self.frames), c(&self.command))) {
             (Some(decode), Some(send)) => Some(decode + send),
@@ -217,6 +218,10 @@ mod tests {
         );
         assert!(!f.missed);
         assert_eq!(f.cause(&[0; 4]), None);
+        // Frames that went out before a late command did not carry it.
+        let mut late = chain(230_000);
+        late.frames = h(7, 1000, 1000 + 200_000, 20_000);
+        assert_eq!(late.figures(1_600_000).stage_ns[4], None);
     }
 
     #[test]
