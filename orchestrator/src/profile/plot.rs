@@ -91,15 +91,7 @@ fn draw_histograms(path: &Path, series: &[(&str, &Percentiles)]) -> Result<()> {
             .label(*name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    root.present().map_err(err)?;
-    Ok(())
+    legend_and_save(&mut chart, &root)
 }
 
 fn draw_timeline(path: &Path, o: &Observed) -> Result<()> {
@@ -176,6 +168,14 @@ fn draw_timeline(path: &Path, o: &Observed) -> Result<()> {
             Circle::new((t_s(p.tick), y), 4, RED.filled())
         }))
         .map_err(err)?;
+    legend_and_save(&mut chart, &root)
+}
+
+/// Draws the chart's legend and writes the picture.
+fn legend_and_save<'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, SVGBackend<'a>, CT>,
+    root: &DrawingArea<SVGBackend<'a>, plotters::coord::Shift>,
+) -> Result<()> {
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
