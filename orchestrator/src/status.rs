@@ -9,6 +9,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// How long `status --once` waits for the first deadline figures at most.
+const OBSERVER_WAIT: Duration = Duration::from_millis(1500);
+
 /// The header observer of `stairdog profile`, run for as long as the status is shown: the
 /// deadline figures since the status started. Stopped and joined when dropped.
 struct LiveObserver {
@@ -94,7 +97,11 @@ pub fn run(
                 last[i] = Some((hb, now));
             }
         }
-        if Instant::now() >= next_print {
+        // --once: give the observer up to `OBSERVER_WAIT` for its first judged ticks (it opens
+        // seven ports first), so a single print has deadline figures.
+        let observer_ready =
+            !once || deadline.snapshot().ticks > 0 || t0.elapsed() >= OBSERVER_WAIT;
+        if Instant::now() >= next_print && observer_ready {
             print_table(&run, &ids, &last, &rate);
             print_deadline(&deadline.snapshot());
             if once || shutdown.load(std::sync::atomic::Ordering::SeqCst) {

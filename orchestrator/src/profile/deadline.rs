@@ -119,10 +119,10 @@ impl DeadlineStats {
         }
     }
 
-    /// Rolling miss rate: misses in the last `WINDOW_TICKS` ticks over the window.
+    /// Rolling miss rate: misses in the last `WINDOW_TICKS` ticks over the window (the same
+    /// measure as the maximum, `max_window_misses / WINDOW_TICKS`).
     pub fn rolling_miss_rate(&self) -> f64 {
-        let n = self.ticks.min(WINDOW_TICKS as u64).max(1);
-        f64::from(self.window_misses) / n as f64
+        f64::from(self.window_misses) / WINDOW_TICKS as f64
     }
 
     /// A broken chain is worse than any late one; late ones rank by end-to-end.
