@@ -8,4 +8,4 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/fetch-mujoco.sh
 cargo build --release --workspace --bins --locked
-exec target/release/stairdog sim --world stairs --rise 0.08 --run 0.30 --steps 5 --down --duration 37 "$@"
+exec target/release/stairdog sim --world stairs --rise 0.08 --run 0.30 --steps 5 --down --duration 37 --record-estimates "$@"

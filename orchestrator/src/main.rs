@@ -6,6 +6,9 @@ mod deploy;
 mod faults;
 mod notify;
 mod policy;
+mod record;
+mod replay;
+mod report;
 mod runfile;
 mod simcmd;
 mod status;
@@ -73,6 +76,9 @@ enum Cmd {
     /// |roll|, |pitch| <= 0.6 rad, no safety stop). Mode `walk` is today's only walking mode:
     /// the stair gait does not exist yet, so this measures the flat trot on stairs.
     BenchStairs(benchstairs::BenchStairsArgs),
+    /// Feed a recording (`sim --record FILE.mcap`) to one service's core offline and say whether
+    /// its outputs are byte-identical to the recorded ones (exit code 1 when not).
+    Replay(replay::ReplayArgs),
 }
 
 fn main() {
@@ -124,6 +130,7 @@ fn real_main() -> Result<()> {
         Cmd::BenchMpc(a) => benchmpc::run(&a, &shutdown),
         Cmd::BenchStairs(a) => benchstairs::run(&a, shutdown),
         Cmd::ValidateEstimation(a) => validate::run(&a, shutdown),
+        Cmd::Replay(a) => replay::run(&a),
         Cmd::Sim(a) => {
             let j = simcmd::run(&a, shutdown)?;
             if a.json {

@@ -90,6 +90,12 @@ pub struct SimArgs {
     /// killed it first). With --json the summary's `faults` says what became of each.
     #[arg(long = "fault", value_name = "SPEC")]
     pub faults: Vec<crate::faults::FaultSpec>,
+    /// Record every topic of the run to this MCAP file (`stairdog replay` reads it back).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Write every CAN frame of the run, both directions, to this file in candump's log format.
+    #[arg(long, value_name = "FILE")]
+    pub candump: Option<PathBuf>,
 }
 
 /// Parses `stairdog sim` flags, so that fields added to SimArgs later keep their defaults.
@@ -178,14 +184,30 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
         sim_args.push("--record-estimates".into());
     }
     let t0 = Instant::now();
-    let mut sup = Supervisor::new(d, prefix, shutdown, !a.verbose)?;
+    let mut sup = Supervisor::new(d, prefix.clone(), shutdown, !a.verbose)?;
     sup.add_args(ServiceId::Sim, &sim_args);
+    let recording = crate::record::RecordOptions {
+        mcap: a.record.clone(),
+        candump: a.candump.clone(),
+    };
+    let recorder = match recording.any() {
+        true => match crate::record::Recorder::start(&prefix, &recording) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                let _ = sup.finish();
+                return Err(e);
+            }
+        },
+        false => None,
+    };
     if let Err(e) = sup.inject(&a.faults).and_then(|()| sup.start_all()) {
+        let _ = recorder.map(crate::record::Recorder::finish);
         let _ = sup.finish();
         return Err(e);
     }
     let end = sup.supervise(Some(ServiceId::Sim));
     sup.stop_all();
+    let recorded = recorder.map(crate::record::Recorder::finish).transpose();
     let wall = t0.elapsed().as_secs_f64();
     let driver = sup.counters_of(ServiceId::CanDriver);
     let planner = sup.counters_of(ServiceId::GaitPlanner);
@@ -196,6 +218,7 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     let missing = sup.services_without_heartbeat();
     let faults = sup.fault_report();
     let _ = sup.finish();
+    let recorded = recorded.context("recording the run")?;
     match end {
         SuperviseEnd::Finished(_) => {}
         SuperviseEnd::Interrupted => bail!("interrupted"),
@@ -252,6 +275,19 @@ pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     if let Some(f) = faults {
         j.insert("faults".into(), f);
     }
+    if let Some(r) = recorded {
+        j.insert("recording".into(), serde_json::to_value(r)?);
+    }
+    let pictures = crate::report::write_run_pictures(&out)?;
+    j.insert(
+        "pictures".into(),
+        json!(
+            pictures
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+        ),
+    );
     Ok(Value::Object(j))
 }
 
@@ -454,6 +490,26 @@ pub fn print_readable(j: &Value) {
     }
     if let Some(dir) = j["out_dir"].as_str() {
         println!("  run folder: {dir}");
+    }
+    if let Some(r) = j.get("recording") {
+        let ch = r["channels"].as_array().map_or(&[][..], Vec::as_slice);
+        let sum = |k: &str| ch.iter().filter_map(|c| c[k].as_u64()).sum::<u64>();
+        println!(
+            "  recorded {} messages on {} topics (lost {}), {} CAN frames; recorder CPU {:.2} s",
+            sum("messages"),
+            ch.len(),
+            sum("lost"),
+            r["can_frames"].as_u64().unwrap_or(0),
+            r["cpu_s"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    if let Some(p) = j["pictures"].as_array() {
+        let names: Vec<&str> = p
+            .iter()
+            .filter_map(Value::as_str)
+            .map(|s| s.rsplit('/').next().unwrap_or(s))
+            .collect();
+        println!("  pictures there: {}", names.join(", "));
     }
 }
 

@@ -17,12 +17,14 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
+mod bytes;
 mod enums;
 mod messages;
 pub mod topics;
 mod validate;
 
 pub mod counters;
+pub use bytes::MessageBytes;
 pub use enums::*;
 pub use messages::*;
 pub use validate::{MessageRejectError, Validate, check_fresh, finite, in_range};

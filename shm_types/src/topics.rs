@@ -1,7 +1,8 @@
 //! Every topic of a stairdog run: name, payload type, producer -> consumers, rate.
 //!
 //! Each topic is a "latest value" iceoryx2 publish-subscribe service (one publisher, history 1,
-//! buffer 1, safe overflow on) plus an event service *of the same name* whose notification
+//! buffer 1 for the services' subscribers, safe overflow on; a recorder's subscriber buffers up
+//! to `sd_runtime::RECORDER_BUFFER` samples) plus an event service *of the same name* whose notification
 //! says "a new sample is there": consumers wait on the event (WaitSet), then read the newest
 //! sample. Runs are isolated by the iceoryx2 prefix, not by these names (see `sd_runtime`).
 //!

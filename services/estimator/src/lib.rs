@@ -19,6 +19,7 @@
 pub mod config;
 pub mod kf;
 pub mod orientation;
+pub mod wire;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use robot::{Leg, NUM_JOINTS, NUM_LEGS, RobotParams, joint_index};

@@ -23,6 +23,7 @@ mod domain;
 pub mod lookup;
 mod ports;
 pub mod realtime;
+mod record_port;
 mod shell;
 mod stats;
 
@@ -31,7 +32,10 @@ pub use domain::{
     DomainError, cleanup_domain, domain_config, open_node, remove_domain_files,
     shm_files_of_prefix, validate_prefix,
 };
-pub use ports::{HasHeader, LatestPublisher, LatestSubscriber, PortError, Received, doorbell};
+pub use ports::{
+    HasHeader, LatestPublisher, LatestSubscriber, PortError, RECORDER_BUFFER, Received, doorbell,
+};
+pub use record_port::RecordingSubscriber;
 pub use shell::{ClockMode, Flow, ServiceArgs, Shell, ShellError, Wake};
 pub use stats::LoopStats;
 

@@ -28,7 +28,7 @@ pub enum PortError {
 
 pub use shm_types::HasHeader;
 
-fn setup(topic: &'static str, what: &'static str) -> impl Fn(String) -> PortError {
+pub(crate) fn setup(topic: &'static str, what: &'static str) -> impl Fn(String) -> PortError {
     move |detail| PortError::Setup {
         topic,
         what,
@@ -40,16 +40,20 @@ fn service_name(topic: &'static str) -> Result<ServiceName, PortError> {
     ServiceName::new(topic).map_err(|e| setup(topic, "service name")(format!("{e:?}")))
 }
 
+/// Largest buffer a subscriber may ask for: the services' own subscribers keep 1 (latest value),
+/// a recorder (`RecordingSubscriber`) takes this many so that it can lag behind a tick or sixty.
+pub const RECORDER_BUFFER: usize = 64;
+
 /// The publish-subscribe half of a latest-value topic. Every port opens it with the same
 /// settings, so whichever process comes first creates it compatibly.
-fn latest_service<T: Debug + ZeroCopySend + 'static>(
+pub(crate) fn latest_service<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     t: &'static str,
 ) -> Result<PsFactory<T>, PortError> {
     node.service_builder(&service_name(t)?)
         .publish_subscribe::<T>()
         .history_size(1)
-        .subscriber_max_buffer_size(1)
+        .subscriber_max_buffer_size(RECORDER_BUFFER)
         .enable_safe_overflow(true)
         // 2, not 1: a restarted publisher may overlap a hung predecessor until it is killed.
         .max_publishers(2)

@@ -98,6 +98,12 @@ pub struct WorldReport {
     pub drop_down_m: Option<Vec<f64>>,
     /// Stairs: x of the last edge of the flight (the exit floor lies beyond).
     pub exit_edge_x_m: Option<f64>,
+    /// Stairs: the flight as built (`sim::stairs::StairGeometry`), for the run's side view: x of
+    /// each edge up / down and the height of the tread beyond it (world frame, along +x).
+    pub up_edge_x_m: Option<Vec<f64>>,
+    pub up_tread_z_m: Option<Vec<f64>>,
+    pub down_edge_x_m: Option<Vec<f64>>,
+    pub down_tread_z_m: Option<Vec<f64>>,
 }
 
 /// Accumulates the summary and writes the truth log.
@@ -224,6 +230,10 @@ impl Recorder {
             self.s.world.rise_up_m = Some(g.rises_up_m());
             self.s.world.drop_down_m = Some(g.drops_down_m());
             self.s.world.exit_edge_x_m = Some(g.exit_edge_x_m);
+            self.s.world.up_edge_x_m = Some(g.up_edge_x_m.clone());
+            self.s.world.up_tread_z_m = Some(g.up_tread_z_m.clone());
+            self.s.world.down_edge_x_m = Some(g.down_edge_x_m.clone());
+            self.s.world.down_tread_z_m = Some(g.down_tread_z_m.clone());
         }
         self.stairs = stairs;
         self
