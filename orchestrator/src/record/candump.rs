@@ -48,22 +48,28 @@ impl CandumpWriter {
         })
     }
 
-    /// Writes the frames of one batch, bus by bus.
+    /// Writes the frames of one batch, bus by bus (formatted by hand: the log is written at
+    /// up to 24 frames per tick).
     pub fn write_batch(&mut self, b: &CanFrameBatchV1) -> std::io::Result<()> {
         let t_ns = (i128::from(b.header.t_publish_ns) + self.wall_offset_ns).max(0);
         let (s, us) = (t_ns / 1_000_000_000, (t_ns % 1_000_000_000) / 1000);
+        self.line.clear();
+        let _ = write!(self.line, "({s}.{us:06}) can");
+        let stamp = self.line.len();
         for bus in 0..NUM_BUSES {
             let n = usize::from(b.count[bus]).min(MAX_FRAMES_PER_BUS);
             for f in &b.frames[bus][..n] {
-                self.line.clear();
-                let len = usize::from(f.len).min(8);
-                let _ = if f.extended == 1 {
-                    write!(self.line, "({s}.{us:06}) can{bus} {:08X}#", f.id)
-                } else {
-                    write!(self.line, "({s}.{us:06}) can{bus} {:03X}#", f.id)
-                };
-                for byte in &f.data[..len] {
-                    let _ = write!(self.line, "{byte:02X}");
+                self.line.truncate(stamp);
+                self.line.push(char::from(b'0' + bus as u8));
+                self.line.push(' ');
+                let digits = if f.extended == 1 { 8 } else { 3 };
+                for shift in (0..digits).rev() {
+                    push_hex(&mut self.line, (f.id >> (4 * shift)) as u8 & 0xF);
+                }
+                self.line.push('#');
+                for byte in &f.data[..usize::from(f.len).min(8)] {
+                    push_hex(&mut self.line, byte >> 4);
+                    push_hex(&mut self.line, byte & 0xF);
                 }
                 self.line.push('\n');
                 self.w.write_all(self.line.as_bytes())?;
@@ -77,6 +83,11 @@ impl CandumpWriter {
     pub fn finish(mut self) -> std::io::Result<()> {
         self.w.flush()
     }
+}
+
+/// Appends one upper-case hex digit (`nibble` < 16).
+fn push_hex(line: &mut String, nibble: u8) {
+    line.push(char::from(b"0123456789ABCDEF"[usize::from(nibble & 0xF)]));
 }
 
 /// One line of a candump log (read back by the round-trip test).

@@ -1,6 +1,6 @@
 //! Recording of a run (`stairdog sim --record FILE.mcap`, `--candump FILE`): a thread of the
 //! orchestrator with its own iceoryx2 node subscribes to every topic with a recorder's buffer
-//! (`sd_runtime::RecordingSubscriber`), wakes every millisecond, and writes every message to the
+//! (`sd_runtime::RecordingSubscriber`), wakes every 10 ms, and writes every message to the
 //! MCAP file and every CAN frame to the candump log. The services' loops do not know it exists.
 //!
 //! Losses are counted, not hidden: a gap in a publisher's `seq` is a lost message (the recorder
@@ -259,7 +259,9 @@ fn record(
         if last {
             break;
         }
-        std::thread::sleep(Duration::from_millis(1));
+        // 10 ms: 5 ticks of real time, 25 of a lockstep run at 5x real time, within the 64
+        // samples of the buffer; a shorter period costs wake-ups (measured: docs/RECORDING.md).
+        std::thread::sleep(Duration::from_millis(10));
     }
     let channels: Vec<ChannelReport> = taps.iter().map(|t| t.report()).collect();
     drop(taps);

@@ -20,7 +20,13 @@ const LEG_NAMES: [&str; 4] = ["FR", "FL", "RR", "RL"];
 
 /// Draws the side view of `run` into `path`.
 pub fn draw(run: &RunData, path: &Path) -> Result<()> {
-    let xs = run.x_m.iter().chain(run.foot_x_m.iter().flatten());
+    // The whole flight is shown, however far the robot got.
+    let stairs_x = run.stairs_profile.iter().flatten().map(|(x, _)| x);
+    let xs = run
+        .x_m
+        .iter()
+        .chain(run.foot_x_m.iter().flatten())
+        .chain(stairs_x);
     let (x0, x1) = range_of(xs, 0.2, (-1.0, 1.0));
     let zs = run
         .z_m
