@@ -159,20 +159,15 @@ mod tests {
         let mut w = CandumpWriter::create(&path).expect("create");
         let mut b = CanFrameBatchV1::zeroed();
         b.header.t_publish_ns = 5_000_123_456;
-        b.frames[0][0] = CanFrameRaw {
-            id: 0x0300_7F01,
-            len: 8,
-            extended: 1,
+        let frame = |id, len, extended, data| CanFrameRaw {
+            id,
+            len,
+            extended,
             _pad: [0; 2],
-            data: [0xDE, 0xAD, 0xBE, 0xEF, 0, 1, 2, 3],
+            data,
         };
-        b.frames[3][0] = CanFrameRaw {
-            id: 0x123,
-            len: 2,
-            extended: 0,
-            _pad: [0; 2],
-            data: [0xAB, 0xCD, 0, 0, 0, 0, 0, 0],
-        };
+        b.frames[0][0] = frame(0x0300_7F01, 8, 1, [0xDE, 0xAD, 0xBE, 0xEF, 0, 1, 2, 3]);
+        b.frames[3][0] = frame(0x123, 2, 0, [0xAB, 0xCD, 0, 0, 0, 0, 0, 0]);
         b.count = [1, 0, 0, 1];
         w.write_batch(&b).expect("write");
         w.finish().expect("flush");

@@ -53,32 +53,32 @@ pub fn draw(run: &RunData, path: &Path) -> Result<()> {
         colour,
         points,
     };
-    panel(
-        &panels[0],
-        "roll (rad)",
-        &[
-            line("truth", TRUTH, truth(&run.roll_rad)),
-            line("estimator", ESTIMATE, estimate(&|e, k| e.roll_rad[k])),
-            line(
-                "support plane",
-                PLANE,
-                estimate(&|e, k| e.plane_roll_rad[k]),
-            ),
-        ],
-    )?;
-    panel(
-        &panels[1],
-        "pitch (rad)",
-        &[
-            line("truth", TRUTH, truth(&run.pitch_rad)),
-            line("estimator", ESTIMATE, estimate(&|e, k| e.pitch_rad[k])),
-            line(
-                "support plane",
-                PLANE,
-                estimate(&|e, k| e.plane_pitch_rad[k]),
-            ),
-        ],
-    )?;
+    type Pick = fn(&super::Estimates, usize) -> Option<f64>;
+    let angles: [(&str, &[f64], Pick, Pick); 2] = [
+        (
+            "roll (rad)",
+            &run.roll_rad,
+            |e, k| e.roll_rad[k],
+            |e, k| e.plane_roll_rad[k],
+        ),
+        (
+            "pitch (rad)",
+            &run.pitch_rad,
+            |e, k| e.pitch_rad[k],
+            |e, k| e.plane_pitch_rad[k],
+        ),
+    ];
+    for (area, (y_desc, truth_rad, est, plane)) in panels.iter().zip(angles) {
+        panel(
+            area,
+            y_desc,
+            &[
+                line("truth", TRUTH, truth(truth_rad)),
+                line("estimator", ESTIMATE, estimate(&est)),
+                line("support plane", PLANE, estimate(&plane)),
+            ],
+        )?;
+    }
     panel(
         &panels[2],
         "height (m)",
