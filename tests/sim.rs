@@ -66,6 +66,8 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
             for k in [
                 "wall_time_s",
                 "out_dir",
+                // The run folder's pictures: paths inside out_dir.
+                "pictures",
                 "deadline_misses",
                 "chain_over_budget_ticks",
                 "chain_compute_max_us",
