@@ -7,6 +7,9 @@ mod faults;
 mod notify;
 mod policy;
 mod profile;
+mod record;
+mod replay;
+mod report;
 mod runfile;
 mod simcmd;
 mod status;
@@ -80,6 +83,9 @@ enum Cmd {
     /// against the machine's floor (a 2 ms absolute-sleep probe) in the same run. Writes
     /// report.json and SVG pictures into --out.
     Profile(Box<profile::ProfileArgs>),
+    /// Feed a recording (`sim --record FILE.mcap`) to one service's core offline and say whether
+    /// its outputs are byte-identical to the recorded ones (exit code 1 when not).
+    Replay(replay::ReplayArgs),
 }
 
 fn main() {
@@ -132,6 +138,7 @@ fn real_main() -> Result<()> {
         Cmd::BenchStairs(a) => benchstairs::run(&a, shutdown),
         Cmd::ValidateEstimation(a) => validate::run(&a, shutdown),
         Cmd::Profile(a) => profile::run(&a, shutdown),
+        Cmd::Replay(a) => replay::run(&a),
         Cmd::Sim(a) => {
             let j = simcmd::run(&a, shutdown)?;
             if a.json {
