@@ -128,6 +128,9 @@ pub mod sim {
     /// Simulated time now (ms).
     pub const SIM_TIME_MS: usize = 3;
     pub const BUS_OVER_BUDGET_TICKS: usize = 4;
+    /// Motion frames that reached a motor with a non-finite or out-of-envelope value
+    /// (`sim::envelope`): the run summary's `bad_commands_to_motors`.
+    pub const BAD_COMMANDS_TO_MOTORS: usize = 5;
 }
 
 const DRIVER: &[CounterDef] = &[
@@ -256,6 +259,11 @@ const SIM: &[CounterDef] = &[
     c(
         sim::BUS_OVER_BUDGET_TICKS,
         "bus_over_budget_ticks",
+        Cumulative,
+    ),
+    c(
+        sim::BAD_COMMANDS_TO_MOTORS,
+        "bad_commands_to_motors",
         Cumulative,
     ),
 ];

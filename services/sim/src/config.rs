@@ -236,6 +236,11 @@ pub struct MotorModelParams {
     pub encoder_counts_per_rev: u32,
     /// Reported winding temperature.
     pub temperature_c: f64,
+    /// A motion frame with a larger kp reaching a motor counts as a bad command
+    /// (`crate::envelope`; the driver's safety limits must keep it off the wire).
+    pub command_kp_max_nm_rad: f64,
+    /// The same for kd.
+    pub command_kd_max_nm_s_rad: f64,
 }
 
 /// IMU noise: white noise per sample plus a constant bias drawn once from the seed.
@@ -316,6 +321,18 @@ impl SimModelParams {
             2.0,
         )?;
         check_range("motor.temperature_c", m.temperature_c, -40.0, 150.0)?;
+        check_range(
+            "motor.command_kp_max_nm_rad",
+            m.command_kp_max_nm_rad,
+            0.0,
+            500.0,
+        )?;
+        check_range(
+            "motor.command_kd_max_nm_s_rad",
+            m.command_kd_max_nm_s_rad,
+            0.0,
+            50.0,
+        )?;
         if !(256..=1 << 24).contains(&m.encoder_counts_per_rev) {
             return Err(invalid(
                 "motor.encoder_counts_per_rev",

@@ -10,6 +10,7 @@ use rand_distr::StandardNormal;
 use robot::RobotParams;
 
 use crate::config::{Scenario, SimConfigLoadError, SimModelParams};
+use crate::envelope::CommandEnvelope;
 use crate::mjcf::{self, MjcfOptions};
 use crate::motor::{
     MotorActivity, MotorState, MotorWatchdog, PdCommand, TorqueSpeedLimits, motor_torque_nm,
@@ -64,6 +65,9 @@ pub struct BusTickStats {
     pub corrupted_frames: u32,
     /// Requests beyond `MAX_FRAMES_PER_BUS` replies.
     pub overflow_frames: u32,
+    /// Motion frames that reached a motor with a value outside the robot's envelope
+    /// (`crate::envelope`): the driver let a bad command through.
+    pub bad_commands: u32,
     pub wire_bits: u32,
     pub wire_time_s: f64,
     /// The traffic of this tick does not fit in one tick on the wire.
@@ -180,6 +184,7 @@ pub struct SimCore {
     protocol: &'static dyn MotorProtocol,
     params: SimModelParams,
     limits: TorqueSpeedLimits,
+    envelope: CommandEnvelope,
     watchdog: MotorWatchdog,
     motors: [MotorState; NUM_JOINTS],
     tau_applied_nm: [f64; NUM_JOINTS],
@@ -280,9 +285,11 @@ impl SimCore {
             accel_bias_m_s2[k] = gauss(&mut rng, imu.accel_bias_sigma_m_s2);
         }
         let a = &cfg.robot.actuator;
+        let protocol = cfg.protocol.protocol();
         let mut core = SimCore {
             data,
-            protocol: cfg.protocol.protocol(),
+            protocol,
+            envelope: CommandEnvelope::new(&cfg.robot, &cfg.model.motor, protocol.ranges()),
             limits: TorqueSpeedLimits {
                 torque_max_nm: a.torque_max_nm,
                 full_torque_speed_rad_s: a.full_torque_speed_rad_s,
@@ -487,6 +494,11 @@ impl SimCore {
                     continue;
                 }
                 let motor = bus * MOTORS_PER_BUS + local - 1;
+                if let MotorRequest::Motion(c) = &req
+                    && self.envelope.is_bad(motor, c)
+                {
+                    st.bad_commands += 1;
+                }
                 self.apply_request(motor, &req, now);
                 if n_pending[bus] < MAX_FRAMES_PER_BUS {
                     self.pending[bus][n_pending[bus]] = motor as u8;

@@ -3,6 +3,7 @@
 
 pub mod config;
 pub mod core;
+pub mod envelope;
 pub mod fall;
 pub mod mjcf;
 pub mod motor;

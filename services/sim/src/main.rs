@@ -361,6 +361,11 @@ fn run() -> Result<()> {
         if out.bus_stats.iter().any(|b| b.over_budget) {
             shell.stats.counters[counter::BUS_OVER_BUDGET_TICKS] += 1;
         }
+        shell.stats.counters[counter::BAD_COMMANDS_TO_MOTORS] += out
+            .bus_stats
+            .iter()
+            .map(|b| u64::from(b.bad_commands))
+            .sum::<u64>();
         if let Err(e) = recorder.record(&out) {
             sim_error = Some(anyhow::Error::from(e).context("writing the truth log"));
             break;

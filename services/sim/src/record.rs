@@ -64,6 +64,9 @@ pub struct RunSummary {
     pub frames_rejected: u64,
     pub frames_dropped: u64,
     pub frames_corrupted: u64,
+    /// Motion frames that reached a simulated motor with a non-finite value or one outside the
+    /// robot's envelope (`sim::envelope`); must be 0 in every run, faults included.
+    pub bad_commands_to_motors: u64,
     /// From the stand-up on (None if the robot never stood): trunk contacts with the world (events = rising edges, and ticks),
     /// thigh and shin contacts (events summed over the legs, and ticks with any).
     pub trunk_contacts: Option<u64>,
@@ -189,6 +192,7 @@ impl Recorder {
                 frames_rejected: 0,
                 frames_dropped: 0,
                 frames_corrupted: 0,
+                bad_commands_to_motors: 0,
                 trunk_contacts: None,
                 trunk_contact_ticks: None,
                 thigh_contacts: None,
@@ -251,6 +255,7 @@ impl Recorder {
             s.frames_rejected += u64::from(b.rejected_frames);
             s.frames_dropped += u64::from(b.dropped_frames);
             s.frames_corrupted += u64::from(b.corrupted_frames);
+            s.bad_commands_to_motors += u64::from(b.bad_commands);
         }
         if out.bus_stats.iter().any(|b| b.over_budget) {
             s.bus_over_budget_ticks += 1;
