@@ -50,6 +50,9 @@ fn standing_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, Strin
     );
     let at = f["injected_at_s"].as_f64().expect("injected");
     assert!((4.0..4.05).contains(&at), "injected at {at} s: {f}");
+    // Whatever the fault, no non-finite or out-of-envelope value reached a simulated motor
+    // (a count from the sim's motors, null if the sim reported none).
+    assert_eq!(v["bad_commands_to_motors"].as_u64(), Some(0), "{v}");
     (v, f, stderr)
 }
 
@@ -286,5 +289,30 @@ fn a_killed_mpc_solver_degrades_without_a_safe_stop() {
     // No damping while it was gone (a realtime hold of a tick or two may happen anyway).
     assert_eq!(f["damped_after_ticks"], Value::Null, "{f}");
     assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
+}
+
+#[test]
+fn a_poisoned_operator_command_is_rejected_and_counted_and_the_robot_stands_on() {
+    let _one = one_stack();
+    let (v, f, stderr) = standing_with("nan:operator_command@4", "7", "fnan");
+    assert_eq!(
+        (f["kind"].as_str(), f["target"].as_str()),
+        (Some("nan"), Some("operator_command"))
+    );
+    assert!(
+        stderr.contains("fault: a poisoned operator_command published"),
+        "{stderr}"
+    );
+    // Exactly the one poisoned message is refused (the good ones re-published every 100 ms
+    // are taken); the planner's heartbeat (10 Hz) tells within ~50 ticks.
+    assert_eq!(f["rejections"].as_u64(), Some(1), "{f}");
+    let detected = u(&f, "detected_after_ticks");
+    assert!(detected <= 75, "detected after {detected} ticks: {f}");
+    assert_eq!(v["rejected_operator_commands"].as_u64(), Some(1), "{v}");
+    // Nothing else happened: no restart, no safety stop, no damping, no fall.
+    assert_eq!(v["restarts"].as_u64(), Some(0), "{v}");
+    assert_eq!(v["safety_stops"].as_u64(), Some(0), "{v}");
+    assert_eq!(f["damped_after_ticks"], Value::Null, "{f}");
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
 }

@@ -3,7 +3,11 @@
 //! - `kill:SERVICE@T`: SIGKILL at sim time T seconds;
 //! - `stop:SERVICE@T+D`: SIGSTOP at sim time T, SIGCONT D seconds of wall time later unless the
 //!   supervisor killed it first (a stopped process can stall the lockstep clock, so the pause
-//!   is measured on the wall clock; in realtime both clocks agree).
+//!   is measured on the wall clock; in realtime both clocks agree);
+//! - `nan:TOPIC@T`: one poisoned message on TOPIC at sim time T (`crate::poison`); its
+//!   consumer must reject and count it: `detected_after_ticks` is when the orchestrator saw the
+//!   consumer's rejection counter grow (heartbeats come at 10 Hz: up to ~50 ticks late),
+//!   `rejections` how many it counted.
 //!
 //! The sim clock is the simulator's ground-truth topic (one sample per tick, with its tick
 //! number), so a fault lands and is measured to the tick. Per fault the report has:
@@ -17,6 +21,7 @@
 //! without a driver the motors' own timeout damps, which no heartbeat reports.
 
 use crate::deploy::Deployment;
+use crate::poison::PoisonTopic;
 use crate::policy::Report;
 use anyhow::{Result, bail};
 use nix::sys::signal::Signal;
@@ -39,16 +44,18 @@ pub enum FaultSpec {
         at_s: f64,
         for_s: f64,
     },
+    /// Publish one poisoned message on `topic` at sim time `at_s`.
+    Nan { topic: PoisonTopic, at_s: f64 },
 }
 
 /// Why a `--fault` spec was refused.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum FaultSpecParseError {
     #[error(
-        "{spec:?}: expected kill:SERVICE@T or stop:SERVICE@T+D (e.g. kill:estimator@3, stop:gait_planner@4+2)"
+        "{spec:?}: expected kill:SERVICE@T, stop:SERVICE@T+D or nan:TOPIC@T (e.g. kill:estimator@3, stop:gait_planner@4+2, nan:operator_command@4)"
     )]
     Shape { spec: String },
-    #[error("{spec:?}: unknown fault kind {kind:?} (expected kill or stop)")]
+    #[error("{spec:?}: unknown fault kind {kind:?} (expected kill, stop or nan)")]
     UnknownKind { spec: String, kind: String },
     #[error(
         "{spec:?}: unknown service {name:?} (expected can_driver, estimator, contact_terrain, gait_planner or mpc_solver)"
@@ -64,8 +71,10 @@ pub enum FaultSpecParseError {
     MissingDuration { spec: String },
     #[error("{spec:?}: duration {text:?} is not a number of seconds > 0")]
     BadDuration { spec: String, text: String },
-    #[error("{spec:?}: kill takes no duration (+D is for stop)")]
+    #[error("{spec:?}: kill and nan take no duration (+D is for stop)")]
     UnexpectedDuration { spec: String },
+    #[error("{spec:?}: unknown topic {name:?} for nan (expected operator_command)")]
+    UnknownTopic { spec: String, name: String },
 }
 
 impl FromStr for FaultSpec {
@@ -82,11 +91,31 @@ impl FromStr for FaultSpec {
         if name.is_empty() || when.is_empty() {
             return Err(FaultSpecParseError::Shape { spec: s() });
         }
-        if kind != "kill" && kind != "stop" {
+        if !["kill", "stop", "nan"].contains(&kind) {
             return Err(FaultSpecParseError::UnknownKind {
                 spec: s(),
                 kind: kind.into(),
             });
+        }
+        let (t, d) = match when.split_once('+') {
+            Some((t, d)) => (t, Some(d)),
+            None => (when, None),
+        };
+        let at_s = seconds(t)
+            .filter(|v| *v >= 0.0)
+            .ok_or(FaultSpecParseError::BadTime {
+                spec: s(),
+                text: t.into(),
+            })?;
+        if kind == "nan" {
+            let topic = PoisonTopic::from_name(name).ok_or(FaultSpecParseError::UnknownTopic {
+                spec: s(),
+                name: name.into(),
+            })?;
+            return match d {
+                None => Ok(FaultSpec::Nan { topic, at_s }),
+                Some(_) => Err(FaultSpecParseError::UnexpectedDuration { spec: s() }),
+            };
         }
         let target = match ServiceId::from_binary_name(name) {
             Some(ServiceId::Sim) => return Err(FaultSpecParseError::NotATarget { spec: s() }),
@@ -98,16 +127,6 @@ impl FromStr for FaultSpec {
             }
             Some(id) => id,
         };
-        let (t, d) = match when.split_once('+') {
-            Some((t, d)) => (t, Some(d)),
-            None => (when, None),
-        };
-        let at_s = seconds(t)
-            .filter(|v| *v >= 0.0)
-            .ok_or(FaultSpecParseError::BadTime {
-                spec: s(),
-                text: t.into(),
-            })?;
         match (kind, d) {
             ("kill", None) => Ok(FaultSpec::Kill { target, at_s }),
             ("kill", Some(_)) => Err(FaultSpecParseError::UnexpectedDuration { spec: s() }),
@@ -143,20 +162,25 @@ impl fmt::Display for FaultSpec {
                 at_s,
                 for_s,
             } => write!(f, "stop:{}@{at_s}+{for_s}", target.binary_name()),
+            FaultSpec::Nan { topic, at_s } => write!(f, "nan:{}@{at_s}", topic.name()),
         }
     }
 }
 
 impl FaultSpec {
+    /// The service the fault hits (for `nan`, the topic's consumer).
     pub fn target(&self) -> ServiceId {
         match self {
             FaultSpec::Kill { target, .. } | FaultSpec::Stop { target, .. } => *target,
+            FaultSpec::Nan { topic, .. } => topic.consumer(),
         }
     }
 
     pub fn at_s(&self) -> f64 {
         match self {
-            FaultSpec::Kill { at_s, .. } | FaultSpec::Stop { at_s, .. } => *at_s,
+            FaultSpec::Kill { at_s, .. }
+            | FaultSpec::Stop { at_s, .. }
+            | FaultSpec::Nan { at_s, .. } => *at_s,
         }
     }
 
@@ -164,6 +188,15 @@ impl FaultSpec {
         match self {
             FaultSpec::Kill { .. } => "kill",
             FaultSpec::Stop { .. } => "stop",
+            FaultSpec::Nan { .. } => "nan",
+        }
+    }
+
+    /// What the report names as the target: the service, or the poisoned topic.
+    fn target_name(&self) -> &'static str {
+        match self {
+            FaultSpec::Nan { topic, .. } => topic.name(),
+            _ => self.target().binary_name(),
         }
     }
 }
@@ -188,12 +221,17 @@ pub fn check(faults: &[FaultSpec], d: &Deployment, duration_s: f64) -> Result<()
     Ok(())
 }
 
-/// A signal the supervisor must send now.
+/// What the supervisor must do now for a fault.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Inject {
-    pub signal: Signal,
-    pub target: ServiceId,
-    pub pid: u32,
+pub enum Inject {
+    /// Send `signal` to `pid` (an instance of `target`).
+    Signal {
+        signal: Signal,
+        target: ServiceId,
+        pid: u32,
+    },
+    /// Publish one poisoned message on the topic.
+    Poison(PoisonTopic),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -220,6 +258,9 @@ struct Fault {
     held_tick: Option<u64>,
     damped_tick: Option<u64>,
     recovered_ms: Option<f64>,
+    /// `nan`: the consumer's rejection counter at the injection, and the count since.
+    rejections_at_inject: Option<u64>,
+    rejections: Option<u64>,
 }
 
 /// The faults of one run: when to signal whom, and the figures.
@@ -247,6 +288,8 @@ impl FaultRun {
                     held_tick: None,
                     damped_tick: None,
                     recovered_ms: None,
+                    rejections_at_inject: None,
+                    rejections: None,
                 })
                 .collect(),
         })
@@ -260,23 +303,34 @@ impl FaultRun {
         self.now
     }
 
-    /// The signals due now. `pid_of` gives the live instance of a service (None: not running);
-    /// `driver` the driver's newest heartbeat counters.
+    /// The injections due now. `pid_of` gives the live instance of a service (None: not
+    /// running); `counters_of` a service's newest heartbeat counters (this instance's).
     pub fn poll(
         &mut self,
         pid_of: impl Fn(ServiceId) -> Option<u32>,
-        driver: Option<&[u64; HEARTBEAT_COUNTERS]>,
+        counters_of: impl Fn(ServiceId) -> Option<[u64; HEARTBEAT_COUNTERS]>,
     ) -> Vec<Inject> {
         let mut out = Vec::new();
         let now = self.sim_now();
         let wall = Instant::now();
+        let driver = counters_of(ServiceId::CanDriver);
+        let driver = driver.as_ref();
         for f in &mut self.faults {
             let target = f.spec.target();
-            let signal = |signal, pid| Inject {
+            let signal = |signal, pid| Inject::Signal {
                 signal,
                 target,
                 pid,
             };
+            if let (FaultSpec::Nan { topic, .. }, Some(base), Some(c)) =
+                (f.spec, f.rejections_at_inject, counters_of(target))
+            {
+                let n = c[topic.rejection_counter()].saturating_sub(base);
+                if n > 0 && f.detected_tick.is_none() {
+                    f.detected_tick = now.map(|(t, _)| t);
+                }
+                f.rejections = Some(n);
+            }
             if let (Some((f0, _, _)), Some(c)) = (f.injected, driver)
                 && f.spec.target() != ServiceId::CanDriver
             {
@@ -311,6 +365,16 @@ impl FaultRun {
                                 pid,
                                 until: wall + Duration::from_secs_f64(for_s),
                             };
+                        }
+                        FaultSpec::Nan { topic, .. } => {
+                            let Some(c) = counters_of(target) else {
+                                // No counters yet to measure against: wait for a heartbeat.
+                                f.injected = None;
+                                continue;
+                            };
+                            f.rejections_at_inject = Some(c[topic.rejection_counter()]);
+                            out.push(Inject::Poison(topic));
+                            f.stage = Stage::Done;
                         }
                     }
                 }
@@ -411,14 +475,15 @@ fn fault_json(f: &Fault) -> Value {
     };
     json!({
         "kind": f.spec.kind(),
-        "target": f.spec.target().binary_name(),
+        "target": f.spec.target_name(),
         "at_s": f.spec.at_s(),
-        "for_s": match f.spec { FaultSpec::Stop { for_s, .. } => Some(for_s), FaultSpec::Kill { .. } => None },
+        "for_s": match f.spec { FaultSpec::Stop { for_s, .. } => Some(for_s), _ => None },
         "injected_at_s": f.injected.map(|(_, t, _)| t),
         "detected_after_ticks": after(f.detected_tick),
         "safe_after_ticks": after(safe),
         "damped_after_ticks": after(f.damped_tick),
         "recovered_after_ms": f.recovered_ms,
+        "rejections": f.rejections,
     })
 }
 
@@ -469,7 +534,7 @@ mod tests {
     fn an_unknown_kind_is_named() {
         let e = err("pause:estimator@3");
         assert!(matches!(&e, FaultSpecParseError::UnknownKind { kind, .. } if kind == "pause"));
-        assert!(e.to_string().contains("expected kill or stop"), "{e}");
+        assert!(e.to_string().contains("expected kill, stop or nan"), "{e}");
     }
 
     #[test]
@@ -541,6 +606,33 @@ mod tests {
             .expect_err("not started")
             .to_string();
         assert!(e.contains("the deployment starts no estimator"), "{e}");
+    }
+
+    #[test]
+    fn a_nan_fault_names_a_known_topic_and_takes_no_duration() {
+        assert_eq!(
+            "nan:operator_command@4.5".parse(),
+            Ok(FaultSpec::Nan {
+                topic: PoisonTopic::OperatorCommand,
+                at_s: 4.5
+            })
+        );
+        let f: FaultSpec = "nan:operator_command@4".parse().expect("spec");
+        assert_eq!(f.to_string(), "nan:operator_command@4");
+        assert_eq!(f.target(), ServiceId::GaitPlanner);
+        let e = err("nan:joint_commandz@4");
+        assert!(
+            matches!(&e, FaultSpecParseError::UnknownTopic { name, .. } if name == "joint_commandz"),
+            "{e}"
+        );
+        assert!(matches!(
+            err("nan:operator_command@4+1"),
+            FaultSpecParseError::UnexpectedDuration { .. }
+        ));
+        assert!(matches!(
+            err("nan:operator_command@-2"),
+            FaultSpecParseError::BadTime { .. }
+        ));
     }
 
     #[test]

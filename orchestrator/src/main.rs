@@ -5,6 +5,7 @@ mod benchstairs;
 mod deploy;
 mod faults;
 mod notify;
+mod poison;
 mod policy;
 mod runfile;
 mod simcmd;

@@ -85,9 +85,10 @@ pub struct SimArgs {
     /// Have the simulator also write estimates.csv (the estimators' output per tick) into --out.
     #[arg(long)]
     pub record_estimates: bool,
-    /// Inject a process fault (repeatable): kill:SERVICE@T (SIGKILL at sim time T s) or
+    /// Inject a fault (repeatable): kill:SERVICE@T (SIGKILL at sim time T s),
     /// stop:SERVICE@T+D (SIGSTOP at T, SIGCONT D s of wall time later unless the supervisor
-    /// killed it first). With --json the summary's `faults` says what became of each.
+    /// killed it first) or nan:operator_command@T (one poisoned message on the topic). With
+    /// --json the summary's `faults` says what became of each.
     #[arg(long = "fault", value_name = "SPEC")]
     pub faults: Vec<crate::faults::FaultSpec>,
 }
@@ -327,6 +328,10 @@ fn counter_figures(
             json!(get(planner, p::INVALID_INPUT_TICKS)),
         ),
         (
+            "rejected_operator_commands",
+            json!(get(planner, p::REJECTED_OPERATOR_COMMANDS)),
+        ),
+        (
             "driver_rejected_frames",
             json!(get(driver, d::REJECTED_FRAMES)),
         ),
@@ -438,10 +443,11 @@ pub fn print_readable(j: &Value) {
         count("safety_holds")
     );
     println!(
-        "  MPC solves {} (fallback ticks {}); frames rejected {}; restarts {}",
+        "  MPC solves {} (fallback ticks {}); frames rejected {}; bad commands to motors {}; restarts {}",
         count("mpc_solves"),
         count("mpc_fallback_ticks"),
         count("driver_rejected_frames"),
+        count("bad_commands_to_motors"),
         u("restarts")
     );
     if j["scenario"].as_str() == Some("stairs") {

@@ -2,7 +2,7 @@
 //! prefix, watches exits and heartbeats, restarts per policy, and stops everything cleanly.
 
 use crate::deploy::{Deployment, ServiceSpec, find_binary};
-use crate::faults::{FaultRun, FaultSpec};
+use crate::faults::{FaultRun, FaultSpec, Inject};
 use crate::notify::Notifier;
 use crate::policy::{Action, Event, ServiceEvent, Supervision};
 use crate::runfile::RunFile;
@@ -185,19 +185,46 @@ impl Supervisor {
                 .find(|m| m.id == id && m.child.is_some())
                 .map(|m| m.pid)
         };
-        let driver = services
-            .iter()
-            .find(|m| m.id == ServiceId::CanDriver)
-            .and_then(|m| m.last_heartbeat.as_ref())
-            .map(|(hb, _)| &hb.counters);
-        for inject in faults.poll(pid_of, driver) {
-            let _ = kill(Pid::from_raw(inject.pid as i32), inject.signal);
-            eprintln!(
-                "[stairdog] fault: {} to {} (pid {})",
-                inject.signal.as_str(),
-                inject.target.binary_name(),
-                inject.pid
-            );
+        let counters_of = |id: ServiceId| {
+            services
+                .iter()
+                .find(|m| m.id == id)
+                .and_then(|m| m.last_heartbeat.as_ref())
+                .map(|(hb, _)| hb.counters)
+        };
+        for inject in faults.poll(pid_of, counters_of) {
+            match inject {
+                Inject::Signal {
+                    signal,
+                    target,
+                    pid,
+                } => {
+                    let _ = kill(Pid::from_raw(pid as i32), signal);
+                    eprintln!(
+                        "[stairdog] fault: {} to {} (pid {pid})",
+                        signal.as_str(),
+                        target.binary_name(),
+                    );
+                }
+                Inject::Poison(topic) => {
+                    self.publish_poison(topic);
+                    eprintln!("[stairdog] fault: a poisoned {} published", topic.name());
+                }
+            }
+        }
+    }
+
+    /// Publishes one poisoned message on `topic` (`nan:` faults).
+    fn publish_poison(&mut self, topic: crate::poison::PoisonTopic) {
+        match topic {
+            crate::poison::PoisonTopic::OperatorCommand => {
+                let good = self.operator_command();
+                let _ = self
+                    .operator
+                    .publish(crate::poison::PoisonTopic::poison_operator(good));
+                // The good command follows at the next refresh, not at once.
+                self.last_operator = Some(Instant::now());
+            }
         }
     }
 
@@ -216,6 +243,13 @@ impl Supervisor {
     /// Publishes the operator command of the deployment.
     pub fn publish_operator(&mut self) -> Result<()> {
         self.last_operator = Some(Instant::now());
+        let c = self.operator_command();
+        self.operator.publish(c)?;
+        Ok(())
+    }
+
+    /// The operator command of the deployment.
+    fn operator_command(&self) -> OperatorCommandV1 {
         let o = &self.deployment.operator;
         let mut c = OperatorCommandV1::zeroed();
         c.mode = self.deployment.operator_mode().as_u8();
@@ -229,8 +263,7 @@ impl Supervisor {
             .walk_gait()
             .unwrap_or(shm_types::GaitId::Trot)
             .as_u8();
-        self.operator.publish(c)?;
-        Ok(())
+        c
     }
 
     /// Orders the driver into a safe state now (or releases it: `SafetyAction::None`).

@@ -96,7 +96,8 @@ pub mod planner {
     pub const IK_FAILURES: usize = 5;
     pub const EARLY_TOUCHDOWNS: usize = 6;
     pub const TORQUE_CLAMPS: usize = 7;
-    /// Operator command messages refused for values outside the robot's range.
+    /// Operator command messages refused: invalid (their validator failed, e.g. a NaN) or
+    /// with values outside the robot's range. Each message counts once.
     pub const REJECTED_OPERATOR_COMMANDS: usize = 8;
     /// Stair gait: swings blocked by a riser or stair nose (the reflex re-planned them higher).
     pub const BLOCKED_SWINGS: usize = 9;

@@ -14,7 +14,7 @@ use gait_planner::{
 };
 use robot::RobotParams;
 use sd_runtime::clock::now_ns;
-use sd_runtime::{ClockMode, Flow, LatestSubscriber, ServiceArgs, Shell, Wake};
+use sd_runtime::{ClockMode, Flow, LatestSubscriber, Received, ServiceArgs, Shell, Wake};
 use shm_types::*;
 use std::time::{Duration, Instant};
 
@@ -89,14 +89,23 @@ fn run() -> Result<()> {
             .fresh(tick, 0, stats)
             .map(|t| terrain_input(&t))
             .unwrap_or_default();
-        if let Some(op) = operator.update() {
-            // Out of the robot's range: refused and counted; the previous command stays.
-            let c = operator_input(op);
-            if limits.violation(&c).is_none() {
-                input.command = c;
-            } else {
+        // Each new operator message once: an invalid one (e.g. a NaN, refused by its
+        // validator) or one out of the robot's range is refused and counted; the previous
+        // command stays.
+        match operator.receive() {
+            Received::New(op) => {
+                let c = operator_input(&op);
+                if limits.violation(&c).is_none() {
+                    input.command = c;
+                } else {
+                    stats.counters[counter::REJECTED_OPERATOR_COMMANDS] += 1;
+                }
+            }
+            Received::Rejected(_) => {
+                stats.rejected_inputs += 1;
                 stats.counters[counter::REJECTED_OPERATOR_COMMANDS] += 1;
             }
+            Received::Nothing => {}
         }
         // MPC: apply the answer to the pending request once it is there (lockstep: wait for it).
         if let Some(req_tick) = pending_request {
