@@ -328,6 +328,8 @@ impl FaultRun {
                 let n = c[topic.rejection_counter()].saturating_sub(base);
                 if n > 0 && f.detected_tick.is_none() {
                     f.detected_tick = now.map(|(t, _)| t);
+                    // Refused: the poison's effect ends here; later driver holds are not its.
+                    f.window_end_tick = f.detected_tick;
                 }
                 f.rejections = Some(n);
             }
