@@ -96,7 +96,8 @@ pub mod planner {
     pub const IK_FAILURES: usize = 5;
     pub const EARLY_TOUCHDOWNS: usize = 6;
     pub const TORQUE_CLAMPS: usize = 7;
-    /// Operator command messages refused for values outside the robot's range.
+    /// Operator command messages refused: invalid (their validator failed, e.g. a NaN) or
+    /// with values outside the robot's range. Each message counts once.
     pub const REJECTED_OPERATOR_COMMANDS: usize = 8;
     /// Stair gait: swings blocked by a riser or stair nose (the reflex re-planned them higher).
     pub const BLOCKED_SWINGS: usize = 9;
@@ -128,6 +129,9 @@ pub mod sim {
     /// Simulated time now (ms).
     pub const SIM_TIME_MS: usize = 3;
     pub const BUS_OVER_BUDGET_TICKS: usize = 4;
+    /// Motion frames that reached a motor with a non-finite or out-of-envelope value
+    /// (`sim::envelope`): the run summary's `bad_commands_to_motors`.
+    pub const BAD_COMMANDS_TO_MOTORS: usize = 5;
 }
 
 const DRIVER: &[CounterDef] = &[
@@ -256,6 +260,11 @@ const SIM: &[CounterDef] = &[
     c(
         sim::BUS_OVER_BUDGET_TICKS,
         "bus_over_budget_ticks",
+        Cumulative,
+    ),
+    c(
+        sim::BAD_COMMANDS_TO_MOTORS,
+        "bad_commands_to_motors",
         Cumulative,
     ),
 ];
