@@ -15,39 +15,39 @@ pub struct Table {
 impl Table {
     /// Reads `path`; every cell must be a number (the sim writes nothing else).
     pub fn load(path: &Path) -> Result<Table> {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        Table::parse(&text).with_context(|| format!("parsing {}", path.display()))
+        let file =
+            std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+        Table::from_reader(file).with_context(|| format!("parsing {}", path.display()))
     }
 
     /// Parses CSV text with a header line.
+    #[cfg(test)]
     pub fn parse(text: &str) -> Result<Table> {
-        let mut lines = text.lines();
-        let header = lines.next().context("no header line")?;
-        let names: Vec<&str> = header.split(',').collect();
+        Table::from_reader(text.as_bytes())
+    }
+
+    /// Reads CSV with a header line from `r`; a cell that is not a number is an error.
+    pub fn from_reader(r: impl std::io::Read) -> Result<Table> {
+        let mut csv = csv::ReaderBuilder::new().has_headers(true).from_reader(r);
+        let names: Vec<String> = csv
+            .headers()
+            .context("no header line")?
+            .iter()
+            .map(str::to_owned)
+            .collect();
         let index: HashMap<String, usize> = names
             .iter()
             .enumerate()
-            .map(|(i, n)| ((*n).to_owned(), i))
+            .map(|(i, n)| (n.clone(), i))
             .collect();
         if index.len() != names.len() {
-            bail!("duplicate column names in {header:?}");
+            bail!("duplicate column names in {names:?}");
         }
         let mut columns = vec![Vec::new(); names.len()];
-        for (row, line) in lines.enumerate() {
-            if line.is_empty() {
-                continue;
-            }
-            let cells: Vec<&str> = line.split(',').collect();
-            if cells.len() != names.len() {
-                bail!(
-                    "row {}: {} cells, the header has {}",
-                    row + 2,
-                    cells.len(),
-                    names.len()
-                );
-            }
-            for (col, cell) in columns.iter_mut().zip(cells) {
+        for (row, record) in csv.records().enumerate() {
+            // Rows are numbered as in the file: the header is line 1.
+            let record = record.with_context(|| format!("row {}", row + 2))?;
+            for (col, cell) in columns.iter_mut().zip(record.iter()) {
                 let v: f64 = cell
                     .parse()
                     .with_context(|| format!("row {}: {cell:?} is not a number", row + 2))?;

@@ -10,24 +10,22 @@ use std::path::Path;
 type Table = (HashMap<String, usize>, Vec<Vec<f64>>);
 
 fn read_table(path: &Path) -> Result<Table> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header = lines
-        .next()
-        .with_context(|| format!("{} is empty", path.display()))?;
-    let cols = header
-        .split(',')
+    let mut csv =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let cols = csv
+        .headers()
+        .with_context(|| format!("{}: no header line", path.display()))?
+        .iter()
         .enumerate()
         .map(|(i, c)| (c.to_owned(), i))
         .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|v| v.parse().unwrap_or(f64::NAN))
-                .collect()
+    let rows = csv
+        .records()
+        .map(|r| {
+            let r = r.with_context(|| format!("reading {}", path.display()))?;
+            Ok(r.iter().map(|v| v.parse().unwrap_or(f64::NAN)).collect())
         })
-        .collect();
+        .collect::<Result<_>>()?;
     Ok((cols, rows))
 }
 
