@@ -262,8 +262,9 @@ impl ForceController {
         // the tilt only in part (fully, on 0.12 / 0.26 m stairs, it overshot past 0.6 rad), and
         // stands higher (head and belly clear the noses, the hips reach higher).
         let on_flight = stairs_mode && gait_table.family != GaitFamily::Ordinary;
+        // Index of the flight's set in the [up, down] parameter pairs.
+        let set = usize::from(gait_table.family == GaitFamily::Down);
         let body_height_m = if on_flight {
-            let set = usize::from(gait_table.family == GaitFamily::Down);
             let k = p.stairs.attitude_scale[set];
             let heading_xy = [yaw.cos(), yaw.sin()];
             if let Some((along, across)) = self.stairs.memory.flight_slopes(
@@ -285,7 +286,6 @@ impl ForceController {
         // a trunk at the operator's 0.3 m/s ran away to 0.6-0.9 m/s within a few steps).
         let flight_cmd;
         let cmd = if on_flight {
-            let set = usize::from(gait_table.family == GaitFamily::Down);
             flight_cmd = Command {
                 v_yaw_frame_m_s: cmd.v_yaw_frame_m_s * p.stairs.speed_scale[set],
                 ..*cmd

@@ -99,28 +99,19 @@ impl FootfallMemory {
         Some(StepEvent { leg, dz_m })
     }
 
-    /// How far above `leg`'s last landing the tread is that the newest front-leg footfall within
-    /// `radius_m` (horizontally) of `p_world_m` found: where a hind foot is about to land.
-    pub fn front_tread_dz_near(
+    /// How far the footfall `f` is above `leg`'s last landing (a tread as seen from a leg).
+    pub fn height_above_last(&self, leg: Leg, f: &Footfall) -> Option<f64> {
+        Some(f.p_world_m.z - self.latest(leg)?.p_world_m.z)
+    }
+
+    /// The newest footfall of `leg` within `radius_m` (horizontally) of `p_world_m`.
+    pub fn footfall_near(
         &self,
         leg: Leg,
         p_world_m: &Vector3<f64>,
         radius_m: f64,
-    ) -> Option<f64> {
-        let from = self.latest(leg)?.p_world_m.z;
-        self.front_tread_z_near(p_world_m, radius_m)
-            .map(|z| z - from)
-    }
-
-    /// The newest footfall of `front` (any leg, in fact) within `radius_m` (horizontally) of
-    /// `p_world_m`.
-    pub fn front_footfall_near(
-        &self,
-        front: Leg,
-        p_world_m: &Vector3<f64>,
-        radius_m: f64,
     ) -> Option<Footfall> {
-        self.falls[front.index()]
+        self.falls[leg.index()]
             .iter()
             .flatten()
             .filter(|f| {
@@ -131,13 +122,13 @@ impl FootfallMemory {
             .copied()
     }
 
-    /// Height of the newest front-leg footfall within `radius_m` of `p_world_m`.
-    pub fn front_tread_z_near(&self, p_world_m: &Vector3<f64>, radius_m: f64) -> Option<f64> {
+    /// The newest front-leg footfall within `radius_m` of `p_world_m`: the tread a front foot
+    /// found where a hind foot is about to land.
+    pub fn front_footfall_near(&self, p_world_m: &Vector3<f64>, radius_m: f64) -> Option<Footfall> {
         [Leg::FR, Leg::FL]
             .iter()
-            .filter_map(|l| self.front_footfall_near(*l, p_world_m, radius_m))
+            .filter_map(|l| self.footfall_near(*l, p_world_m, radius_m))
             .max_by_key(|f| f.seq)
-            .map(|f| f.p_world_m.z)
     }
 
     /// The flight's plane as the feet found it: the least-squares plane z = a + b s + c l
@@ -212,7 +203,8 @@ mod tests {
             .unwrap();
         assert!((e.dz_m - 0.08).abs() < 1e-12, "{e:?}");
         // A hind foot about to land there is 0.08 below that tread.
-        let dz = m.front_tread_dz_near(Leg::RR, &Vector3::new(0.41, -0.1, 0.0), 0.05);
+        let tread = m.front_footfall_near(&Vector3::new(0.41, -0.1, 0.0), 0.05);
+        let dz = m.height_above_last(Leg::RR, &tread.unwrap());
         assert!((dz.unwrap() - 0.08).abs() < 1e-12);
     }
 
@@ -249,17 +241,22 @@ mod tests {
         m.record(Leg::FR, Vector3::new(0.9, -0.1, 0.12), 0.035);
         m.record(Leg::FL, Vector3::new(1.2, 0.1, 0.24), 0.035);
         // A hind landing near the FR footfall takes its tread height.
-        let z = m.front_tread_z_near(&Vector3::new(0.93, -0.12, 0.0), 0.08);
+        let z = m
+            .front_footfall_near(&Vector3::new(0.93, -0.12, 0.0), 0.08)
+            .map(|f| f.p_world_m.z);
         assert_eq!(z, Some(0.12));
         // Hind footfalls are not treads found ahead.
         m.record(Leg::RR, Vector3::new(0.5, -0.1, 0.0), 0.035);
         assert_eq!(
-            m.front_tread_z_near(&Vector3::new(0.5, -0.1, 0.0), 0.08),
+            m.front_footfall_near(&Vector3::new(0.5, -0.1, 0.0), 0.08)
+                .map(|f| f.p_world_m.z),
             None
         );
         // A newer front footfall at the same place wins.
         m.record(Leg::FR, Vector3::new(0.91, -0.1, 0.125), 0.035);
-        let z = m.front_tread_z_near(&Vector3::new(0.93, -0.12, 0.0), 0.08);
+        let z = m
+            .front_footfall_near(&Vector3::new(0.93, -0.12, 0.0), 0.08)
+            .map(|f| f.p_world_m.z);
         assert_eq!(z, Some(0.125));
     }
 
@@ -300,7 +297,8 @@ mod tests {
             m.record(Leg::FL, Vector3::new(k as f64, 0.1, 0.0), 0.035);
         }
         assert_eq!(
-            m.front_tread_z_near(&Vector3::new(0.0, 0.1, 0.0), 0.05),
+            m.front_footfall_near(&Vector3::new(0.0, 0.1, 0.0), 0.05)
+                .map(|f| f.p_world_m.z),
             None
         );
         assert_eq!(m.latest(Leg::FL).unwrap().p_world_m.x, KEPT as f64);

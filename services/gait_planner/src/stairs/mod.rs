@@ -356,30 +356,23 @@ impl StairsState {
         // A hind foot lands where the front foot of its side stood, when one stood near its
         // foothold: a place proven to carry the leg, on a tread and not on a nose (planned
         // blind, hind feet landed on noses, slid off and pitched the trunk past 0.6 rad).
-        let followed = if leg.is_front() {
-            None
+        // The tread height comes from that footfall, else from the newest front footfall
+        // near the foothold.
+        let (followed, tread) = if leg.is_front() {
+            (None, None)
         } else {
-            self.memory
-                .front_footfall_near(leg.front_of_side(), &foothold_world_m, p.tread_match_m)
+            let m = &self.memory;
+            let followed = m.footfall_near(leg.front_of_side(), &foothold_world_m, p.tread_match_m);
+            let tread =
+                followed.or_else(|| m.front_footfall_near(&foothold_world_m, p.tread_match_m));
+            (followed, tread)
         };
-        let (landing_xy, tread_z) = match followed {
-            Some(f) => (
-                [f.p_world_m.x, f.p_world_m.y],
-                self.memory
-                    .latest(leg)
-                    .map(|own| liftoff_world_m.z + f.p_world_m.z - own.p_world_m.z),
-            ),
-            None => (
-                [foothold_world_m.x, foothold_world_m.y],
-                if leg.is_front() {
-                    None
-                } else {
-                    self.memory
-                        .front_tread_dz_near(leg, &foothold_world_m, p.tread_match_m)
-                        .map(|dz| liftoff_world_m.z + dz)
-                },
-            ),
-        };
+        let landing_xy = followed.map_or([foothold_world_m.x, foothold_world_m.y], |f| {
+            [f.p_world_m.x, f.p_world_m.y]
+        });
+        let tread_z = tread
+            .and_then(|f| self.memory.height_above_last(leg, &f))
+            .map(|dz| liftoff_world_m.z + dz);
         let at = |z: f64| Vector3::new(landing_xy[0], landing_xy[1], z);
         match family {
             GaitFamily::Ordinary => SwingShape::Bezier(*ordinary),
