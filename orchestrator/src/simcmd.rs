@@ -237,7 +237,7 @@ pub fn run_with(
         }
     }
     let end = sup.supervise(Some(ServiceId::Sim));
-    if let Some(h) = hook.as_deref_mut() {
+    if let Some(h) = hook {
         h.ended();
     }
     sup.stop_all();

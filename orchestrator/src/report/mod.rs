@@ -255,7 +255,7 @@ fn stairs_profile(world: &Value) -> Option<Vec<(f64, f64)>> {
 fn decimated(n: usize) -> impl Iterator<Item = usize> {
     (0..n)
         .step_by(DECIMATE)
-        .chain((n > 0 && (n - 1) % DECIMATE != 0).then_some(n - 1))
+        .chain((n > 0 && !(n - 1).is_multiple_of(DECIMATE)).then_some(n - 1))
 }
 
 /// Smallest and largest finite value of the series, padded by `pad` (or `fallback` when empty).
