@@ -58,15 +58,11 @@ fn load_edited(from: &str, to: &str) -> Result<Deployment> {
         "../../",
         &format!("{}/", root().canonicalize().expect("root").display()),
     );
-    let dir = std::env::temp_dir().join(format!("sd-deploy-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("tmp");
-    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-    let n = N.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-    let file = dir.join(format!("edited{n}.toml"));
+    // A directory of its own per call, removed when `dir` drops (no leftovers in /tmp).
+    let dir = tempfile::tempdir().expect("tmp");
+    let file = dir.path().join("edited.toml");
     std::fs::write(&file, text).expect("write");
-    let r = Deployment::load(&file);
-    let _ = std::fs::remove_file(&file);
-    r
+    Deployment::load(&file)
 }
 
 #[test]
