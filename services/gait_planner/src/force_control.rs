@@ -17,7 +17,7 @@ use crate::io::{
 use crate::kinematics::{BodyKinematics, Command, LegKinematics, wrap_angle, yaw_rotation};
 use crate::leg_model::{LegMassModel, friction_compensation_nm, jacobian_rate_times_dq};
 use crate::params::PlannerParams;
-use crate::stairs::{ReachNow, StairsState};
+use crate::stairs::{ReachNow, StairsState, heading};
 use crate::swing::SwingTrajectory;
 
 /// Slack on the solver's own bounds (0 <= f_z <= f_max) before a solution is called absurd:
@@ -210,6 +210,7 @@ impl ForceController {
         // Gait switch, only on a segment boundary that is safe for the running gait.
         let stairs_mode = cmd.mode.is_stairs();
         let stair_changes_before = self.stairs.decision.changes;
+        let moved_before = self.stairs.moved_landings;
         if stairs_mode {
             self.stairs.on_body(&p.stairs, &body.p_world_m);
         }
@@ -230,8 +231,40 @@ impl ForceController {
         let phases: [LegPhase; NUM_LEGS] =
             std::array::from_fn(|l| gait_table.leg_phase(l, in_cycle, seg_ticks, p.timing.tick_s));
 
-        // Desired yaw: integrated command, kept within reach of the measured yaw.
+        // On a flight (the up or down set in the stairs mode) the flight's plane, as the
+        // footfalls measure it, sets the trunk's attitude (below) and its heading: the trunk
+        // turns toward the flight's fall line (stairs/heading.rs); and the trunk goes slower
+        // than commanded by the set's `speed_scale` (down, a trunk at the operator's 0.3 m/s ran
+        // away to 0.6-0.9 m/s within a few steps).
         let yaw = body.rpy_rad.z;
+        let on_flight = stairs_mode && gait_table.family != GaitFamily::Ordinary;
+        // Index of the flight's set in the [up, down] parameter pairs.
+        let set = usize::from(gait_table.family == GaitFamily::Down);
+        let flight_slopes = on_flight
+            .then(|| {
+                self.stairs.memory.flight_slopes(
+                    [yaw.cos(), yaw.sin()],
+                    p.stairs.slope_footfalls,
+                    p.stairs.slope_min_span_m,
+                )
+            })
+            .flatten();
+        let flight_cmd;
+        let cmd = if on_flight {
+            let align_rad_s = flight_slopes.map_or(0.0, |(along, across)| {
+                heading::align_yaw_rate_rad_s(&p.stairs.heading, along, across)
+            });
+            flight_cmd = Command {
+                v_yaw_frame_m_s: cmd.v_yaw_frame_m_s * p.stairs.speed_scale[set],
+                yaw_rate_rad_s: cmd.yaw_rate_rad_s + align_rad_s,
+                ..*cmd
+            };
+            &flight_cmd
+        } else {
+            cmd
+        };
+
+        // Desired yaw: integrated command, kept within reach of the measured yaw.
         let yaw_err = wrap_angle(self.desired_yaw_rad + cmd.yaw_rate_rad_s * p.timing.tick_s - yaw)
             .clamp(-p.fallback.max_yaw_error_rad, p.fallback.max_yaw_error_rad);
         self.desired_yaw_rad = wrap_angle(yaw + yaw_err);
@@ -261,17 +294,9 @@ impl ForceController {
         // support plane through the stance feet jumps with the treads they straddle), follows
         // the tilt only in part (fully, on 0.12 / 0.26 m stairs, it overshot past 0.6 rad), and
         // stands higher (head and belly clear the noses, the hips reach higher).
-        let on_flight = stairs_mode && gait_table.family != GaitFamily::Ordinary;
-        // Index of the flight's set in the [up, down] parameter pairs.
-        let set = usize::from(gait_table.family == GaitFamily::Down);
         let body_height_m = if on_flight {
             let k = p.stairs.attitude_scale[set];
-            let heading_xy = [yaw.cos(), yaw.sin()];
-            if let Some((along, across)) = self.stairs.memory.flight_slopes(
-                heading_xy,
-                p.stairs.slope_footfalls,
-                p.stairs.slope_min_span_m,
-            ) {
+            if let Some((along, across)) = flight_slopes {
                 // ZYX angles of the plane z = s * along + l * across in the yaw frame.
                 pitch_des = -along.atan();
                 roll_des = (across / (1.0 + along * along + across * across).sqrt()).asin();
@@ -281,18 +306,6 @@ impl ForceController {
             p.stairs.body_height_m[set]
         } else {
             cmd.body_height_m
-        };
-        // On a flight the trunk goes slower than commanded by the set's `speed_scale` (down,
-        // a trunk at the operator's 0.3 m/s ran away to 0.6-0.9 m/s within a few steps).
-        let flight_cmd;
-        let cmd = if on_flight {
-            flight_cmd = Command {
-                v_yaw_frame_m_s: cmd.v_yaw_frame_m_s * p.stairs.speed_scale[set],
-                ..*cmd
-            };
-            &flight_cmd
-        } else {
-            cmd
         };
 
         // Swing bookkeeping: lift-off points, early-touchdown latch, footholds.
@@ -304,6 +317,8 @@ impl ForceController {
         let mut reach = [ReachNow::No; NUM_LEGS];
         let feet_world: [Vector3<f64>; NUM_LEGS] =
             std::array::from_fn(|i| body.point_to_world(&legs[i].p_body_m));
+        let heading_xy = [yaw.cos(), yaw.sin()];
+        let foot_radius_m = ctx.robot.geometry.foot_radius_m;
         for leg in Leg::ALL {
             let i = leg.index();
             let ph = phases[i];
@@ -315,7 +330,8 @@ impl ForceController {
                     // A stance begun in contact (latched or not) is a landing; without, the
                     // foot keeps reaching.
                     if in_contact {
-                        self.stairs.on_landing(&p.stairs, leg, p_world);
+                        self.stairs
+                            .on_landing(&p.stairs, leg, p_world, heading_xy, foot_radius_m);
                     } else {
                         self.stairs.start_reach(&p.stairs, leg, p_world, tick);
                     }
@@ -363,7 +379,8 @@ impl ForceController {
             match reach[i] {
                 ReachNow::Began(..) => counters.late_reaches += 1,
                 ReachNow::Ended { landed: true } => {
-                    self.stairs.on_landing(&p.stairs, leg, p_world);
+                    self.stairs
+                        .on_landing(&p.stairs, leg, p_world, heading_xy, foot_radius_m);
                 }
                 _ => {}
             }
@@ -651,6 +668,8 @@ impl ForceController {
             counters.mpc_requests += 1;
         }
         counters.stair_set_changes += self.stairs.decision.changes - stair_changes_before;
+        counters.edge_moved_landings += self.stairs.moved_landings - moved_before;
+        counters.edges_known = self.stairs.edges.edges().filter(|e| e.measured).count() as u64;
     }
 
     /// The stair gait's swing target for one leg this tick, after the blocked-swing reflex.

@@ -99,6 +99,11 @@ impl FootfallMemory {
         Some(StepEvent { leg, dz_m })
     }
 
+    /// Every footfall kept, in no particular order.
+    pub fn all(&self) -> impl Iterator<Item = &Footfall> + '_ {
+        self.falls.iter().flatten().flatten()
+    }
+
     /// How far the footfall `f` is above `leg`'s last landing (a tread as seen from a leg).
     pub fn height_above_last(&self, leg: Leg, f: &Footfall) -> Option<f64> {
         Some(f.p_world_m.z - self.latest(leg)?.p_world_m.z)

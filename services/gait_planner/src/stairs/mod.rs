@@ -9,7 +9,9 @@
 //!   reach, used by `force_control` only in the stair modes (the walk mode never calls it).
 
 pub mod decision;
+pub mod edges;
 pub mod footfall;
+pub mod heading;
 pub mod t_swing;
 
 use nalgebra::Vector3;
@@ -20,7 +22,9 @@ use crate::gait::GaitFamily;
 use crate::params::PlannerParamsValidateError;
 use crate::swing::{SwingSample, SwingTrajectory};
 use decision::StairDecision;
+use edges::{EdgeParams, SideChoice, StairEdges};
 use footfall::FootfallMemory;
+use heading::HeadingParams;
 use t_swing::TSwing;
 
 /// The up set's swing.
@@ -119,6 +123,8 @@ pub struct StairsParams {
     pub down: DownSetParams,
     pub reach: ReachParams,
     pub blocked: BlockedParams,
+    pub edges: EdgeParams,
+    pub heading: HeadingParams,
 }
 
 fn bad(field: &'static str, reason: &'static str) -> PlannerParamsValidateError {
@@ -220,7 +226,37 @@ impl StairsParams {
             b.backoff_m.is_finite() && b.backoff_m >= 0.0,
             "stairs.blocked.backoff_m",
             "must be finite and >= 0",
-        )
+        )?;
+        let e = &self.edges;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        const N: &str = "must be finite and >= 0";
+        check(nonneg(e.nose_margin_m), "stairs.edges.nose_margin_m", N)?;
+        check(nonneg(e.riser_margin_m), "stairs.edges.riser_margin_m", N)?;
+        check(nonneg(e.max_overlap_m), "stairs.edges.max_overlap_m", N)?;
+        check(nonneg(e.max_shift_m), "stairs.edges.max_shift_m", N)?;
+        check(
+            pos(e.min_run_m) && e.max_run_m.is_finite() && e.max_run_m > e.min_run_m,
+            "stairs.edges.min_run_m",
+            "must satisfy 0 < min_run_m < max_run_m",
+        )?;
+        check(
+            e.nose_margin_m + e.riser_margin_m < e.min_run_m,
+            "stairs.edges.nose_margin_m",
+            "the margins must leave room on a tread of min_run_m",
+        )?;
+        check(
+            e.predicted <= 4,
+            "stairs.edges.predicted",
+            "must be in 0..=4",
+        )?;
+        let h = &self.heading;
+        check(nonneg(h.gain_per_s), "stairs.heading.gain_per_s", N)?;
+        check(
+            nonneg(h.max_yaw_rate_rad_s),
+            "stairs.heading.max_yaw_rate_rad_s",
+            N,
+        )?;
+        check(pos(h.min_slope), "stairs.heading.min_slope", P)
     }
 }
 
@@ -254,6 +290,8 @@ struct StairLeg {
     /// Re-planned by the reflex: from this swing phase on, this T (its phase 0 = that phase).
     replan: Option<(f64, TSwing)>,
     reflexes: u32,
+    /// The side of the edge band this swing's landing keeps to.
+    side: Option<SideChoice>,
     /// A stance begun without contact: from here, reaching from this tick on.
     reach_from: Option<(Vector3<f64>, u64)>,
 }
@@ -294,6 +332,9 @@ impl ReachNow {
 pub(crate) struct StairsState {
     pub memory: FootfallMemory,
     pub decision: StairDecision,
+    pub edges: StairEdges,
+    /// Swings whose landing was moved clear of an edge (cumulative).
+    pub moved_landings: u64,
     legs: [StairLeg; NUM_LEGS],
     last_body_xy_m: Option<[f64; 2]>,
 }
@@ -303,6 +344,8 @@ impl StairsState {
         Self {
             memory: FootfallMemory::new(),
             decision: StairDecision::new(),
+            edges: StairEdges::none(),
+            moved_landings: 0,
             legs: [StairLeg::default(); NUM_LEGS],
             last_body_xy_m: None,
         }
@@ -319,11 +362,25 @@ impl StairsState {
     }
 
     /// A foot landed (a stance begun in contact, latched or not, or a reach ended) at
-    /// `p_world_m` (odometry).
-    pub fn on_landing(&mut self, p: &StairsParams, leg: Leg, p_world_m: Vector3<f64>) {
+    /// `p_world_m` (odometry); the edges are refitted along `heading_xy`.
+    pub fn on_landing(
+        &mut self,
+        p: &StairsParams,
+        leg: Leg,
+        p_world_m: Vector3<f64>,
+        heading_xy: [f64; 2],
+        foot_radius_m: f64,
+    ) {
         if let Some(e) = self.memory.record(leg, p_world_m, p.step_event_m) {
             self.decision.on_step(&e);
         }
+        self.edges = StairEdges::fit(
+            &p.edges,
+            &self.memory,
+            heading_xy,
+            p.step_event_m,
+            foot_radius_m,
+        );
     }
 
     /// A new swing begins: forget the last one's reflexes.
@@ -332,6 +389,7 @@ impl StairsState {
         l.replan = None;
         l.reflexes = 0;
         l.reach_from = None;
+        l.side = None;
     }
 
     /// The swing to fly for `family`. `ordinary` is the walk mode's swing (lift-off, foothold,
@@ -339,7 +397,7 @@ impl StairsState {
     /// sets, which land at the foothold's horizontal position; no stair apex above
     /// `apex_cap_z_m` (world: the hip's height less `min_hip_to_apex_m`).
     pub fn plan_swing(
-        &self,
+        &mut self,
         p: &StairsParams,
         family: GaitFamily,
         leg: Leg,
@@ -367,12 +425,33 @@ impl StairsState {
                 followed.or_else(|| m.front_footfall_near(&foothold_world_m, p.tread_match_m));
             (followed, tread)
         };
-        let landing_xy = followed.map_or([foothold_world_m.x, foothold_world_m.y], |f| {
+        let mut landing_xy = followed.map_or([foothold_world_m.x, foothold_world_m.y], |f| {
             [f.p_world_m.x, f.p_world_m.y]
         });
-        let tread_z = tread
+        let mut tread_z = tread
             .and_then(|f| self.memory.height_above_last(leg, &f))
             .map(|dz| liftoff_world_m.z + dz);
+        // Clear of the edges the feet have found (a nose, the foot of a riser); a hind foot
+        // moved there takes the height of the level it now lands on.
+        if family != GaitFamily::Ordinary {
+            let side = &mut self.legs[leg.index()].side;
+            let had_side = side.is_some();
+            let moved = self.edges.clear_of_edges(&p.edges, landing_xy, side);
+            if !had_side && side.is_some() {
+                self.moved_landings += 1;
+            }
+            if moved != landing_xy {
+                landing_xy = moved;
+                if !leg.is_front()
+                    && let (Some(z), Some(last)) = (
+                        self.edges.level_z_m(self.edges.along_m(moved)),
+                        self.memory.latest(leg),
+                    )
+                {
+                    tread_z = Some(liftoff_world_m.z + z - last.p_world_m.z);
+                }
+            }
+        }
         let at = |z: f64| Vector3::new(landing_xy[0], landing_xy[1], z);
         match family {
             GaitFamily::Ordinary => SwingShape::Bezier(*ordinary),

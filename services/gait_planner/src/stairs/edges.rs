@@ -1,0 +1,297 @@
+//! Where the stair edges are, as the feet found them: a blind robot cannot see a nose, but
+//! every tread it stood on bounds the risers around it. Footfalls are grouped into levels by
+//! height; between two levels next to each other along the heading there is an edge, no
+//! further back than the last foot on the level before it and no further on than the first foot
+//! on the level after it. With two edges of one flight the run is known and the next edges
+//! ahead are predicted.
+//!
+//! Why: landings fall anywhere relative to the edges (measured on 0.12 / 0.26 m stairs, 20
+//! seeds: footfalls spread evenly over the tread, with a peak just behind the edge, a foot
+//! against the riser or perched on the nose). A foot on a nose slides off it (going up, a hind
+//! foot sliding back one riser pitched the trunk past 0.6 rad in 7 of 13 failed runs); a foot
+//! landing against a riser meets the nose with its next swing. Footholds are moved clear of
+//! the edges' bands ([`StairEdges::clear_of_edges`]).
+
+use nalgebra::Vector2;
+use serde::Deserialize;
+
+use super::footfall::FootfallMemory;
+
+/// Edges kept (measured and predicted).
+const MAX_EDGES: usize = 8;
+/// Footfalls the memory keeps at most (6 per leg).
+const MAX_FALLS: usize = 24;
+/// A foot on a nose can have its centre this far short of the edge and stay on the tread.
+const NOSE_OVERHANG_M: f64 = 0.01;
+/// Refitted edges this close to a swing's chosen one are the same edge.
+const SAME_EDGE_M: f64 = 0.05;
+
+/// `[stairs.edges]` of the planner config.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EdgeParams {
+    /// A foot lands no nearer than this to an edge on the upper tread (clear of the nose).
+    pub nose_margin_m: f64,
+    /// ... and no nearer than this on the lower tread (clear of the riser's face).
+    pub riser_margin_m: f64,
+    /// Levels whose footfalls overlap by more than this along the heading have no edge between
+    /// them (a slope, a turn, the same height on both sides of a landing).
+    pub max_overlap_m: f64,
+    /// Edges predicted ahead of the last one measured (0: none), when the run is known.
+    pub predicted: usize,
+    /// The run is believed only in [min_run_m, max_run_m].
+    pub min_run_m: f64,
+    pub max_run_m: f64,
+    /// A landing is not moved further than this from the foothold.
+    pub max_shift_m: f64,
+}
+
+/// An edge across the heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Edge {
+    /// Position along the model's heading.
+    pub s_m: f64,
+    /// The upper tread lies ahead (an edge met going up).
+    pub upper_ahead: bool,
+    /// The levels' heights behind and ahead of the edge.
+    pub z_behind_m: f64,
+    pub z_ahead_m: f64,
+    /// Measured from footfalls on both sides, or predicted from the run.
+    pub measured: bool,
+}
+
+impl Edge {
+    /// The band a foot must not land in, along the heading.
+    fn band(&self, p: &EdgeParams) -> (f64, f64) {
+        if self.upper_ahead {
+            (self.s_m - p.riser_margin_m, self.s_m + p.nose_margin_m)
+        } else {
+            (self.s_m - p.nose_margin_m, self.s_m + p.riser_margin_m)
+        }
+    }
+}
+
+/// One swing's choice of side for the band its foothold entered: kept for the rest of the
+/// swing so that the landing moves continuously (the foothold drifts with the trunk).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SideChoice {
+    edge_s_m: f64,
+    ahead: bool,
+}
+
+/// The edges fitted on the newest footfalls.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StairEdges {
+    heading_xy: [f64; 2],
+    edges: [Option<Edge>; MAX_EDGES],
+    /// Where the footfalls end along the heading (heights are known between them).
+    s_span_m: (f64, f64),
+    pub run_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct Level {
+    z_sum_m: f64,
+    n: usize,
+    s_min_m: f64,
+    s_max_m: f64,
+}
+
+impl Level {
+    fn z_m(&self) -> f64 {
+        self.z_sum_m / self.n as f64
+    }
+    fn s_mid_m(&self) -> f64 {
+        0.5 * (self.s_min_m + self.s_max_m)
+    }
+}
+
+impl StairEdges {
+    /// No edges known.
+    pub fn none() -> Self {
+        Self {
+            heading_xy: [1.0, 0.0],
+            edges: [None; MAX_EDGES],
+            s_span_m: (0.0, 0.0),
+            run_m: None,
+        }
+    }
+
+    /// Fits the edges on every footfall of `memory`, along `heading_xy` (a unit vector);
+    /// footfalls whose heights differ by more than `level_gap_m` are on different levels.
+    /// `foot_radius_m`: a foot against a riser has its centre this far in front of the face.
+    pub fn fit(
+        p: &EdgeParams,
+        memory: &FootfallMemory,
+        heading_xy: [f64; 2],
+        level_gap_m: f64,
+        foot_radius_m: f64,
+    ) -> Self {
+        let mut out = Self::none();
+        out.heading_xy = heading_xy;
+        let h = Vector2::new(heading_xy[0], heading_xy[1]);
+        // (s, z) of every footfall, sorted by height.
+        let mut sz = [(0.0, 0.0); MAX_FALLS];
+        let mut n = 0;
+        for f in memory.all().take(MAX_FALLS) {
+            sz[n] = (h.dot(&f.p_world_m.xy()), f.p_world_m.z);
+            n += 1;
+        }
+        if n == 0 {
+            return out;
+        }
+        let sz = &mut sz[..n];
+        sz.sort_unstable_by(|a, b| a.1.total_cmp(&b.1));
+        out.s_span_m = sz.iter().fold((f64::MAX, f64::MIN), |(lo, hi), (s, _)| {
+            (lo.min(*s), hi.max(*s))
+        });
+        // Levels: runs of heights without a gap.
+        let mut levels = [Level::default(); MAX_FALLS];
+        let mut k = 0;
+        for (i, &(s, z)) in sz.iter().enumerate() {
+            if i > 0 && z - sz[i - 1].1 > level_gap_m {
+                k += 1;
+            }
+            let l = &mut levels[k];
+            if l.n == 0 {
+                (l.s_min_m, l.s_max_m) = (s, s);
+            }
+            l.z_sum_m += z;
+            l.n += 1;
+            l.s_min_m = l.s_min_m.min(s);
+            l.s_max_m = l.s_max_m.max(s);
+        }
+        let levels = &mut levels[..=k];
+        levels.sort_unstable_by(|a, b| a.s_mid_m().total_cmp(&b.s_mid_m()));
+        // An edge between each pair of levels next to each other along the heading.
+        let mut m = 0;
+        for w in levels.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if b.s_min_m < a.s_max_m - p.max_overlap_m || m == MAX_EDGES {
+                continue;
+            }
+            let upper_ahead = b.z_m() > a.z_m();
+            // Going up the last foot behind may stand against the riser and the first ahead
+            // on the nose; going down the other way round.
+            let (lo, hi) = if upper_ahead {
+                (a.s_max_m + foot_radius_m, b.s_min_m + NOSE_OVERHANG_M)
+            } else {
+                (a.s_max_m - NOSE_OVERHANG_M, b.s_min_m - foot_radius_m)
+            };
+            out.edges[m] = Some(Edge {
+                s_m: 0.5 * (lo + hi),
+                upper_ahead,
+                z_behind_m: a.z_m(),
+                z_ahead_m: b.z_m(),
+                measured: true,
+            });
+            m += 1;
+        }
+        out.run_m = out.fit_run(p, m);
+        if let (Some(run), Some(last)) = (out.run_m, m.checked_sub(1).and_then(|i| out.edges[i])) {
+            let dz = last.z_ahead_m - last.z_behind_m;
+            let mut z = last.z_ahead_m;
+            for k in 1..=p.predicted {
+                let s = last.s_m + run * k as f64;
+                // Feet stood past a predicted edge at the same height: no edge there.
+                if m == MAX_EDGES || s < out.s_span_m.1 {
+                    continue;
+                }
+                out.edges[m] = Some(Edge {
+                    s_m: s,
+                    upper_ahead: last.upper_ahead,
+                    z_behind_m: z,
+                    z_ahead_m: z + dz,
+                    measured: false,
+                });
+                z += dz;
+                m += 1;
+            }
+        }
+        out
+    }
+
+    /// The run: the mean spacing of consecutive measured edges of one direction, when it is a
+    /// plausible run.
+    fn fit_run(&self, p: &EdgeParams, m: usize) -> Option<f64> {
+        let (mut sum, mut n) = (0.0, 0);
+        for i in 1..m {
+            let (a, b) = (self.edges[i - 1]?, self.edges[i]?);
+            if a.upper_ahead == b.upper_ahead {
+                sum += b.s_m - a.s_m;
+                n += 1;
+            }
+        }
+        let run = sum / n as f64;
+        (n > 0 && (p.min_run_m..=p.max_run_m).contains(&run)).then_some(run)
+    }
+
+    pub fn edges(&self) -> impl Iterator<Item = Edge> + '_ {
+        self.edges.iter().flatten().copied()
+    }
+
+    /// The position of a point along the model's heading.
+    pub fn along_m(&self, xy: [f64; 2]) -> f64 {
+        self.heading_xy[0] * xy[0] + self.heading_xy[1] * xy[1]
+    }
+
+    /// Height of the level at `s_m`, where the footfalls tell it (between the first and the
+    /// last footfall along the heading).
+    pub fn level_z_m(&self, s_m: f64) -> Option<f64> {
+        if s_m < self.s_span_m.0 || s_m > self.s_span_m.1 {
+            return None;
+        }
+        let mut z = None;
+        for e in self.edges().filter(|e| e.measured) {
+            if s_m < e.s_m {
+                return Some(z.unwrap_or(e.z_behind_m));
+            }
+            z = Some(e.z_ahead_m);
+        }
+        z
+    }
+
+    /// The foothold `xy` moved along the heading out of any edge's band, to the side `choice`
+    /// holds for the swing (chosen, the nearer end of the band, when the foothold first enters
+    /// one), never further than `max_shift_m`.
+    pub fn clear_of_edges(
+        &self,
+        p: &EdgeParams,
+        xy: [f64; 2],
+        choice: &mut Option<SideChoice>,
+    ) -> [f64; 2] {
+        let s = self.along_m(xy);
+        if choice.is_none() {
+            *choice = self.edges().find_map(|e| {
+                let (lo, hi) = e.band(p);
+                (lo < s && s < hi).then_some(SideChoice {
+                    edge_s_m: e.s_m,
+                    ahead: hi - s < s - lo,
+                })
+            });
+        }
+        let Some(c) = *choice else { return xy };
+        // Refitted on every landing, an edge moves by millimetres: it is the same edge.
+        let Some(e) = self
+            .edges()
+            .find(|e| (e.s_m - c.edge_s_m).abs() < SAME_EDGE_M)
+        else {
+            *choice = None;
+            return xy;
+        };
+        if let Some(c) = choice.as_mut() {
+            c.edge_s_m = e.s_m;
+        }
+        let (lo, hi) = e.band(p);
+        let target = if c.ahead { s.max(hi) } else { s.min(lo) };
+        let shift = (target - s).clamp(-p.max_shift_m, p.max_shift_m);
+        [
+            xy[0] + shift * self.heading_xy[0],
+            xy[1] + shift * self.heading_xy[1],
+        ]
+    }
+}
+
+#[cfg(test)]
+#[path = "edges_tests.rs"]
+mod tests;
