@@ -240,19 +240,23 @@ impl ForceController {
         let on_flight = stairs_mode && gait_table.family != GaitFamily::Ordinary;
         // Index of the flight's set in the [up, down] parameter pairs.
         let set = usize::from(gait_table.family == GaitFamily::Down);
-        let flight_slopes = on_flight
-            .then(|| {
-                self.stairs.memory.flight_slopes(
-                    [yaw.cos(), yaw.sin()],
-                    p.stairs.slope_footfalls,
-                    p.stairs.slope_min_span_m,
-                )
-            })
-            .flatten();
+        let slopes = |min_span_m| {
+            on_flight
+                .then(|| {
+                    self.stairs.memory.flight_slopes(
+                        [yaw.cos(), yaw.sin()],
+                        p.stairs.slope_footfalls,
+                        min_span_m,
+                    )
+                })
+                .flatten()
+        };
+        let flight_slopes = slopes(p.stairs.slope_min_span_m);
         let flight_cmd;
         let cmd = if on_flight {
-            let align_rad_s = flight_slopes.map_or(0.0, |(along, across)| {
-                heading::align_yaw_rate_rad_s(&p.stairs.heading, along, across)
+            let hp = &p.stairs.heading;
+            let align_rad_s = slopes(hp.min_span_m).map_or(0.0, |(along, across)| {
+                heading::align_yaw_rate_rad_s(hp, along, across)
             });
             flight_cmd = Command {
                 v_yaw_frame_m_s: cmd.v_yaw_frame_m_s * p.stairs.speed_scale[set],

@@ -19,6 +19,13 @@ pub struct HeadingParams {
     /// No correction while the flight's slope along the heading is below this (|dz/ds|): the
     /// gradient of a near-level plane points anywhere.
     pub min_slope: f64,
+    /// The plane is fitted for the heading only once its footfalls span this much along the
+    /// heading (more than the attitude's `slope_min_span_m`): over the first tread, one front
+    /// foot up and the other not, the plane's cross slope turned the trunk by 0.28 rad on one
+    /// run and walked another off the side of the flight.
+    pub min_span_m: f64,
+    /// Heading errors are clamped to this (start yaws are within 5 deg).
+    pub max_error_rad: f64,
 }
 
 /// The heading error to the flight's axis: the gradient's angle from the heading, going up;
@@ -34,8 +41,8 @@ pub fn align_yaw_rate_rad_s(p: &HeadingParams, along: f64, across: f64) -> f64 {
     if !(along.is_finite() && across.is_finite()) || along.abs() < p.min_slope {
         return 0.0;
     }
-    (p.gain_per_s * heading_error_rad(along, across))
-        .clamp(-p.max_yaw_rate_rad_s, p.max_yaw_rate_rad_s)
+    let e = heading_error_rad(along, across).clamp(-p.max_error_rad, p.max_error_rad);
+    (p.gain_per_s * e).clamp(-p.max_yaw_rate_rad_s, p.max_yaw_rate_rad_s)
 }
 
 #[cfg(test)]
@@ -47,6 +54,8 @@ mod tests {
             gain_per_s: 1.0,
             max_yaw_rate_rad_s: 0.2,
             min_slope: 0.1,
+            min_span_m: 0.5,
+            max_error_rad: 0.15,
         }
     }
 
@@ -75,7 +84,12 @@ mod tests {
         let (a, c) = seen(0.46, 0.07);
         assert!((align_yaw_rate_rad_s(&p, a, c) + 0.07).abs() < 1e-12);
         let (a, c) = seen(0.46, -0.5);
-        assert_eq!(align_yaw_rate_rad_s(&p, a, c), 0.2);
+        assert_eq!(align_yaw_rate_rad_s(&p, a, c), 0.15, "the error is clamped");
+        let fast = HeadingParams {
+            gain_per_s: 3.0,
+            ..p.clone()
+        };
+        assert_eq!(align_yaw_rate_rad_s(&fast, a, c), 0.2, "the rate is clamped");
         // A level or nearly level plane gives no direction.
         let (a, c) = seen(0.05, 0.3);
         assert_eq!(align_yaw_rate_rad_s(&p, a, c), 0.0);

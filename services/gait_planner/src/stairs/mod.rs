@@ -256,7 +256,9 @@ impl StairsParams {
             "stairs.heading.max_yaw_rate_rad_s",
             N,
         )?;
-        check(pos(h.min_slope), "stairs.heading.min_slope", P)
+        check(pos(h.min_slope), "stairs.heading.min_slope", P)?;
+        check(pos(h.min_span_m), "stairs.heading.min_span_m", P)?;
+        check(pos(h.max_error_rad), "stairs.heading.max_error_rad", P)
     }
 }
 
