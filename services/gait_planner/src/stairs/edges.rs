@@ -16,6 +16,8 @@ use nalgebra::Vector2;
 use serde::Deserialize;
 
 use super::footfall::FootfallMemory;
+use super::{NON_NEGATIVE, check, nonneg, pos};
+use crate::params::PlannerParamsValidateError;
 
 /// Edges kept (measured and predicted).
 const MAX_EDGES: usize = 8;
@@ -44,6 +46,35 @@ pub struct EdgeParams {
     pub max_run_m: f64,
     /// A landing is not moved further than this from the foothold.
     pub max_shift_m: f64,
+}
+
+impl EdgeParams {
+    pub fn validate(&self) -> Result<(), PlannerParamsValidateError> {
+        const N: &str = NON_NEGATIVE;
+        check(nonneg(self.nose_margin_m), "stairs.edges.nose_margin_m", N)?;
+        check(
+            nonneg(self.riser_margin_m),
+            "stairs.edges.riser_margin_m",
+            N,
+        )?;
+        check(nonneg(self.max_overlap_m), "stairs.edges.max_overlap_m", N)?;
+        check(nonneg(self.max_shift_m), "stairs.edges.max_shift_m", N)?;
+        check(
+            pos(self.min_run_m) && self.max_run_m.is_finite() && self.max_run_m > self.min_run_m,
+            "stairs.edges.min_run_m",
+            "must satisfy 0 < min_run_m < max_run_m",
+        )?;
+        check(
+            self.nose_margin_m + self.riser_margin_m < self.min_run_m,
+            "stairs.edges.nose_margin_m",
+            "the margins must leave room on a tread of min_run_m",
+        )?;
+        check(
+            self.predicted <= 4,
+            "stairs.edges.predicted",
+            "must be in 0..=4",
+        )
+    }
 }
 
 /// An edge across the heading.

@@ -8,6 +8,9 @@
 
 use serde::Deserialize;
 
+use super::{NON_NEGATIVE, POSITIVE, check, nonneg, pos};
+use crate::params::PlannerParamsValidateError;
+
 /// `[stairs.heading]` of the planner config.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -26,6 +29,21 @@ pub struct HeadingParams {
     pub min_span_m: f64,
     /// Heading errors are clamped to this (start yaws are within 5 deg).
     pub max_error_rad: f64,
+}
+
+impl HeadingParams {
+    pub fn validate(&self) -> Result<(), PlannerParamsValidateError> {
+        let (n, p) = (NON_NEGATIVE, POSITIVE);
+        check(nonneg(self.gain_per_s), "stairs.heading.gain_per_s", n)?;
+        check(
+            nonneg(self.max_yaw_rate_rad_s),
+            "stairs.heading.max_yaw_rate_rad_s",
+            n,
+        )?;
+        check(pos(self.min_slope), "stairs.heading.min_slope", p)?;
+        check(pos(self.min_span_m), "stairs.heading.min_span_m", p)?;
+        check(pos(self.max_error_rad), "stairs.heading.max_error_rad", p)
+    }
 }
 
 /// The heading error to the flight's axis: the gradient's angle from the heading, going up;
@@ -89,7 +107,11 @@ mod tests {
             gain_per_s: 3.0,
             ..p.clone()
         };
-        assert_eq!(align_yaw_rate_rad_s(&fast, a, c), 0.2, "the rate is clamped");
+        assert_eq!(
+            align_yaw_rate_rad_s(&fast, a, c),
+            0.2,
+            "the rate is clamped"
+        );
         // A level or nearly level plane gives no direction.
         let (a, c) = seen(0.05, 0.3);
         assert_eq!(align_yaw_rate_rad_s(&p, a, c), 0.0);

@@ -143,6 +143,13 @@ fn pos(v: f64) -> bool {
     v.is_finite() && v > 0.0
 }
 
+fn nonneg(v: f64) -> bool {
+    v.is_finite() && v >= 0.0
+}
+
+const POSITIVE: &str = "must be finite and > 0";
+const NON_NEGATIVE: &str = "must be finite and >= 0";
+
 /// A stair swing's phases: apex inside the swing, the horizontal move a sub-interval of it.
 fn check_shape(
     (apex, from, to): (f64, f64, f64),
@@ -158,7 +165,7 @@ fn check_shape(
 
 impl StairsParams {
     pub fn validate(&self) -> Result<(), PlannerParamsValidateError> {
-        const P: &str = "must be finite and > 0";
+        const P: &str = POSITIVE;
         check(pos(self.step_event_m), "stairs.step_event_m", P)?;
         check(pos(self.flat_after_m), "stairs.flat_after_m", P)?;
         check(pos(self.default_rise_m), "stairs.default_rise_m", P)?;
@@ -227,38 +234,8 @@ impl StairsParams {
             "stairs.blocked.backoff_m",
             "must be finite and >= 0",
         )?;
-        let e = &self.edges;
-        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
-        const N: &str = "must be finite and >= 0";
-        check(nonneg(e.nose_margin_m), "stairs.edges.nose_margin_m", N)?;
-        check(nonneg(e.riser_margin_m), "stairs.edges.riser_margin_m", N)?;
-        check(nonneg(e.max_overlap_m), "stairs.edges.max_overlap_m", N)?;
-        check(nonneg(e.max_shift_m), "stairs.edges.max_shift_m", N)?;
-        check(
-            pos(e.min_run_m) && e.max_run_m.is_finite() && e.max_run_m > e.min_run_m,
-            "stairs.edges.min_run_m",
-            "must satisfy 0 < min_run_m < max_run_m",
-        )?;
-        check(
-            e.nose_margin_m + e.riser_margin_m < e.min_run_m,
-            "stairs.edges.nose_margin_m",
-            "the margins must leave room on a tread of min_run_m",
-        )?;
-        check(
-            e.predicted <= 4,
-            "stairs.edges.predicted",
-            "must be in 0..=4",
-        )?;
-        let h = &self.heading;
-        check(nonneg(h.gain_per_s), "stairs.heading.gain_per_s", N)?;
-        check(
-            nonneg(h.max_yaw_rate_rad_s),
-            "stairs.heading.max_yaw_rate_rad_s",
-            N,
-        )?;
-        check(pos(h.min_slope), "stairs.heading.min_slope", P)?;
-        check(pos(h.min_span_m), "stairs.heading.min_span_m", P)?;
-        check(pos(h.max_error_rad), "stairs.heading.max_error_rad", P)
+        self.edges.validate()?;
+        self.heading.validate()
     }
 }
 

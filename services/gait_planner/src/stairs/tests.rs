@@ -323,3 +323,24 @@ fn shipped_stairs_values_are_valid_and_bad_ones_name_the_field() {
         "stairs.blocked.until_phase"
     );
 }
+
+#[test]
+fn bad_edge_and_heading_settings_are_refused_naming_the_key() {
+    let mut p = params();
+    p.validate().expect("the shipped settings are valid");
+    p.edges.nose_margin_m = 0.1;
+    p.edges.riser_margin_m = 0.1;
+    assert_eq!(
+        p.validate().unwrap_err().field,
+        "stairs.edges.nose_margin_m"
+    );
+    let mut p = params();
+    p.edges.predicted = 9;
+    assert_eq!(p.validate().unwrap_err().field, "stairs.edges.predicted");
+    let mut p = params();
+    p.heading.gain_per_s = -1.0;
+    assert_eq!(p.validate().unwrap_err().field, "stairs.heading.gain_per_s");
+    let mut p = params();
+    p.heading.min_span_m = f64::NAN;
+    assert_eq!(p.validate().unwrap_err().field, "stairs.heading.min_span_m");
+}
