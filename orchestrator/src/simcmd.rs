@@ -289,7 +289,6 @@ pub fn run_with(
         ("blocked_swings", pc::BLOCKED_SWINGS),
         ("late_reaches", pc::LATE_REACHES),
         ("stair_set_changes", pc::STAIR_SET_CHANGES),
-        ("edge_moved_landings", pc::EDGE_MOVED_LANDINGS),
     ] {
         let v = planner.filter(|_| stair_gait).map(|x| x[index]);
         j.insert(key.into(), json!(v));
@@ -596,10 +595,9 @@ fn print_stairs(j: &Value, count: &dyn Fn(&str) -> String, num: FigureFmt<'_>) {
         num("mean_speed_flight_m_s", &|v| format!("{v:.3}")),
     );
     println!(
-        "  stair gait: parameter-set changes {}, blocked swings {}, landings moved clear of an edge {}, late reaches {}; touchdowns early {}, late {}",
+        "  stair gait: parameter-set changes {}, blocked swings {}, late reaches {}; touchdowns early {}, late {}",
         count("stair_set_changes"),
         count("blocked_swings"),
-        count("edge_moved_landings"),
         count("late_reaches"),
         count("early_touchdowns"),
         count("late_touchdowns"),

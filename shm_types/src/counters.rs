@@ -107,10 +107,8 @@ pub mod planner {
     pub const STAIR_SET_CHANGES: usize = 11;
     /// The gait family running now (0 ordinary, 1 up, 2 down).
     pub const STAIR_FAMILY: usize = 12;
-    /// Stair gait: swings whose landing was moved clear of a stair edge the feet had found.
-    pub const EDGE_MOVED_LANDINGS: usize = 13;
     /// Stair gait: stair edges known now (measured from the footfalls, not predicted).
-    pub const EDGES_KNOWN: usize = 14;
+    pub const EDGES_KNOWN: usize = 13;
 }
 
 /// mpc_solver.
@@ -248,11 +246,6 @@ const PLANNER: &[CounterDef] = &[
     c(planner::LATE_REACHES, "late_reaches", Cumulative),
     c(planner::STAIR_SET_CHANGES, "stair_set_changes", Cumulative),
     c(planner::STAIR_FAMILY, "stair_family", Gauge),
-    c(
-        planner::EDGE_MOVED_LANDINGS,
-        "edge_moved_landings",
-        Cumulative,
-    ),
     c(planner::EDGES_KNOWN, "edges_known", Gauge),
 ];
 const MPC: &[CounterDef] = &[

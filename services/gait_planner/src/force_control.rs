@@ -210,7 +210,6 @@ impl ForceController {
         // Gait switch, only on a segment boundary that is safe for the running gait.
         let stairs_mode = cmd.mode.is_stairs();
         let stair_changes_before = self.stairs.decision.changes;
-        let moved_before = self.stairs.moved_landings;
         if stairs_mode {
             self.stairs.on_body(&p.stairs, &body.p_world_m);
         }
@@ -672,7 +671,6 @@ impl ForceController {
             counters.mpc_requests += 1;
         }
         counters.stair_set_changes += self.stairs.decision.changes - stair_changes_before;
-        counters.edge_moved_landings += self.stairs.moved_landings - moved_before;
         counters.edges_known = self.stairs.edges.edges().filter(|e| e.measured).count() as u64;
     }
 

@@ -355,8 +355,6 @@ pub struct PlannerCounters {
     pub late_reaches: u64,
     /// Stair gait: decisions taken to the up / down / flat parameter set.
     pub stair_set_changes: u64,
-    /// Stair gait: swings whose landing was moved clear of a stair edge.
-    pub edge_moved_landings: u64,
     /// Stair gait: stair edges measured from the footfalls now (a gauge).
     pub edges_known: u64,
 }

@@ -154,7 +154,6 @@ fn run() -> Result<()> {
         stats.counters[counter::BLOCKED_SWINGS] = c.blocked_swings;
         stats.counters[counter::LATE_REACHES] = c.late_reaches;
         stats.counters[counter::STAIR_SET_CHANGES] = c.stair_set_changes;
-        stats.counters[counter::EDGE_MOVED_LANDINGS] = c.edge_moved_landings;
         stats.counters[counter::EDGES_KNOWN] = c.edges_known;
         stats.counters[counter::STAIR_FAMILY] = u64::from(out.gait.family as u8);
         // GaitState before JointCommand: contact_terrain reads GaitState(k) at tick k+1, and the

@@ -3,14 +3,13 @@
 //! height; between two levels next to each other along the heading there is an edge, no
 //! further back than the last foot on the level before it and no further on than the first foot
 //! on the level after it. With two edges of one flight the run is known and the next edges
-//! ahead are predicted.
+//! ahead are predicted. The planner publishes how many edges it knows (`edges_known`).
 //!
-//! Why: landings fall anywhere relative to the edges (measured on 0.12 / 0.26 m stairs, 20
-//! seeds: footfalls spread evenly over the tread, with a peak just behind the edge, a foot
-//! against the riser or perched on the nose). A foot on a nose slides off it (going up, a hind
-//! foot sliding back one riser pitched the trunk past 0.6 rad in 7 of 13 failed runs); a foot
-//! landing against a riser meets the nose with its next swing. Footholds are moved clear of
-//! the edges' bands ([`StairEdges::clear_of_edges`]).
+//! Measured and not kept (docs/STAIRS.md): moving every landing out of a band around each edge
+//! (0.05 m on the nose's side, 0.03 m at a riser's foot) changed nothing at 0.08 m and 0.12 m
+//! (20/20 vs 20/20, 7/20 vs 7/20, 6/20 vs 6/20) and halved the 0.15 m runs that climbed the
+//! whole flight (3 and 2 of 10 vs 6). The map stays for what uses the edges next (a swing timed
+//! to clear a known riser).
 
 use nalgebra::Vector2;
 use serde::Deserialize;
@@ -25,17 +24,11 @@ const MAX_EDGES: usize = 8;
 const MAX_FALLS: usize = 24;
 /// A foot on a nose can have its centre this far short of the edge and stay on the tread.
 const NOSE_OVERHANG_M: f64 = 0.01;
-/// Refitted edges this close to a swing's chosen one are the same edge.
-const SAME_EDGE_M: f64 = 0.05;
 
 /// `[stairs.edges]` of the planner config.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EdgeParams {
-    /// A foot lands no nearer than this to an edge on the upper tread (clear of the nose).
-    pub nose_margin_m: f64,
-    /// ... and no nearer than this on the lower tread (clear of the riser's face).
-    pub riser_margin_m: f64,
     /// Levels whose footfalls overlap by more than this along the heading have no edge between
     /// them (a slope, a turn, the same height on both sides of a landing).
     pub max_overlap_m: f64,
@@ -44,30 +37,19 @@ pub struct EdgeParams {
     /// The run is believed only in [min_run_m, max_run_m].
     pub min_run_m: f64,
     pub max_run_m: f64,
-    /// A landing is not moved further than this from the foothold.
-    pub max_shift_m: f64,
 }
 
 impl EdgeParams {
     pub fn validate(&self) -> Result<(), PlannerParamsValidateError> {
-        const N: &str = NON_NEGATIVE;
-        check(nonneg(self.nose_margin_m), "stairs.edges.nose_margin_m", N)?;
         check(
-            nonneg(self.riser_margin_m),
-            "stairs.edges.riser_margin_m",
-            N,
+            nonneg(self.max_overlap_m),
+            "stairs.edges.max_overlap_m",
+            NON_NEGATIVE,
         )?;
-        check(nonneg(self.max_overlap_m), "stairs.edges.max_overlap_m", N)?;
-        check(nonneg(self.max_shift_m), "stairs.edges.max_shift_m", N)?;
         check(
             pos(self.min_run_m) && self.max_run_m.is_finite() && self.max_run_m > self.min_run_m,
             "stairs.edges.min_run_m",
             "must satisfy 0 < min_run_m < max_run_m",
-        )?;
-        check(
-            self.nose_margin_m + self.riser_margin_m < self.min_run_m,
-            "stairs.edges.nose_margin_m",
-            "the margins must leave room on a tread of min_run_m",
         )?;
         check(
             self.predicted <= 4,
@@ -89,25 +71,6 @@ pub struct Edge {
     pub z_ahead_m: f64,
     /// Measured from footfalls on both sides, or predicted from the run.
     pub measured: bool,
-}
-
-impl Edge {
-    /// The band a foot must not land in, along the heading.
-    fn band(&self, p: &EdgeParams) -> (f64, f64) {
-        if self.upper_ahead {
-            (self.s_m - p.riser_margin_m, self.s_m + p.nose_margin_m)
-        } else {
-            (self.s_m - p.nose_margin_m, self.s_m + p.riser_margin_m)
-        }
-    }
-}
-
-/// One swing's choice of side for the band its foothold entered: kept for the rest of the
-/// swing so that the landing moves continuously (the foothold drifts with the trunk).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SideChoice {
-    edge_s_m: f64,
-    ahead: bool,
 }
 
 /// The edges fitted on the newest footfalls.
@@ -280,46 +243,6 @@ impl StairEdges {
             z = Some(e.z_ahead_m);
         }
         z
-    }
-
-    /// The foothold `xy` moved along the heading out of any edge's band, to the side `choice`
-    /// holds for the swing (chosen, the nearer end of the band, when the foothold first enters
-    /// one), never further than `max_shift_m`.
-    pub fn clear_of_edges(
-        &self,
-        p: &EdgeParams,
-        xy: [f64; 2],
-        choice: &mut Option<SideChoice>,
-    ) -> [f64; 2] {
-        let s = self.along_m(xy);
-        if choice.is_none() {
-            *choice = self.edges().find_map(|e| {
-                let (lo, hi) = e.band(p);
-                (lo < s && s < hi).then_some(SideChoice {
-                    edge_s_m: e.s_m,
-                    ahead: hi - s < s - lo,
-                })
-            });
-        }
-        let Some(c) = *choice else { return xy };
-        // Refitted on every landing, an edge moves by millimetres: it is the same edge.
-        let Some(e) = self
-            .edges()
-            .find(|e| (e.s_m - c.edge_s_m).abs() < SAME_EDGE_M)
-        else {
-            *choice = None;
-            return xy;
-        };
-        if let Some(c) = choice.as_mut() {
-            c.edge_s_m = e.s_m;
-        }
-        let (lo, hi) = e.band(p);
-        let target = if c.ahead { s.max(hi) } else { s.min(lo) };
-        let shift = (target - s).clamp(-p.max_shift_m, p.max_shift_m);
-        [
-            xy[0] + shift * self.heading_xy[0],
-            xy[1] + shift * self.heading_xy[1],
-        ]
     }
 }
 

@@ -95,53 +95,5 @@ fn flat_ground_and_a_slope_have_no_edges() {
         let m = walk(0.0, 24, z_of);
         let e = StairEdges::fit(&p, &m, [1.0, 0.0], GAP_M, RADIUS_M);
         assert_eq!(e.edges().count(), 0, "{:?}", e.edges().collect::<Vec<_>>());
-        // Nothing to move away from.
-        let mut c = None;
-        assert_eq!(e.clear_of_edges(&p, [0.5, 0.1], &mut c), [0.5, 0.1]);
     }
-}
-
-#[test]
-fn a_foothold_on_a_nose_or_against_a_riser_moves_clear_and_keeps_its_side() {
-    let p = params();
-    let m = walk(0.1, 24, tread_z);
-    let e = StairEdges::fit(&p, &m, [1.0, 0.0], GAP_M, RADIUS_M);
-    let edge = e.edges().find(|e| e.measured).unwrap().s_m;
-    // 1 cm onto the upper tread: forward, clear of the nose.
-    let mut c = None;
-    let moved = e.clear_of_edges(&p, [edge + 0.01, 0.1], &mut c);
-    assert!(
-        (moved[0] - (edge + p.nose_margin_m)).abs() < 1e-12,
-        "{moved:?}"
-    );
-    assert_eq!(moved[1], 0.1);
-    // The swing keeps that side while its foothold drifts back over the edge.
-    let moved = e.clear_of_edges(&p, [edge - 0.005, 0.1], &mut c);
-    assert!(
-        (moved[0] - (edge + p.nose_margin_m)).abs() < 1e-12,
-        "{moved:?}"
-    );
-    // 1 cm short of the riser: back, clear of its face, and kept as the foothold moves on.
-    let mut c = None;
-    let moved = e.clear_of_edges(&p, [edge - 0.01, -0.1], &mut c);
-    assert!(
-        (moved[0] - (edge - p.riser_margin_m)).abs() < 1e-12,
-        "{moved:?}"
-    );
-    let moved = e.clear_of_edges(&p, [edge + 0.02, -0.1], &mut c);
-    assert!(
-        (moved[0] - (edge - p.riser_margin_m)).abs() < 1e-12,
-        "{moved:?}"
-    );
-    // Never further than max_shift from the foothold.
-    let moved = e.clear_of_edges(&p, [edge + 0.3, -0.1], &mut c);
-    assert!(
-        (moved[0] - (edge + 0.3 - p.max_shift_m)).abs() < 1e-12,
-        "{moved:?}"
-    );
-    // In the middle of a tread nothing moves.
-    let mut c = None;
-    let mid = [edge + 0.13, 0.0];
-    assert_eq!(e.clear_of_edges(&p, mid, &mut c), mid);
-    assert_eq!(c, None);
 }

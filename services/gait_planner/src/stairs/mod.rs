@@ -22,7 +22,7 @@ use crate::gait::GaitFamily;
 use crate::params::PlannerParamsValidateError;
 use crate::swing::{SwingSample, SwingTrajectory};
 use decision::StairDecision;
-use edges::{EdgeParams, SideChoice, StairEdges};
+use edges::{EdgeParams, StairEdges};
 use footfall::FootfallMemory;
 use heading::HeadingParams;
 use t_swing::TSwing;
@@ -269,8 +269,6 @@ struct StairLeg {
     /// Re-planned by the reflex: from this swing phase on, this T (its phase 0 = that phase).
     replan: Option<(f64, TSwing)>,
     reflexes: u32,
-    /// The side of the edge band this swing's landing keeps to.
-    side: Option<SideChoice>,
     /// A stance begun without contact: from here, reaching from this tick on.
     reach_from: Option<(Vector3<f64>, u64)>,
 }
@@ -312,8 +310,6 @@ pub(crate) struct StairsState {
     pub memory: FootfallMemory,
     pub decision: StairDecision,
     pub edges: StairEdges,
-    /// Swings whose landing was moved clear of an edge (cumulative).
-    pub moved_landings: u64,
     legs: [StairLeg; NUM_LEGS],
     last_body_xy_m: Option<[f64; 2]>,
 }
@@ -324,7 +320,6 @@ impl StairsState {
             memory: FootfallMemory::new(),
             decision: StairDecision::new(),
             edges: StairEdges::none(),
-            moved_landings: 0,
             legs: [StairLeg::default(); NUM_LEGS],
             last_body_xy_m: None,
         }
@@ -368,7 +363,6 @@ impl StairsState {
         l.replan = None;
         l.reflexes = 0;
         l.reach_from = None;
-        l.side = None;
     }
 
     /// The swing to fly for `family`. `ordinary` is the walk mode's swing (lift-off, foothold,
@@ -376,7 +370,7 @@ impl StairsState {
     /// sets, which land at the foothold's horizontal position; no stair apex above
     /// `apex_cap_z_m` (world: the hip's height less `min_hip_to_apex_m`).
     pub fn plan_swing(
-        &mut self,
+        &self,
         p: &StairsParams,
         family: GaitFamily,
         leg: Leg,
@@ -404,33 +398,12 @@ impl StairsState {
                 followed.or_else(|| m.front_footfall_near(&foothold_world_m, p.tread_match_m));
             (followed, tread)
         };
-        let mut landing_xy = followed.map_or([foothold_world_m.x, foothold_world_m.y], |f| {
+        let landing_xy = followed.map_or([foothold_world_m.x, foothold_world_m.y], |f| {
             [f.p_world_m.x, f.p_world_m.y]
         });
-        let mut tread_z = tread
+        let tread_z = tread
             .and_then(|f| self.memory.height_above_last(leg, &f))
             .map(|dz| liftoff_world_m.z + dz);
-        // Clear of the edges the feet have found (a nose, the foot of a riser); a hind foot
-        // moved there takes the height of the level it now lands on.
-        if family != GaitFamily::Ordinary {
-            let side = &mut self.legs[leg.index()].side;
-            let had_side = side.is_some();
-            let moved = self.edges.clear_of_edges(&p.edges, landing_xy, side);
-            if !had_side && side.is_some() {
-                self.moved_landings += 1;
-            }
-            if moved != landing_xy {
-                landing_xy = moved;
-                if !leg.is_front()
-                    && let (Some(z), Some(last)) = (
-                        self.edges.level_z_m(self.edges.along_m(moved)),
-                        self.memory.latest(leg),
-                    )
-                {
-                    tread_z = Some(liftoff_world_m.z + z - last.p_world_m.z);
-                }
-            }
-        }
         let at = |z: f64| Vector3::new(landing_xy[0], landing_xy[1], z);
         match family {
             GaitFamily::Ordinary => SwingShape::Bezier(*ordinary),

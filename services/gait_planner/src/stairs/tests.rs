@@ -12,7 +12,7 @@ const STILL: Vector3<f64> = Vector3::new(0.0, 0.0, 0.0);
 
 /// A 0.24 s stair swing with the shipped parameters (0.05 m ordinary step height).
 fn plan(
-    s: &mut StairsState,
+    s: &StairsState,
     p: &StairsParams,
     family: GaitFamily,
     leg: Leg,
@@ -55,7 +55,7 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
     // FL, still below: its apex clears the measured rise, and it aims at its own tread.
     let lift = Vector3::new(0.2, 0.1, 0.0);
     let SwingShape::T(t) = plan(
-        &mut s,
+        &s,
         &p,
         GaitFamily::Up,
         Leg::FL,
@@ -72,7 +72,7 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
     assert_eq!(t.landing_world_m.z, 0.0);
     // RR about to land where FR found the tread: it plans that height.
     let SwingShape::T(t) = plan(
-        &mut s,
+        &s,
         &p,
         GaitFamily::Up,
         Leg::RR,
@@ -91,7 +91,7 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
     );
     // FL's footfalls are the other side's: RL does not follow them across.
     let SwingShape::T(t) = plan(
-        &mut s,
+        &s,
         &p,
         GaitFamily::Up,
         Leg::RL,
@@ -104,7 +104,7 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
     assert_eq!([t.landing_world_m.x, t.landing_world_m.y], [0.44, -0.05]);
     // The apex never comes nearer the hip than the cap.
     let SwingShape::T(t) = plan(
-        &mut s,
+        &s,
         &p,
         GaitFamily::Up,
         Leg::FL,
@@ -123,7 +123,7 @@ fn the_down_swing_moves_across_above_its_tread_then_descends_past_the_expected_o
     let mut s = StairsState::new();
     let lift = Vector3::new(0.2, -0.1, 0.3);
     let SwingShape::T(t) = plan(
-        &mut s,
+        &s,
         &p,
         GaitFamily::Down,
         Leg::FR,
@@ -328,12 +328,8 @@ fn shipped_stairs_values_are_valid_and_bad_ones_name_the_field() {
 fn bad_edge_and_heading_settings_are_refused_naming_the_key() {
     let mut p = params();
     p.validate().expect("the shipped settings are valid");
-    p.edges.nose_margin_m = 0.1;
-    p.edges.riser_margin_m = 0.1;
-    assert_eq!(
-        p.validate().unwrap_err().field,
-        "stairs.edges.nose_margin_m"
-    );
+    p.edges.min_run_m = 0.5;
+    assert_eq!(p.validate().unwrap_err().field, "stairs.edges.min_run_m");
     let mut p = params();
     p.edges.predicted = 9;
     assert_eq!(p.validate().unwrap_err().field, "stairs.edges.predicted");
