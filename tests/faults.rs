@@ -22,22 +22,34 @@ fn u(f: &Value, k: &str) -> u64 {
 
 /// A realtime standing run with `fault`; returns the summary, its one fault and stderr.
 fn standing_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, String) {
+    run_with("realtime", &["--mode", "stand"], fault, duration, tag)
+}
+
+/// A run in `clock` with `flags` (the operator mode) and `fault`, which comes at 4 s of sim
+/// time; returns the summary, its one fault and stderr.
+fn run_with(
+    clock: &str,
+    flags: &[&str],
+    fault: &str,
+    duration: &str,
+    tag: &str,
+) -> (Value, Value, String) {
     let prefix = unique_prefix(tag);
     let dir = std::env::temp_dir().join(&prefix);
-    let (v, stderr) = sim_json(&[
+    let mut args = vec![
         "--clock",
-        "realtime",
+        clock,
         "--duration",
         duration,
-        "--mode",
-        "stand",
         "--fault",
         fault,
         "--prefix",
         &prefix,
         "--out",
         dir.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(flags);
+    let (v, stderr) = sim_json(&args);
     let _ = std::fs::remove_dir_all(&dir);
     assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
     let faults = v["faults"].as_array().expect("faults array").clone();
@@ -319,4 +331,162 @@ fn a_poisoned_operator_command_is_rejected_and_counted_and_the_robot_stands_on()
     // The refused message changed nothing: the robot is still standing at its height.
     let h = v["final_height_above_ground_m"].as_f64().expect("height");
     assert!((0.22..0.28).contains(&h), "final height {h} m: {v}");
+}
+
+// Faults of the simulated hardware, injected by the simulator itself to the tick: lockstep,
+// so each run is the same run (detection figures are exact, not load-dependent).
+
+/// The figures every hardware fault must show: the sim injected it at its tick, the counter
+/// that must notice it did, and nothing bad reached a motor.
+fn counted(f: &Value) -> u64 {
+    u(f, "counted")
+}
+
+#[test]
+fn a_frozen_imu_is_detected_by_the_estimator_and_the_robot_stays_safe() {
+    let _one = one_stack();
+    let (v, f, stderr) = run_with(
+        "lockstep",
+        &["--mode", "walk", "--vx", "0.2"],
+        "imu_freeze@4+1",
+        "8",
+        "fif",
+    );
+    assert_eq!(
+        (
+            f["kind"].as_str(),
+            f["target"].as_str(),
+            f["counter"].as_str()
+        ),
+        (Some("imu_freeze"), Some("imu"), Some("imu_frozen_entries")),
+        "{f}"
+    );
+    // One frozen episode, seen after imu_frozen_after_ticks (5) repeated samples.
+    assert_eq!(counted(&f), 1, "{f}\n{stderr}");
+    let detected = u(&f, "detected_after_ticks");
+    assert!(
+        (4..=6).contains(&detected),
+        "detected after {detected} ticks: {f}"
+    );
+    // The estimator takes the IMU back once it moves again (1 s = 500 ticks later).
+    let back = f["recovered_after_ms"].as_f64().expect("thawed");
+    assert!(
+        (1000.0..1020.0).contains(&back),
+        "IMU usable again after {back} ms: {f}"
+    );
+    // Without attitude the walking planner degrades: no command it cannot stand behind.
+    let c = &v["counters"];
+    assert!(
+        c["estimator"]["invalid_imu_ticks"].as_u64().unwrap() >= 490,
+        "{c}"
+    );
+    assert!(
+        c["gait_planner"]["invalid_input_ticks"].as_u64().unwrap() >= 490,
+        "{c}"
+    );
+    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
+    assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+}
+
+#[test]
+fn corrupted_replies_are_rejected_and_counted_and_the_robot_stands_on() {
+    let _one = one_stack();
+    let (v, f, stderr) = run_with(
+        "lockstep",
+        &["--mode", "stand"],
+        "can_corrupt:FL@4+1:0.3",
+        "7",
+        "fcc",
+    );
+    assert_eq!(
+        (f["target"].as_str(), f["counter"].as_str()),
+        (Some("bus FL"), Some("rejected_frames")),
+        "{f}"
+    );
+    // 3 replies x 500 ticks x 0.3, two kinds of three (id, length) rejectable: ~300.
+    let rejected = counted(&f);
+    assert!(
+        (200..400).contains(&rejected),
+        "{rejected} rejected: {f}\n{stderr}"
+    );
+    assert!(u(&f, "detected_after_ticks") <= 60, "{f}");
+    let corrupted = v["frames_corrupted"].as_u64().expect("sim count");
+    assert!(
+        corrupted >= rejected,
+        "{corrupted} corrupted, {rejected} rejected"
+    );
+    assert_eq!(
+        v["restarts"].as_u64(),
+        Some(0),
+        "the driver did not crash: {stderr}"
+    );
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
+}
+
+#[test]
+fn dropped_frames_make_a_leg_unhealthy_and_the_robot_survives() {
+    let _one = one_stack();
+    let (v, f, stderr) = run_with(
+        "lockstep",
+        &["--mode", "stand"],
+        "can_drop:RR@4+1:0.6",
+        "7",
+        "fcd",
+    );
+    assert_eq!(f["counter"].as_str(), Some("unhealthy_leg_ticks"), "{f}");
+    // Five lost replies in a row (0.6^5 = 8 % per joint and tick) make a joint stale.
+    assert!(counted(&f) > 0, "{f}\n{stderr}");
+    assert!(u(&f, "detected_after_ticks") <= 100, "{f}");
+    assert!(v["frames_dropped"].as_u64().unwrap() > 1000, "{v}");
+    assert_eq!(v["restarts"].as_u64(), Some(0), "{stderr}");
+    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
+    assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+}
+
+#[test]
+fn a_motor_fault_bit_damps_the_robot_down_softly_within_a_tick_or_two() {
+    let _one = one_stack();
+    let (v, f, stderr) = run_with(
+        "lockstep",
+        &["--mode", "stand"],
+        "motor_fault:FL_knee@4",
+        "7",
+        "fmf",
+    );
+    assert_eq!(
+        (f["target"].as_str(), f["counter"].as_str()),
+        (Some("FL_knee"), Some("motor_fault_entries")),
+        "{f}"
+    );
+    assert_eq!(counted(&f), 1, "one fault episode: {f}\n{stderr}");
+    // The reply of the tick after the fault carries the bit; the driver damps in that tick.
+    let detected = u(&f, "detected_after_ticks");
+    assert!(detected <= 2, "detected after {detected} ticks: {f}");
+    let damped = u(&f, "damped_after_ticks");
+    assert!(damped <= detected + 1, "damped after {damped} ticks: {f}");
+    let c = &v["counters"]["can_driver"];
+    assert_eq!(c["motor_fault_entries"].as_u64(), Some(1), "{c}");
+    // It lies down damped: softly, and stays down (the fault lasts).
+    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
+    assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+    let h = v["final_height_above_ground_m"].as_f64().expect("height");
+    assert!(h < 0.2, "still standing at {h} m on a limp knee: {v}");
+}
+
+#[test]
+fn poisoned_chain_messages_are_refused_by_their_consumers() {
+    let _one = one_stack();
+    for (fault, tag) in [("nan:joint_command@4", "fnj"), ("nan:body_state@4", "fnb")] {
+        let (v, f, stderr) = standing_with(fault, "7", tag);
+        assert!(stderr.contains("fault: a poisoned"), "{fault}: {stderr}");
+        assert_eq!(f["counter"].as_str(), Some("rejected_inputs"), "{f}");
+        // At least the poison (a realtime run may refuse nothing else; a stale or restarted
+        // port nothing either: no restart happened).
+        let n = u(&f, "rejections");
+        assert!((1..=3).contains(&n), "{fault}: {n} rejections: {f}");
+        assert!(u(&f, "detected_after_ticks") <= 75, "{fault}: {f}");
+        assert_eq!(v["restarts"].as_u64(), Some(0), "{fault}: {v}");
+        assert_eq!(f["damped_after_ticks"], Value::Null, "{fault}: {f}");
+        assert_eq!(v["fell"], Value::Bool(false), "{fault}: {v}");
+    }
 }

@@ -9,6 +9,11 @@
 //!   consumer's rejection counter grow (heartbeats come at 10 Hz: up to ~50 ticks late),
 //!   `rejections` how many it counted.
 //!
+//! - `imu_freeze@T+D`, `can_drop:BUS@T+D:P`, `can_corrupt:BUS@T+D:P`, `motor_fault:JOINT@T`:
+//!   faults of the simulated hardware, passed to the simulator (`sim --fault`), which applies
+//!   them itself at sim time T (D in sim time), to the tick; `crate::fault_watch` says which
+//!   counter of which service must notice each.
+//!
 //! The sim clock is the simulator's ground-truth topic (one sample per tick, with its tick
 //! number), so a fault lands and is measured to the tick. Per fault the report has:
 //! `detected_after_ticks` (the supervisor noticed the exit or the heartbeat timeout),
@@ -21,13 +26,17 @@
 //! without a driver the motors' own timeout damps, which no heartbeat reports.
 
 use crate::deploy::Deployment;
-use crate::poison::PoisonTopic;
+use crate::fault_watch::{Watch, watch};
+use crate::poison::{PoisonPorts, PoisonTopic};
 use crate::policy::Report;
 use anyhow::{Result, bail};
 use nix::sys::signal::Signal;
 use sd_runtime::{Ipc, LatestSubscriber, Received};
 use serde_json::{Value, json};
-use shm_types::{GroundTruthV1, HEARTBEAT_COUNTERS, ServiceId, counters::driver, topics};
+use shm_types::{
+    GroundTruthV1, HeartbeatV2, ServiceId, SimFaultParseError, SimFaultSpec, counters::driver,
+    topics,
+};
 use std::fmt;
 use std::str::FromStr;
 use std::time::{Duration, Instant};
@@ -46,16 +55,28 @@ pub enum FaultSpec {
     },
     /// Publish one poisoned message on `topic` at sim time `at_s`.
     Nan { topic: PoisonTopic, at_s: f64 },
+    /// A fault of the simulated hardware, injected by the simulator itself.
+    Sim(SimFaultSpec),
+    /// Every step of `target` sleeps `ms` from sim time `at_s` for `for_s` s of sim time
+    /// (the service does it itself: `sd_runtime::slow`).
+    Slow {
+        target: ServiceId,
+        at_s: f64,
+        for_s: f64,
+        ms: f64,
+    },
 }
 
 /// Why a `--fault` spec was refused.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum FaultSpecParseError {
     #[error(
-        "{spec:?}: expected kill:SERVICE@T, stop:SERVICE@T+D or nan:TOPIC@T (e.g. kill:estimator@3, stop:gait_planner@4+2, nan:operator_command@4)"
+        "{spec:?}: expected kill:SERVICE@T, stop:SERVICE@T+D, slow:SERVICE@T+D:MS, nan:TOPIC@T or a simulator fault (e.g. kill:estimator@3, stop:gait_planner@4+2, slow:estimator@4+1:3, nan:operator_command@4, imu_freeze@4+1)"
     )]
     Shape { spec: String },
-    #[error("{spec:?}: unknown fault kind {kind:?} (expected kill, stop or nan)")]
+    #[error(
+        "{spec:?}: unknown fault kind {kind:?} (expected kill, stop, nan, imu_freeze, can_drop, can_corrupt or motor_fault)"
+    )]
     UnknownKind { spec: String, kind: String },
     #[error(
         "{spec:?}: unknown service {name:?} (expected can_driver, estimator, contact_terrain, gait_planner or mpc_solver)"
@@ -71,16 +92,28 @@ pub enum FaultSpecParseError {
     MissingDuration { spec: String },
     #[error("{spec:?}: duration {text:?} is not a number of seconds > 0")]
     BadDuration { spec: String, text: String },
+    #[error("{spec:?}: slow needs a duration and a delay: slow:SERVICE@T+D:MS")]
+    MissingDelay { spec: String },
+    #[error("{spec:?}: delay {text:?} is not a number of milliseconds in (0, 1000]")]
+    BadDelay { spec: String, text: String },
     #[error("{spec:?}: kill and nan take no duration (+D is for stop)")]
     UnexpectedDuration { spec: String },
-    #[error("{spec:?}: unknown topic {name:?} for nan (expected operator_command)")]
+    #[error(
+        "{spec:?}: unknown topic {name:?} for nan (expected {})",
+        PoisonTopic::names()
+    )]
     UnknownTopic { spec: String, name: String },
+    #[error(transparent)]
+    Sim(#[from] SimFaultParseError),
 }
 
 impl FromStr for FaultSpec {
     type Err = FaultSpecParseError;
 
     fn from_str(spec: &str) -> Result<Self, Self::Err> {
+        if SimFaultSpec::is_sim_kind(spec) {
+            return Ok(FaultSpec::Sim(spec.parse()?));
+        }
         let s = || spec.to_owned();
         let (kind, rest) = spec
             .split_once(':')
@@ -91,7 +124,7 @@ impl FromStr for FaultSpec {
         if name.is_empty() || when.is_empty() {
             return Err(FaultSpecParseError::Shape { spec: s() });
         }
-        if !["kill", "stop", "nan"].contains(&kind) {
+        if !["kill", "stop", "nan", "slow"].contains(&kind) {
             return Err(FaultSpecParseError::UnknownKind {
                 spec: s(),
                 kind: kind.into(),
@@ -127,6 +160,30 @@ impl FromStr for FaultSpec {
             }
             Some(id) => id,
         };
+        if kind == "slow" {
+            let (d, ms) = d
+                .and_then(|d| d.split_once(':'))
+                .ok_or(FaultSpecParseError::MissingDelay { spec: s() })?;
+            let for_s =
+                seconds(d)
+                    .filter(|v| *v > 0.0)
+                    .ok_or(FaultSpecParseError::BadDuration {
+                        spec: s(),
+                        text: d.into(),
+                    })?;
+            let ms = seconds(ms).filter(|v| *v > 0.0 && *v <= 1000.0).ok_or(
+                FaultSpecParseError::BadDelay {
+                    spec: s(),
+                    text: ms.into(),
+                },
+            )?;
+            return Ok(FaultSpec::Slow {
+                target,
+                at_s,
+                for_s,
+                ms,
+            });
+        }
         match (kind, d) {
             ("kill", None) => Ok(FaultSpec::Kill { target, at_s }),
             ("kill", Some(_)) => Err(FaultSpecParseError::UnexpectedDuration { spec: s() }),
@@ -163,6 +220,13 @@ impl fmt::Display for FaultSpec {
                 for_s,
             } => write!(f, "stop:{}@{at_s}+{for_s}", target.binary_name()),
             FaultSpec::Nan { topic, at_s } => write!(f, "nan:{}@{at_s}", topic.name()),
+            FaultSpec::Sim(s) => s.fmt(f),
+            FaultSpec::Slow {
+                target,
+                at_s,
+                for_s,
+                ms,
+            } => write!(f, "slow:{}@{at_s}+{for_s}:{ms}", target.binary_name()),
         }
     }
 }
@@ -171,8 +235,11 @@ impl FaultSpec {
     /// The service the fault hits (for `nan`, the topic's consumer).
     pub fn target(&self) -> ServiceId {
         match self {
-            FaultSpec::Kill { target, .. } | FaultSpec::Stop { target, .. } => *target,
+            FaultSpec::Kill { target, .. }
+            | FaultSpec::Stop { target, .. }
+            | FaultSpec::Slow { target, .. } => *target,
             FaultSpec::Nan { topic, .. } => topic.consumer(),
+            FaultSpec::Sim(_) => ServiceId::Sim,
         }
     }
 
@@ -180,7 +247,9 @@ impl FaultSpec {
         match self {
             FaultSpec::Kill { at_s, .. }
             | FaultSpec::Stop { at_s, .. }
-            | FaultSpec::Nan { at_s, .. } => *at_s,
+            | FaultSpec::Nan { at_s, .. }
+            | FaultSpec::Slow { at_s, .. } => *at_s,
+            FaultSpec::Sim(s) => s.at_s,
         }
     }
 
@@ -189,14 +258,52 @@ impl FaultSpec {
             FaultSpec::Kill { .. } => "kill",
             FaultSpec::Stop { .. } => "stop",
             FaultSpec::Nan { .. } => "nan",
+            FaultSpec::Sim(s) => s.kind_name(),
+            FaultSpec::Slow { .. } => "slow",
         }
     }
 
-    /// What the report names as the target: the service, or the poisoned topic.
-    fn target_name(&self) -> &'static str {
+    /// What the report names as the target: the service, the poisoned topic, the simulated
+    /// part (`imu`, `bus FL`, `FL_knee`).
+    fn target_name(&self) -> String {
         match self {
-            FaultSpec::Nan { topic, .. } => topic.name(),
-            _ => self.target().binary_name(),
+            FaultSpec::Nan { topic, .. } => topic.name().to_owned(),
+            FaultSpec::Sim(s) => s.target_name(),
+            _ => self.target().binary_name().to_owned(),
+        }
+    }
+
+    /// The ticks a fault injected by the processes themselves is active in: `[first, end)`
+    /// (end u64::MAX: to the end of the run); None for faults this process injects.
+    pub fn tick_window(&self) -> Option<(u64, u64)> {
+        let tick = |t_s: f64| (t_s / shm_types::TICK_S - 1e-9).ceil().max(0.0) as u64;
+        match self {
+            FaultSpec::Sim(s) => Some((s.first_tick(), s.end_tick())),
+            FaultSpec::Slow { at_s, for_s, .. } => Some((tick(*at_s), tick(at_s + for_s))),
+            _ => None,
+        }
+    }
+
+    /// `slow`: the service's `--fault-slow` argument.
+    pub fn slow_arg(&self) -> Option<sd_runtime::slow::SlowStep> {
+        match (self, self.tick_window()) {
+            (FaultSpec::Slow { ms, .. }, Some((from_tick, to_tick))) => {
+                Some(sd_runtime::slow::SlowStep {
+                    from_tick,
+                    to_tick,
+                    delay_us: (ms * 1e3).round() as u64,
+                })
+            }
+            _ => None,
+        }
+    }
+
+    /// The duration of a stop, or of a simulator fault with one.
+    fn for_s(&self) -> Option<f64> {
+        match self {
+            FaultSpec::Stop { for_s, .. } | FaultSpec::Slow { for_s, .. } => Some(*for_s),
+            FaultSpec::Sim(s) => s.for_s(),
+            _ => None,
         }
     }
 }
@@ -230,8 +337,8 @@ pub enum Inject {
         target: ServiceId,
         pid: u32,
     },
-    /// Publish one poisoned message on the topic.
-    Poison(PoisonTopic),
+    /// Publish one poisoned message on the topic, stamped with the newest sim tick.
+    Poison { topic: PoisonTopic, tick: u64 },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -258,9 +365,20 @@ struct Fault {
     held_tick: Option<u64>,
     damped_tick: Option<u64>,
     recovered_ms: Option<f64>,
-    /// `nan`: the consumer's rejection counter at the injection, and the count since.
-    rejections_at_inject: Option<u64>,
-    rejections: Option<u64>,
+    /// The counter that tells the fault was noticed (`crate::fault_watch`; None for process
+    /// faults), its value at the injection, and the count since.
+    watch: Option<Watch>,
+    watch_base: Option<u64>,
+    counted: Option<u64>,
+    /// The watched service saw the fault go (sim tick).
+    ended_tick: Option<u64>,
+}
+
+impl Fault {
+    /// The service whose counter tells the fault was noticed.
+    fn watch_service(&self) -> ServiceId {
+        self.watch.map_or(self.spec.target(), |w| w.service)
+    }
 }
 
 /// The faults of one run: when to signal whom, and the figures.
@@ -269,14 +387,24 @@ pub struct FaultRun {
     /// Newest sim (tick, time) seen.
     now: Option<(u64, f64)>,
     faults: Vec<Fault>,
+    /// Ports for `nan:` faults on the control chain's topics.
+    poison: PoisonPorts,
 }
 
 impl FaultRun {
     /// Subscribes to the sim clock (the ground-truth topic of the run).
     pub fn new(node: &iceoryx2::node::Node<Ipc>, faults: &[FaultSpec]) -> Result<Self> {
+        let poisoned: Vec<PoisonTopic> = faults
+            .iter()
+            .filter_map(|f| match f {
+                FaultSpec::Nan { topic, .. } => Some(*topic),
+                _ => None,
+            })
+            .collect();
         Ok(FaultRun {
             clock: LatestSubscriber::new(node, &topics::SIM_GROUND_TRUTH)?,
             now: None,
+            poison: PoisonPorts::open(node, &poisoned)?,
             faults: faults
                 .iter()
                 .map(|spec| Fault {
@@ -288,8 +416,10 @@ impl FaultRun {
                     held_tick: None,
                     damped_tick: None,
                     recovered_ms: None,
-                    rejections_at_inject: None,
-                    rejections: None,
+                    watch: watch(spec),
+                    watch_base: None,
+                    counted: None,
+                    ended_tick: None,
                 })
                 .collect(),
         })
@@ -304,16 +434,16 @@ impl FaultRun {
     }
 
     /// The injections due now. `pid_of` gives the live instance of a service (None: not
-    /// running); `counters_of` a service's newest heartbeat counters (this instance's).
+    /// running); `heartbeat_of` a service's newest heartbeat (this instance's).
     pub fn poll(
         &mut self,
         pid_of: impl Fn(ServiceId) -> Option<u32>,
-        counters_of: impl Fn(ServiceId) -> Option<[u64; HEARTBEAT_COUNTERS]>,
+        heartbeat_of: impl Fn(ServiceId) -> Option<HeartbeatV2>,
     ) -> Vec<Inject> {
         let mut out = Vec::new();
         let now = self.sim_now();
         let wall = Instant::now();
-        let driver = counters_of(ServiceId::CanDriver);
+        let driver = heartbeat_of(ServiceId::CanDriver).map(|h| h.counters);
         let driver = driver.as_ref();
         for f in &mut self.faults {
             let target = f.spec.target();
@@ -322,16 +452,26 @@ impl FaultRun {
                 target,
                 pid,
             };
-            if let (FaultSpec::Nan { topic, .. }, Some(base), Some(c)) =
-                (f.spec, f.rejections_at_inject, counters_of(target))
+            if let (Some(w), Some(base), Some(hb)) =
+                (f.watch, f.watch_base, heartbeat_of(f.watch_service()))
             {
-                let n = c[topic.rejection_counter()].saturating_sub(base);
+                let c = &hb.counters;
+                let n = w.value(&hb).saturating_sub(base);
                 if n > 0 && f.detected_tick.is_none() {
-                    f.detected_tick = now.map(|(t, _)| t);
-                    // Refused: the poison's effect ends here; later driver holds are not its.
-                    f.window_end_tick = f.detected_tick;
+                    let entry = w.entry_tick.map(|i| c[i]).filter(|&t| t > 0);
+                    f.detected_tick = entry.or(now.map(|(t, _)| t));
+                    if matches!(f.spec, FaultSpec::Nan { .. }) {
+                        // Refused: the poison's effect ends here; later holds are not its.
+                        f.window_end_tick = f.detected_tick;
+                    }
                 }
-                f.rejections = Some(n);
+                if let (Some(i), Some(d)) = (w.end_tick, f.detected_tick)
+                    && f.ended_tick.is_none()
+                    && c[i] > d
+                {
+                    f.ended_tick = Some(c[i]);
+                }
+                f.counted = Some(n);
             }
             if let (Some((f0, _, _)), Some(c)) = (f.injected, driver)
                 && f.spec.target() != ServiceId::CanDriver
@@ -348,6 +488,23 @@ impl FaultRun {
                 }
             }
             match f.stage {
+                Stage::Pending if f.spec.tick_window().is_some() => {
+                    let (Some((first, end)), Some((tick, _))) = (f.spec.tick_window(), now) else {
+                        continue;
+                    };
+                    // The simulator or the service injects it itself, at its first tick.
+                    if tick < first {
+                        continue;
+                    }
+                    f.injected = Some((first, first as f64 * shm_types::TICK_S, wall));
+                    f.window_end_tick = (end != u64::MAX).then_some(end);
+                    f.watch_base = Some(
+                        f.watch
+                            .and_then(|w| Some(w.value(&heartbeat_of(w.service)?)))
+                            .unwrap_or(0),
+                    );
+                    f.stage = Stage::Done;
+                }
                 Stage::Pending => {
                     let (Some((tick, t_s)), Some(pid)) = (now, pid_of(f.spec.target())) else {
                         continue;
@@ -369,15 +526,17 @@ impl FaultRun {
                             };
                         }
                         FaultSpec::Nan { topic, .. } => {
-                            let Some(c) = counters_of(target) else {
+                            let (Some(hb), Some(w)) = (heartbeat_of(f.watch_service()), f.watch)
+                            else {
                                 // No counters yet to measure against: wait for a heartbeat.
                                 f.injected = None;
                                 continue;
                             };
-                            f.rejections_at_inject = Some(c[topic.rejection_counter()]);
-                            out.push(Inject::Poison(topic));
+                            f.watch_base = Some(w.value(&hb));
+                            out.push(Inject::Poison { topic, tick });
                             f.stage = Stage::Done;
                         }
+                        FaultSpec::Sim(_) | FaultSpec::Slow { .. } => {}
                     }
                 }
                 Stage::Stopped { pid, until } => {
@@ -396,6 +555,11 @@ impl FaultRun {
         out
     }
 
+    /// Publishes the poison of a chain topic (false: not one FaultRun has a port for).
+    pub fn publish_poison(&mut self, topic: PoisonTopic, tick: u64) -> Result<bool> {
+        self.poison.publish(topic, tick)
+    }
+
     /// Processes still stopped by a fault (to continue before a shutdown).
     pub fn stopped(&mut self) -> Vec<u32> {
         let mut v = Vec::new();
@@ -411,10 +575,11 @@ impl FaultRun {
     /// What the supervisor reported about `service`: its loss noticed, or its return.
     pub fn on_report(&mut self, service: ServiceId, report: &Report) {
         let tick = self.sim_now().map(|(t, _)| t);
+        // Simulator faults: the sim's own exit ends the run, it is not a detection.
         for f in self
             .faults
             .iter_mut()
-            .filter(|f| f.spec.target() == service)
+            .filter(|f| f.spec.target() == service && f.watch.is_none())
         {
             let Some((_, _, at)) = f.injected else {
                 continue;
@@ -479,169 +644,20 @@ fn fault_json(f: &Fault) -> Value {
         "kind": f.spec.kind(),
         "target": f.spec.target_name(),
         "at_s": f.spec.at_s(),
-        "for_s": match f.spec { FaultSpec::Stop { for_s, .. } => Some(for_s), _ => None },
+        "for_s": f.spec.for_s(),
         "injected_at_s": f.injected.map(|(_, t, _)| t),
         "detected_after_ticks": after(f.detected_tick),
         "safe_after_ticks": after(safe),
         "damped_after_ticks": after(f.damped_tick),
-        "recovered_after_ms": f.recovered_ms,
-        "rejections": f.rejections,
+        "recovered_after_ms": f.recovered_ms.or(
+            // A watched fault's end as its service saw it, in sim time.
+            after(f.ended_tick).map(|t| t as f64 * shm_types::TICK_S * 1e3)),
+        "rejections": match f.spec { FaultSpec::Nan { .. } => f.counted, _ => None },
+        "counter": f.watch.map(|w| w.name),
+        "counted": f.counted,
     })
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn err(spec: &str) -> FaultSpecParseError {
-        spec.parse::<FaultSpec>().expect_err(spec)
-    }
-
-    #[test]
-    fn specs_parse_into_the_typed_fault() {
-        assert_eq!(
-            "kill:estimator@3".parse(),
-            Ok(FaultSpec::Kill {
-                target: ServiceId::Estimator,
-                at_s: 3.0
-            })
-        );
-        assert_eq!(
-            "stop:gait_planner@4.5+2".parse(),
-            Ok(FaultSpec::Stop {
-                target: ServiceId::GaitPlanner,
-                at_s: 4.5,
-                for_s: 2.0
-            })
-        );
-        let f: FaultSpec = "stop:mpc_solver@0+0.25".parse().expect("spec");
-        assert_eq!(f.to_string(), "stop:mpc_solver@0+0.25");
-    }
-
-    #[test]
-    fn a_spec_without_kind_service_or_time_is_a_shape_error() {
-        for s in [
-            "estimator@3",
-            "kill:estimator",
-            "kill:@3",
-            "kill:estimator@",
-            "",
-        ] {
-            assert!(matches!(err(s), FaultSpecParseError::Shape { .. }), "{s}");
-        }
-        assert!(err("kill").to_string().contains("expected kill:SERVICE@T"));
-    }
-
-    #[test]
-    fn an_unknown_kind_is_named() {
-        let e = err("pause:estimator@3");
-        assert!(matches!(&e, FaultSpecParseError::UnknownKind { kind, .. } if kind == "pause"));
-        assert!(e.to_string().contains("expected kill, stop or nan"), "{e}");
-    }
-
-    #[test]
-    fn an_unknown_service_is_named() {
-        let e = err("kill:estimater@3");
-        assert!(
-            matches!(&e, FaultSpecParseError::UnknownService { name, .. } if name == "estimater")
-        );
-        assert!(matches!(
-            err("kill:orchestrator@3"),
-            FaultSpecParseError::UnknownService { .. }
-        ));
-    }
-
-    #[test]
-    fn the_simulator_is_not_a_target() {
-        assert!(matches!(
-            err("kill:sim@3"),
-            FaultSpecParseError::NotATarget { .. }
-        ));
-    }
-
-    #[test]
-    fn a_bad_or_negative_time_is_refused() {
-        for s in [
-            "kill:estimator@soon",
-            "kill:estimator@-1",
-            "kill:estimator@inf",
-            "stop:estimator@x+2",
-        ] {
-            assert!(matches!(err(s), FaultSpecParseError::BadTime { .. }), "{s}");
-        }
-    }
-
-    #[test]
-    fn a_stop_needs_a_positive_duration() {
-        assert!(matches!(
-            err("stop:gait_planner@4"),
-            FaultSpecParseError::MissingDuration { .. }
-        ));
-        for s in [
-            "stop:gait_planner@4+0",
-            "stop:gait_planner@4+-1",
-            "stop:gait_planner@4+",
-            "stop:gait_planner@4+2s",
-        ] {
-            assert!(
-                matches!(err(s), FaultSpecParseError::BadDuration { .. }),
-                "{s}"
-            );
-        }
-    }
-
-    #[test]
-    fn faults_the_run_cannot_have_are_refused() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/sim.toml");
-        let mut d = Deployment::load(&path).expect("sim.toml");
-        let kill: FaultSpec = "kill:estimator@12".parse().expect("spec");
-        assert!(check(&[kill], &d, 20.0).is_ok());
-        let e = check(&[kill], &d, 10.0)
-            .expect_err("after the end")
-            .to_string();
-        assert!(
-            e.contains("not before the end of the run (--duration 10)"),
-            "{e}"
-        );
-        d.services.retain(|s| s.name != "estimator");
-        let e = check(&[kill], &d, 20.0)
-            .expect_err("not started")
-            .to_string();
-        assert!(e.contains("the deployment starts no estimator"), "{e}");
-    }
-
-    #[test]
-    fn a_nan_fault_names_a_known_topic_and_takes_no_duration() {
-        assert_eq!(
-            "nan:operator_command@4.5".parse(),
-            Ok(FaultSpec::Nan {
-                topic: PoisonTopic::OperatorCommand,
-                at_s: 4.5
-            })
-        );
-        let f: FaultSpec = "nan:operator_command@4".parse().expect("spec");
-        assert_eq!(f.to_string(), "nan:operator_command@4");
-        assert_eq!(f.target(), ServiceId::GaitPlanner);
-        let e = err("nan:joint_commandz@4");
-        assert!(
-            matches!(&e, FaultSpecParseError::UnknownTopic { name, .. } if name == "joint_commandz"),
-            "{e}"
-        );
-        assert!(matches!(
-            err("nan:operator_command@4+1"),
-            FaultSpecParseError::UnexpectedDuration { .. }
-        ));
-        assert!(matches!(
-            err("nan:operator_command@-2"),
-            FaultSpecParseError::BadTime { .. }
-        ));
-    }
-
-    #[test]
-    fn a_kill_takes_no_duration() {
-        assert!(matches!(
-            err("kill:estimator@3+1"),
-            FaultSpecParseError::UnexpectedDuration { .. }
-        ));
-    }
-}
+#[path = "faults_tests.rs"]
+mod tests;

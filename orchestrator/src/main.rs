@@ -3,6 +3,7 @@
 mod benchmpc;
 mod benchstairs;
 mod deploy;
+mod fault_watch;
 mod faults;
 mod notify;
 mod poison;

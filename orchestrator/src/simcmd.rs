@@ -87,8 +87,11 @@ pub struct SimArgs {
     pub record_estimates: bool,
     /// Inject a fault (repeatable): kill:SERVICE@T (SIGKILL at sim time T s),
     /// stop:SERVICE@T+D (SIGSTOP at T, SIGCONT D s of wall time later unless the supervisor
-    /// killed it first) or nan:operator_command@T (one poisoned message on the topic). With
-    /// --json the summary's `faults` says what became of each.
+    /// killed it first), nan:TOPIC@T (one poisoned message on operator_command, joint_command
+    /// or body_state), and in the simulator, from sim time T for D s of sim time:
+    /// imu_freeze@T+D, can_drop:BUS@T+D:P, can_corrupt:BUS@T+D:P (BUS 0..3 or FR/FL/RR/RL,
+    /// probability P per frame), motor_fault:JOINT@T (e.g. FL_knee). With --json the
+    /// summary's `faults` says what became of each.
     #[arg(long = "fault", value_name = "SPEC")]
     pub faults: Vec<crate::faults::FaultSpec>,
     /// Record every topic of the run to this MCAP file (`stairdog replay` reads it back).
@@ -201,9 +204,21 @@ pub fn run_with(
     if a.record_estimates {
         sim_args.push("--record-estimates".into());
     }
+    // Faults of the simulated hardware: the simulator injects them itself, to the tick.
+    for f in &a.faults {
+        if let crate::faults::FaultSpec::Sim(s) = f {
+            sim_args.push("--fault".into());
+            sim_args.push(s.to_string());
+        }
+    }
     let t0 = Instant::now();
     let mut sup = Supervisor::new(d, prefix.clone(), shutdown, !a.verbose)?;
     sup.add_args(ServiceId::Sim, &sim_args);
+    for f in &a.faults {
+        if let Some(slow) = f.slow_arg() {
+            sup.add_args(f.target(), &["--fault-slow".into(), slow.to_string()]);
+        }
+    }
     let recording = crate::record::RecordOptions {
         mcap: a.record.clone(),
         candump: a.candump.clone(),

@@ -185,14 +185,14 @@ impl Supervisor {
                 .find(|m| m.id == id && m.child.is_some())
                 .map(|m| m.pid)
         };
-        let counters_of = |id: ServiceId| {
+        let heartbeat_of = |id: ServiceId| {
             services
                 .iter()
                 .find(|m| m.id == id)
                 .and_then(|m| m.last_heartbeat.as_ref())
-                .map(|(hb, _)| hb.counters)
+                .map(|(hb, _)| *hb)
         };
-        for inject in faults.poll(pid_of, counters_of) {
+        for inject in faults.poll(pid_of, heartbeat_of) {
             match inject {
                 Inject::Signal {
                     signal,
@@ -206,8 +206,8 @@ impl Supervisor {
                         target.binary_name(),
                     );
                 }
-                Inject::Poison(topic) => {
-                    self.publish_poison(topic);
+                Inject::Poison { topic, tick } => {
+                    self.publish_poison(topic, tick);
                     eprintln!("[stairdog] fault: a poisoned {} published", topic.name());
                 }
             }
@@ -215,7 +215,7 @@ impl Supervisor {
     }
 
     /// Publishes one poisoned message on `topic` (`nan:` faults).
-    fn publish_poison(&mut self, topic: crate::poison::PoisonTopic) {
+    fn publish_poison(&mut self, topic: crate::poison::PoisonTopic, tick: u64) {
         match topic {
             crate::poison::PoisonTopic::OperatorCommand => {
                 let good = self.operator_command();
@@ -224,6 +224,12 @@ impl Supervisor {
                     .publish(crate::poison::PoisonTopic::poison_operator(good));
                 // The good command follows at the next refresh, not at once.
                 self.last_operator = Some(Instant::now());
+            }
+            // The chain topics' ports belong to the fault run.
+            _ => {
+                if let Some(f) = &mut self.faults {
+                    let _ = f.publish_poison(topic, tick);
+                }
             }
         }
     }

@@ -62,6 +62,11 @@ pub mod driver {
     /// Tick of the newest entry into damping or passive of any cause (the sum of
     /// `SAFETY_DAMP_*_ENTRIES` and `SAFETY_PASSIVE_REQUEST_ENTRIES` grew), 0 = none yet.
     pub const SAFETY_DAMP_ENTRY_TICK: usize = 17;
+    /// Entries into "some motor reports a fault bit" (rising edges, robot level): the driver
+    /// then damps every joint while the fault lasts.
+    pub const MOTOR_FAULT_ENTRIES: usize = 18;
+    /// Tick of the newest `MOTOR_FAULT_ENTRIES` entry, 0 = none yet.
+    pub const MOTOR_FAULT_ENTRY_TICK: usize = 19;
 }
 
 /// contact_terrain.
@@ -84,6 +89,15 @@ pub mod estimator {
     /// Legs the filter treats as stance now.
     pub const STANCE_LEGS: usize = 2;
     pub const INVALID_OUTPUT_TICKS: usize = 3;
+    /// Entries into "the IMU is frozen" (its own sample counter or its values repeated for
+    /// `imu_frozen_after_ticks`): its samples are then unusable until it moves again.
+    pub const IMU_FROZEN_ENTRIES: usize = 4;
+    /// Tick of the newest `IMU_FROZEN_ENTRIES` entry, 0 = none yet.
+    pub const IMU_FROZEN_ENTRY_TICK: usize = 5;
+    /// 1 while the IMU is judged frozen.
+    pub const IMU_FROZEN: usize = 6;
+    /// Tick the newest frozen episode ended at (the IMU moved again), 0 = none yet.
+    pub const IMU_THAW_TICK: usize = 7;
 }
 
 /// gait_planner.
@@ -193,6 +207,16 @@ const DRIVER: &[CounterDef] = &[
         "safety_damp_entry_tick",
         Gauge,
     ),
+    c(
+        driver::MOTOR_FAULT_ENTRIES,
+        "motor_fault_entries",
+        Cumulative,
+    ),
+    c(
+        driver::MOTOR_FAULT_ENTRY_TICK,
+        "motor_fault_entry_tick",
+        Gauge,
+    ),
 ];
 const CONTACT: &[CounterDef] = &[
     c(contact::CONTACTS, "contacts", Gauge),
@@ -213,6 +237,18 @@ const ESTIMATOR: &[CounterDef] = &[
         "invalid_output_ticks",
         Cumulative,
     ),
+    c(
+        estimator::IMU_FROZEN_ENTRIES,
+        "imu_frozen_entries",
+        Cumulative,
+    ),
+    c(
+        estimator::IMU_FROZEN_ENTRY_TICK,
+        "imu_frozen_entry_tick",
+        Gauge,
+    ),
+    c(estimator::IMU_FROZEN, "imu_frozen", Gauge),
+    c(estimator::IMU_THAW_TICK, "imu_thaw_tick", Gauge),
 ];
 const PLANNER: &[CounterDef] = &[
     c(

@@ -20,6 +20,7 @@ use iceoryx2::prelude::ZeroCopySend;
 mod bytes;
 mod enums;
 mod messages;
+pub mod sim_faults;
 pub mod topics;
 mod validate;
 
@@ -27,6 +28,7 @@ pub mod counters;
 pub use bytes::MessageBytes;
 pub use enums::*;
 pub use messages::*;
+pub use sim_faults::{SimFaultKind, SimFaultParseError, SimFaultSpec};
 pub use validate::{MessageRejectError, Validate, check_fresh, finite, in_range};
 
 /// Legs, in the project-wide order FR, FL, RR, RL.

@@ -30,6 +30,9 @@ pub struct SensorFrameV1 {
     pub missed_commands: u64,
     /// Ticks since the last good reply of each motor (0 = fresh this tick).
     pub joint_age_ticks: [u16; NUM_JOINTS],
+    /// The IMU's own sample counter (`ImuSampleV1::sample_seq`, low 32 bits): a stuck IMU
+    /// repeats it while the ticks go on.
+    pub imu_sample_seq: u32,
     pub motor_fault_bits: [u8; NUM_JOINTS],
     pub motor_mode: [u8; NUM_JOINTS],
     /// 1 when the joint's values are fresh and usable.
@@ -40,7 +43,7 @@ pub struct SensorFrameV1 {
     pub driver_status: u8,
     /// 1 when the IMU sample is fresh and usable.
     pub imu_valid: u8,
-    pub _pad: [u8; 6],
+    pub _pad: [u8; 2],
 }
 
 impl Validate for SensorFrameV1 {
@@ -456,6 +459,9 @@ pub struct ImuSampleV1 {
     pub quat_wxyz: [f64; 4],
     pub gyro_body_rad_s: [f64; 3],
     pub accel_body_m_s2: [f64; 3],
+    /// The IMU's own sample counter (+1 per new measurement), apart from the header, which is
+    /// the reader's: a stuck IMU goes on being read every tick but repeats this counter.
+    pub sample_seq: u64,
 }
 
 impl Validate for ImuSampleV1 {
@@ -574,9 +580,9 @@ macro_rules! layout {
 }
 layout!(
     SensorFrameV1,
-    crate::HEADER_BYTES + 48 * 8 + 10 * 8 + 16 + 24 + 36 + 4 + 2 + 6,
+    crate::HEADER_BYTES + 48 * 8 + 10 * 8 + 16 + 24 + 4 + 36 + 4 + 2 + 2,
     _pad,
-    6
+    2
 );
 layout!(JointCommandV1, crate::HEADER_BYTES + 60 * 8 + 8, _pad, 6);
 layout!(
@@ -614,12 +620,7 @@ layout!(
     _pad,
     4
 );
-layout!(
-    ImuSampleV1,
-    crate::HEADER_BYTES + 10 * 8,
-    accel_body_m_s2,
-    24
-);
+layout!(ImuSampleV1, crate::HEADER_BYTES + 11 * 8, sample_seq, 8);
 layout!(
     GroundTruthV1,
     crate::HEADER_BYTES + (1 + 3 + 4 + 3 + 3 + 12 + 1 + 12 + 1 + 3) * 8 + 8,

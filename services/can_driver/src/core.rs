@@ -49,6 +49,9 @@ pub struct DriverCounters {
     pub safety_damp_request_entries: u64,
     /// Times a Passive request became active (latched: once per episode).
     pub safety_passive_request_entries: u64,
+    /// Entries into "some motor reports a fault bit" (rising edges): every joint then damps
+    /// (a Damp request of the driver's own) while any fault bit is set.
+    pub motor_fault_entries: u64,
 }
 
 /// What the driver knows about the joints after one tick (joint convention).
@@ -117,6 +120,8 @@ pub struct DriverCore {
     startup_state: Startup,
     shutdown: FrameSequence,
     damping: BusFrames,
+    /// Some motor reported a fault bit at the previous `command` call.
+    motor_faulted: bool,
 }
 
 impl DriverCore {
@@ -141,6 +146,7 @@ impl DriverCore {
                 len: 0,
             },
             damping: [[CanFrame::default(); MOTORS_PER_LEG]; NUM_LEGS],
+            motor_faulted: false,
         };
         let stop_clear = core.request_frames(MotorRequest::Stop { clear_faults: true });
         let zero = core.request_frames(MotorRequest::SetZero);
@@ -265,10 +271,21 @@ impl DriverCore {
         safety: SafetyRequest,
     ) -> &BusFrames {
         let s = &mut self.sensor;
+        // A faulted motor (over-current, encoder, ...) leaves its leg without torque: the robot
+        // cannot stand on three legs, so the whole robot damps down while the fault lasts.
+        let faulted = s.fault_bits.iter().any(|&b| b != 0);
+        if faulted && !self.motor_faulted {
+            s.counters.motor_fault_entries += 1;
+        }
+        self.motor_faulted = faulted;
+        let request = match safety {
+            SafetyRequest::None if faulted => SafetyRequest::Damp,
+            r => r,
+        };
         let input = SafetyInput {
             targets: cmd,
             cmd_age_ticks,
-            request: safety,
+            request,
             leg_healthy: s.leg_healthy,
         };
         let (out, memory) = apply_safety(&self.cfg.safety, &self.memory, &input);

@@ -194,19 +194,32 @@ fn silent_motor_goes_stale_after_timeout_and_only_its_leg_damps() {
 }
 
 #[test]
-fn fault_bits_make_the_leg_damp() {
+fn a_motor_fault_bit_damps_the_whole_robot_once_per_episode_until_it_clears() {
     let cfg = sim_config();
     let mut core = DriverCore::new(cfg.clone()).unwrap();
     let mut model = MotorModel::new(&cfg);
     let t = stand();
     run(&mut core, &mut model, &t, 3);
+    assert_eq!(core.sensor().counters.motor_fault_entries, 0);
     model.fault[0][2] = FAULT_OVER_CURRENT;
+    // The reply with the fault bit comes back one tick after the command that caused it.
     run(&mut core, &mut model, &t, 2);
     let s = core.sensor();
     assert_eq!(s.fault_bits[2], FAULT_OVER_CURRENT);
     assert_eq!(s.leg_healthy, [false, true, true, true]);
-    assert_eq!(s.joint_mode[0], JointMode::Damp);
-    assert_eq!(s.joint_mode[3], JointMode::Command);
+    // Not only the faulted leg: a robot with a limp leg cannot stand, every joint damps.
+    assert!(
+        s.joint_mode.iter().all(|m| *m == JointMode::Damp),
+        "{:?}",
+        s.joint_mode
+    );
+    run(&mut core, &mut model, &t, 5);
+    assert_eq!(core.sensor().counters.motor_fault_entries, 1, "one episode");
+    assert_eq!(core.sensor().counters.safety_damp_request_entries, 1);
+    model.fault[0][2] = 0;
+    run(&mut core, &mut model, &t, 2);
+    assert_eq!(core.sensor().joint_mode[3], JointMode::Command);
+    assert_eq!(core.sensor().joint_mode[0], JointMode::Command);
 }
 
 #[test]

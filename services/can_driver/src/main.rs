@@ -118,8 +118,8 @@ fn run() -> Result<()> {
     let mut targets: JointTargets = [JointTarget::default(); 12];
     let mut safety = SafetyRequest::None;
     let mut missed_commands: u64 = 0;
-    // Safety entries (hold, damp of any cause) at the previous tick.
-    let mut seen_entries: (u64, u64) = (0, 0);
+    // Safety entries (hold, damp of any cause, motor faults) at the previous tick.
+    let mut seen_entries: (u64, u64, u64) = (0, 0, 0);
     shell.stats.state = ServiceState::Running;
     shell.heartbeat_if_due(true);
 
@@ -155,6 +155,7 @@ fn run() -> Result<()> {
             }
         };
         let t0 = now_ns();
+        shell.stats.slow_step(tick);
         // 2. Replies -> SensorFrame(k).
         let mut n = [0usize; NUM_BUSES];
         for (bus, b) in buses.iter_mut().enumerate() {
@@ -284,6 +285,7 @@ fn run() -> Result<()> {
                 counter::SAFETY_PASSIVE_REQUEST_ENTRIES,
                 dc.safety_passive_request_entries,
             ),
+            (counter::MOTOR_FAULT_ENTRIES, dc.motor_fault_entries),
         ] {
             shell.stats.counters[i] = v;
         }
@@ -292,13 +294,16 @@ fn run() -> Result<()> {
             + dc.safety_damp_unhealthy_entries
             + dc.safety_damp_request_entries
             + dc.safety_passive_request_entries;
+        if dc.motor_fault_entries != seen_entries.2 {
+            shell.stats.counters[counter::MOTOR_FAULT_ENTRY_TICK] = tick;
+        }
         if dc.safety_hold_entries != seen_entries.0 {
             shell.stats.counters[counter::SAFETY_HOLD_ENTRY_TICK] = tick;
         }
         if damp_entries != seen_entries.1 {
             shell.stats.counters[counter::SAFETY_DAMP_ENTRY_TICK] = tick;
         }
-        seen_entries = (dc.safety_hold_entries, damp_entries);
+        seen_entries = (dc.safety_hold_entries, damp_entries, dc.motor_fault_entries);
         send_all(
             &mut buses,
             &frames,
@@ -441,6 +446,8 @@ fn sensor_frame(
             m.imu_gyro_body_rad_s = i.gyro_body_rad_s;
             m.imu_accel_body_m_s2 = i.accel_body_m_s2;
             m.imu_valid = 1;
+            // The low 32 bits: the estimator only compares successive values.
+            m.imu_sample_seq = i.sample_seq as u32;
         }
     }
     m.rejected_frames = s.counters.frames_rejected.iter().sum();

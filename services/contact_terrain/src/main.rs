@@ -70,6 +70,7 @@ fn run() -> Result<()> {
             return Ok(Flow::Continue);
         };
         let tick = s.header.tick;
+        stats.slow_step(tick);
         input.q_rad = s.q_rad;
         input.dq_rad_s = s.dq_rad_s;
         input.tau_nm = s.tau_nm;

@@ -26,6 +26,7 @@ fn main() {
         imu_gyro_body_rad_s: [0.0; 3],
         imu_accel_body_m_s2: [0.0, 0.0, 9.81],
         imu_valid: true,
+        imu_sample_seq: 0,
         q_rad: q,
         dq_rad_s: [0.0; 12],
         joint_valid: [true; 12],
@@ -41,6 +42,7 @@ fn main() {
     let mut checksum = 0.0;
     for k in 0..n {
         input.imu_accel_body_m_s2[0] = 1e-3 * (k % 5) as f64;
+        input.imu_sample_seq = k as u32 + 1;
         let t0 = Instant::now();
         let out = est.step(&input);
         ns.push(t0.elapsed().as_nanos() as u64);

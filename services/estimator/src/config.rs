@@ -11,6 +11,10 @@ pub struct OrientationParams {
     pub gyro_bias_max_rad_s: f64,
     /// Reject a quaternion whose norm differs from 1 by more than this.
     pub quat_norm_tolerance: f64,
+    /// The IMU is frozen after this many successive samples with its counter (or, without
+    /// one, its gyro and accelerometer values) repeated (`frozen_imu`). >= 3: in realtime the
+    /// driver may pass one sample on for two ticks.
+    pub imu_frozen_after_ticks: u32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -93,6 +97,11 @@ impl EstimatorParams {
                 && o.quat_norm_tolerance < 1.0,
             "orientation.quat_norm_tolerance",
             "must be in (0, 1)",
+        )?;
+        check(
+            (3..=500).contains(&o.imu_frozen_after_ticks),
+            "orientation.imu_frozen_after_ticks",
+            "must be in 3..=500 (the driver may pass one sample on for two ticks)",
         )?;
         let k = &self.kf;
         let fields = [

@@ -17,6 +17,7 @@
 //! centres) - foot radius)`.
 
 pub mod config;
+pub mod frozen_imu;
 pub mod kf;
 pub mod orientation;
 pub mod wire;
@@ -25,6 +26,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use robot::{Leg, NUM_JOINTS, NUM_LEGS, RobotParams, joint_index};
 
 pub use config::{EstimatorConfigError, EstimatorParams, KalmanParams, OrientationParams};
+use frozen_imu::FrozenImuDetector;
 pub use kf::contact_trust;
 use kf::{LegMeasurement, LinearKf};
 use orientation::OrientationFilter;
@@ -45,6 +47,8 @@ pub struct EstimatorInput {
     /// Specific force (reads +g upwards at rest), body frame.
     pub imu_accel_body_m_s2: [f64; 3],
     pub imu_valid: bool,
+    /// The IMU's own sample counter (0: the IMU has none).
+    pub imu_sample_seq: u32,
     pub q_rad: [f64; NUM_JOINTS],
     pub dq_rad_s: [f64; NUM_JOINTS],
     pub joint_valid: [bool; NUM_JOINTS],
@@ -87,6 +91,10 @@ pub struct EstimatorOutput {
     pub invalid_imu_ticks: u32,
     /// Ticks whose KF result was not finite and was rolled back.
     pub rejected_updates: u32,
+    /// The IMU repeats its sample (`frozen_imu`): its samples are treated as invalid.
+    pub imu_frozen: bool,
+    /// Times the IMU was judged frozen.
+    pub imu_frozen_entries: u32,
     pub status: EstimatorStatus,
 }
 
@@ -103,6 +111,7 @@ pub struct Estimator {
     params: EstimatorParams,
     robot: RobotParams,
     orientation: OrientationFilter,
+    frozen_imu: FrozenImuDetector,
     kf: LinearKf,
     initialized: bool,
     output: EstimatorOutput,
@@ -184,6 +193,7 @@ impl Estimator {
         robot.validate()?;
         Ok(Self {
             orientation: OrientationFilter::new(params.orientation, params.dt_s),
+            frozen_imu: FrozenImuDetector::new(params.orientation.imu_frozen_after_ticks),
             kf: LinearKf::new(params.kf),
             params,
             robot,
@@ -198,7 +208,15 @@ impl Estimator {
 
     pub fn step(&mut self, input: &EstimatorInput) -> &EstimatorOutput {
         let accel_ok = input.imu_accel_body_m_s2.iter().all(|v| v.is_finite());
-        let sample = if input.imu_valid && accel_ok {
+        let frozen = self.frozen_imu.update(
+            input.imu_valid && accel_ok,
+            input.imu_sample_seq,
+            input.imu_gyro_body_rad_s,
+            input.imu_accel_body_m_s2,
+        );
+        self.output.imu_frozen = frozen;
+        self.output.imu_frozen_entries = self.frozen_imu.entries;
+        let sample = if input.imu_valid && accel_ok && !frozen {
             self.orientation
                 .update(input.imu_quat_wxyz, input.imu_gyro_body_rad_s)
         } else {

@@ -52,6 +52,7 @@ fn run() -> Result<()> {
             return Ok(Flow::Continue);
         };
         let tick = c.header.tick;
+        stats.slow_step(tick);
         // The sensor frame of the same tick is required: without it there is nothing to estimate from.
         let Some(s) = sensor.fresh(tick, 0, stats) else {
             return Ok(Flow::Continue);
@@ -63,6 +64,15 @@ fn run() -> Result<()> {
         stats.counters[counter::INVALID_IMU_TICKS] = u64::from(out.invalid_imu_ticks);
         stats.counters[counter::REJECTED_UPDATES] = u64::from(out.rejected_updates);
         stats.counters[counter::STANCE_LEGS] = u64::from(out.status.stance_legs);
+        let frozen_entries = u64::from(out.imu_frozen_entries);
+        if frozen_entries != stats.counters[counter::IMU_FROZEN_ENTRIES] {
+            stats.counters[counter::IMU_FROZEN_ENTRY_TICK] = tick;
+        }
+        stats.counters[counter::IMU_FROZEN_ENTRIES] = frozen_entries;
+        if stats.counters[counter::IMU_FROZEN] == 1 && !out.imu_frozen {
+            stats.counters[counter::IMU_THAW_TICK] = tick;
+        }
+        stats.counters[counter::IMU_FROZEN] = u64::from(out.imu_frozen);
         let mut msg = to_message(out, &s.header);
         // The chain's compute comes through the trigger (ContactState), not the sensor frame.
         msg.header.compute_ns = stats.chain_compute_ns(c.header.compute_ns);

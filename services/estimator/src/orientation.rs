@@ -110,6 +110,7 @@ mod tests {
             gyro_bias_time_constant_s: 2.0,
             gyro_bias_max_rad_s: 0.1,
             quat_norm_tolerance: 0.1,
+            imu_frozen_after_ticks: 5,
         }
     }
 

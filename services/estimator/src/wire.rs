@@ -20,6 +20,7 @@ pub fn to_input(
         imu_gyro_body_rad_s: s.imu_gyro_body_rad_s,
         imu_accel_body_m_s2: s.imu_accel_body_m_s2,
         imu_valid: s.imu_valid == 1,
+        imu_sample_seq: s.imu_sample_seq,
         q_rad: s.q_rad,
         dq_rad_s: s.dq_rad_s,
         joint_valid: [false; NUM_JOINTS],

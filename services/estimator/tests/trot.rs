@@ -143,6 +143,7 @@ impl Sim {
             imu_gyro_body_rad_s: gyro.into(),
             imu_accel_body_m_s2: accel.into(),
             imu_valid: true,
+            imu_sample_seq: 0,
             q_rad: q,
             dq_rad_s: dq,
             joint_valid: [true; 12],
@@ -327,6 +328,7 @@ fn tilted_support_plane_gives_the_vertical_relative_height() {
             imu_accel_body_m_s2: (rot.inverse() * Vector3::new(0.0, 0.0, 9.81) + rng.vec(0.1))
                 .into(),
             imu_valid: true,
+            imu_sample_seq: 0,
             q_rad: q,
             dq_rad_s: [0.0; 12],
             joint_valid: [true; 12],

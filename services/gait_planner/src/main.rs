@@ -74,6 +74,7 @@ fn run() -> Result<()> {
             return Ok(Flow::Continue);
         };
         let tick = b.header.tick;
+        stats.slow_step(tick);
         input.tick = tick;
         input.body = body_input(&b);
         // Inputs of the same tick only: anything older is stale and treated as missing.

@@ -56,6 +56,7 @@ fn run() -> Result<()> {
             stats.counters[counter::SKIPPED_REQUESTS] += req.header.seq - last_seq - 1;
         }
         last_seq = req.header.seq;
+        stats.slow_step(req.header.tick);
         input_from_request(&req, &mut input);
         let t0 = now_ns();
         let status = solver.solve(&input, &mut output);

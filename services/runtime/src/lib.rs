@@ -27,6 +27,7 @@ mod ports;
 pub mod realtime;
 mod record_port;
 mod shell;
+pub mod slow;
 mod stats;
 
 pub use config::{ConfigLoadError, Validated, load_config, parse_config};

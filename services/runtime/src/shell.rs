@@ -38,6 +38,10 @@ pub struct ServiceArgs {
     /// Start fails if the OS refuses (needs CAP_SYS_NICE / LimitRTPRIO, LimitMEMLOCK).
     #[arg(long)]
     pub rt_priority: Option<u8>,
+    /// Fault injection only (`stairdog sim --fault slow:SERVICE@T+D:MS`): every step of ticks
+    /// FROM..TO sleeps US microseconds inside the step (`sd_runtime::slow`).
+    #[arg(long, value_name = "FROM_TICK..TO_TICK:US")]
+    pub fault_slow: Option<crate::slow::SlowStep>,
 }
 
 impl ServiceArgs {
@@ -154,7 +158,10 @@ impl Shell {
             shutdown,
             heartbeat,
             parent_pid: nix::unistd::getppid().as_raw(),
-            stats: LoopStats::new(budget.as_nanos() as u64),
+            stats: LoopStats {
+                slow: args.fault_slow,
+                ..LoopStats::new(budget.as_nanos() as u64)
+            },
             last_heartbeat_ns: 0,
         })
     }

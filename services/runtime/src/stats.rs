@@ -20,6 +20,8 @@ pub struct LoopStats {
     pub step_start_ns: u64,
     /// Time of the current step spent waiting for another process (not compute), ns.
     pub step_wait_ns: u64,
+    /// An injected slow-down (`--fault-slow`), None in every ordinary run.
+    pub slow: Option<crate::slow::SlowStep>,
 }
 
 impl LoopStats {
@@ -37,6 +39,15 @@ impl LoopStats {
             budget_ns,
             step_start_ns: 0,
             step_wait_ns: 0,
+            slow: None,
+        }
+    }
+
+    /// Fault injection: sleeps inside the step of `tick` if a `--fault-slow` window covers it
+    /// (counted as this step's compute, as a slow computation would be). A no-op otherwise.
+    pub fn slow_step(&mut self, tick: u64) {
+        if let Some(d) = self.slow.and_then(|s| s.delay(tick)) {
+            std::thread::sleep(d);
         }
     }
 

@@ -11,6 +11,7 @@ use robot::RobotParams;
 
 use crate::config::{Scenario, SimConfigLoadError, SimModelParams};
 use crate::envelope::CommandEnvelope;
+use crate::faults::{MOTOR_FAULT_BITS, SimFaults};
 use crate::mjcf::{self, MjcfOptions};
 use crate::motor::{
     MotorActivity, MotorState, MotorWatchdog, PdCommand, TorqueSpeedLimits, motor_torque_nm,
@@ -103,6 +104,8 @@ pub struct ImuSample {
     pub gyro_body_rad_s: [f64; 3],
     /// Specific force (reads +g upwards at rest).
     pub accel_body_m_s2: [f64; 3],
+    /// The IMU's own sample counter: +1 per new measurement (frozen with the IMU).
+    pub sample_seq: u64,
 }
 
 /// Per-leg flags as a bit mask (bit `leg`), the form truth.csv and `GroundTruthV1` carry.
@@ -201,6 +204,8 @@ pub struct SimCore {
     mjcf: String,
     /// Motor index of each pending reply, per bus (scratch, fixed size).
     pending: [[u8; MAX_FRAMES_PER_BUS]; NUM_BUSES],
+    /// Injected faults (`sim --fault`), none by default.
+    faults: SimFaults,
 }
 
 /// The robot part a geom belongs to (terrain geoms are `World`).
@@ -313,6 +318,7 @@ impl SimCore {
             tick: 0,
             mjcf,
             pending: [[0; MAX_FRAMES_PER_BUS]; NUM_BUSES],
+            faults: SimFaults::none(),
         };
         core.place_lying(&cfg.robot, &cfg.scenario);
         Ok(core)
@@ -355,6 +361,16 @@ impl SimCore {
         }
         self.data.set_time(0.0);
         self.data.forward();
+    }
+
+    /// Injects `faults` from now on (`sim --fault`).
+    pub fn set_faults(&mut self, faults: SimFaults) {
+        self.faults = faults;
+    }
+
+    /// What the injected faults did so far.
+    pub fn fault_counts(&self) -> crate::faults::FaultCounts {
+        self.faults.counts
     }
 
     /// The generated MJCF text (for inspection and debugging).
@@ -449,14 +465,19 @@ impl SimCore {
         for j in 0..NUM_JOINTS {
             let q_meas = self.measured_q_rad(j);
             let dq = self.data.qvel()[NV_FREE + j];
-            let (tau, act) = motor_torque_nm(
-                &self.motors[j],
-                &self.watchdog,
-                &self.limits,
-                now,
-                q_meas,
-                dq,
-            );
+            let (tau, act) = if self.faults.motor_faulted(j, self.tick) {
+                // A faulted motor produces no torque, whatever it was commanded.
+                (0.0, MotorActivity::Disabled)
+            } else {
+                motor_torque_nm(
+                    &self.motors[j],
+                    &self.watchdog,
+                    &self.limits,
+                    now,
+                    q_meas,
+                    dq,
+                )
+            };
             self.tau_applied_nm[j] = tau;
             self.activity[j] = act;
         }
@@ -477,7 +498,9 @@ impl SimCore {
             for f in frames.iter() {
                 st.rx_frames += 1;
                 st.wire_bits += frame_bits(f.id, f.extended, f.len, &f.data);
-                if drop_rate > 0.0 && self.rng.random_bool(drop_rate) {
+                if (drop_rate > 0.0 && self.rng.random_bool(drop_rate))
+                    || self.faults.drops(bus, self.tick)
+                {
                     st.dropped_frames += 1;
                     continue;
                 }
@@ -520,7 +543,15 @@ impl SimCore {
         for (bus, &n) in n_pending.iter().enumerate() {
             self.fill_replies(bus, n, out, bitrate);
         }
-        self.fill_imu(&mut out.imu);
+        // A frozen IMU repeats its last sample and counter (the noise stream runs on).
+        let mut imu = out.imu;
+        self.fill_imu(&mut imu);
+        if !self.faults.imu_frozen(self.tick) {
+            out.imu = ImuSample {
+                sample_seq: out.imu.sample_seq + 1,
+                ..imu
+            };
+        }
         self.fill_truth(&mut out.truth);
         out.tick = self.tick;
         out.sim_time_s = self.data.time();
@@ -543,15 +574,24 @@ impl SimCore {
                 tau_nm: self.tau_applied_nm[motor]
                     + gauss(&mut self.rng, self.params.motor.torque_noise_sigma_nm),
                 temperature_c: self.params.motor.temperature_c,
-                fault_bits: 0,
+                fault_bits: if self.faults.motor_faulted(motor, self.tick) {
+                    MOTOR_FAULT_BITS
+                } else {
+                    0
+                },
                 mode: if m.enabled { MODE_RUN } else { MODE_RESET },
             };
             let local = (motor % MOTORS_PER_BUS + 1) as u8;
             let mut frame = self.protocol.encode_feedback(host, local, &fb);
             st.wire_bits += frame_bits(frame.id, frame.extended, frame.len, &frame.data);
-            if self.params.bus.drop_rate > 0.0 && self.rng.random_bool(self.params.bus.drop_rate) {
+            if (self.params.bus.drop_rate > 0.0 && self.rng.random_bool(self.params.bus.drop_rate))
+                || self.faults.drops(bus, self.tick)
+            {
                 st.dropped_frames += 1;
                 continue;
+            }
+            if self.faults.corrupt(bus, self.tick, &mut frame) {
+                st.corrupted_frames += 1;
             }
             if self.params.bus.corrupt_rate > 0.0
                 && self.rng.random_bool(self.params.bus.corrupt_rate)

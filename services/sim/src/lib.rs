@@ -5,6 +5,7 @@ pub mod config;
 pub mod core;
 pub mod envelope;
 pub mod fall;
+pub mod faults;
 pub mod mjcf;
 pub mod motor;
 pub mod stairs;

@@ -90,6 +90,10 @@ struct Args {
     /// GaitState of every tick (lockstep guarantees they exist once the tick's CAN frames arrived).
     #[arg(long, requires = "out")]
     record_estimates: bool,
+    /// Fault injection at sim time T (repeatable): imu_freeze@T+D, can_drop:BUS@T+D:P,
+    /// can_corrupt:BUS@T+D:P, motor_fault:JOINT@T (`shm_types::sim_faults`).
+    #[arg(long = "fault")]
+    faults: Vec<SimFaultSpec>,
 }
 
 /// Observation-only taps on the estimators' topics, for `estimates.csv`.
@@ -238,6 +242,7 @@ fn run() -> Result<()> {
         protocol,
     })
     .context("building the simulation")?;
+    core.set_faults(sim::faults::SimFaults::new(&args.faults, seed));
     let mut shell = Shell::start(ServiceId::Sim, &args.shell, Duration::from_millis(2))?;
     let mut rx_pub = shell.publisher(&topics::SIM_CAN_RX)?;
     let mut imu_pub = shell.publisher(&topics::SIM_IMU)?;
@@ -441,6 +446,7 @@ fn publish_tick(
     };
     imu.gyro_body_rad_s = out.imu.gyro_body_rad_s;
     imu.accel_body_m_s2 = out.imu.accel_body_m_s2;
+    imu.sample_seq = out.imu.sample_seq;
     let mut rx = CanFrameBatchV1::zeroed();
     rx.header = header;
     for (bus, r) in out.replies.iter().enumerate() {
