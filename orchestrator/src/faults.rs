@@ -160,17 +160,19 @@ impl FromStr for FaultSpec {
             }
             Some(id) => id,
         };
+        let duration = |d: &str| {
+            seconds(d)
+                .filter(|v| *v > 0.0)
+                .ok_or(FaultSpecParseError::BadDuration {
+                    spec: s(),
+                    text: d.into(),
+                })
+        };
         if kind == "slow" {
             let (d, ms) = d
                 .and_then(|d| d.split_once(':'))
                 .ok_or(FaultSpecParseError::MissingDelay { spec: s() })?;
-            let for_s =
-                seconds(d)
-                    .filter(|v| *v > 0.0)
-                    .ok_or(FaultSpecParseError::BadDuration {
-                        spec: s(),
-                        text: d.into(),
-                    })?;
+            let for_s = duration(d)?;
             let ms = seconds(ms).filter(|v| *v > 0.0 && *v <= 1000.0).ok_or(
                 FaultSpecParseError::BadDelay {
                     spec: s(),
@@ -189,13 +191,7 @@ impl FromStr for FaultSpec {
             ("kill", Some(_)) => Err(FaultSpecParseError::UnexpectedDuration { spec: s() }),
             (_, None) => Err(FaultSpecParseError::MissingDuration { spec: s() }),
             (_, Some(d)) => {
-                let for_s =
-                    seconds(d)
-                        .filter(|v| *v > 0.0)
-                        .ok_or(FaultSpecParseError::BadDuration {
-                            spec: s(),
-                            text: d.into(),
-                        })?;
+                let for_s = duration(d)?;
                 Ok(FaultSpec::Stop {
                     target,
                     at_s,
