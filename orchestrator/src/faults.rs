@@ -496,7 +496,7 @@ impl FaultRun {
                     f.window_end_tick = (end != u64::MAX).then_some(end);
                     f.watch_base = Some(
                         f.watch
-                            .and_then(|w| Some(w.value(&heartbeat_of(w.service)?)))
+                            .and_then(|w| heartbeat_of(w.service).map(|hb| w.value(&hb)))
                             .unwrap_or(0),
                     );
                     f.stage = Stage::Done;
