@@ -74,13 +74,14 @@ fn lockstep_stand_up_through_motor_frames_is_deterministic() {
             ] {
                 o.remove(k);
             }
-            // The same wall-clock figure among the counters by name.
+            // The same wall-clock figures among the counters by name.
             if let Some(d) = o
                 .get_mut("counters")
                 .and_then(|c| c.get_mut("can_driver"))
                 .and_then(Value::as_object_mut)
             {
                 d.remove("chain_compute_max_us");
+                d.remove("chain_over_budget_ticks");
             }
         }
         v

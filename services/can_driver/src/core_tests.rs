@@ -548,27 +548,37 @@ fn a_latched_request_counts_once_per_activation() {
 }
 
 #[test]
-fn an_unhealthy_leg_counts_once_per_episode() {
+fn a_motor_fault_damps_every_joint_and_counts_once_per_episode() {
     let cfg = sim_config();
     let (mut core, mut model, t) = commanded_stand(&cfg);
     assert_eq!(core.sensor().leg_healthy, [true; 4]);
-    // Leg 0 faults (three joints damp, many ticks); leg 2 joins while it still is.
+    // Leg 0 faults: the robot cannot stand on three legs, so every joint damps (the driver's
+    // own Damp request, counted as one entry and one motor-fault episode); leg 2 joins while
+    // it still is.
     model.fault[0][2] = FAULT_OVER_CURRENT;
     run(&mut core, &mut model, &t, 10);
-    assert_eq!(core.sensor().joint_mode[0], JointMode::Damp);
-    assert_eq!(entries(&core.sensor().counters), [0, 0, 1, 0, 0]);
+    assert!(
+        core.sensor()
+            .joint_mode
+            .iter()
+            .all(|m| *m == JointMode::Damp)
+    );
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 0, 1, 0]);
+    assert_eq!(core.sensor().counters.motor_fault_entries, 1);
     model.fault[2][0] = FAULT_OVER_CURRENT;
     run(&mut core, &mut model, &t, 10);
     assert_eq!(core.sensor().leg_healthy, [false, true, false, true]);
-    assert_eq!(entries(&core.sensor().counters), [0, 0, 1, 0, 0]);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 0, 1, 0]);
+    assert_eq!(core.sensor().counters.motor_fault_entries, 1);
     // Both recover, then one faults again: a second entry.
     model.fault = [[0; 3]; 4];
     run(&mut core, &mut model, &t, 5);
     assert_eq!(core.sensor().leg_healthy, [true; 4]);
-    assert_eq!(entries(&core.sensor().counters), [0, 0, 1, 0, 0]);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 0, 1, 0]);
     model.fault[3][1] = FAULT_OVER_CURRENT;
     run(&mut core, &mut model, &t, 5);
-    assert_eq!(entries(&core.sensor().counters), [0, 0, 2, 0, 0]);
+    assert_eq!(entries(&core.sensor().counters), [0, 0, 0, 2, 0]);
+    assert_eq!(core.sensor().counters.motor_fault_entries, 2);
 }
 
 /// The start-up through the real frames: a motor that enables on the Enable frame and reports
