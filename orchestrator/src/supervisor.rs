@@ -297,6 +297,17 @@ impl Supervisor {
         if let Some(p) = m.spec.rt_priority {
             cmd.arg("--rt-priority").arg(p.to_string());
         }
+        // The simulated motors speak the wire the driver is configured for (its per-motor
+        // ranges): the sim reads the driver's own config file.
+        if m.spec.name == "sim"
+            && let Some(c) = d
+                .services
+                .iter()
+                .find(|s| s.name == "can_driver")
+                .and_then(|s| s.config.as_ref())
+        {
+            cmd.arg("--driver-config").arg(d.resolve(c));
+        }
         cmd.args(&m.spec.args).args(&m.extra_args);
         // systemd's notification socket is the orchestrator's alone.
         cmd.env_remove("NOTIFY_SOCKET")

@@ -4,7 +4,10 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::protocol::{MAX_MOTOR_ID, ProtocolKind};
+use crate::protocol::{
+    CyberGearWireConfig, MAX_MOTOR_ID, MitWireConfig, MotorCodec, MotorProtocol, ProtocolKind,
+    WireConfig,
+};
 use crate::safety::SafetyConfig;
 use crate::startup::StartupConfig;
 use crate::{MOTORS_PER_LEG, NUM_LEGS};
@@ -74,6 +77,12 @@ pub struct JointMapConfig {
 #[serde(deny_unknown_fields)]
 pub struct DriverConfig {
     pub protocol: ProtocolKind,
+    /// CyberGear wire settings (per-motor position range); absent = the manual's tables.
+    #[serde(default)]
+    pub cybergear: Option<CyberGearWireConfig>,
+    /// MIT firmware's ranges and reply length; absent = Ben Katz's current firmware.
+    #[serde(default)]
+    pub mit: Option<MitWireConfig>,
     /// Our id on the bus (CyberGear host id, MIT reply id).
     pub host_id: u8,
     /// A joint with no good reply for this many ticks is stale (its leg unhealthy).
@@ -122,11 +131,26 @@ impl DriverConfig {
         if self.motor_timeout_ticks == 0 {
             return Err(invalid("motor_timeout_ticks", "must be >= 1"));
         }
+        self.wire().validate()?;
         self.startup.validate()?;
         self.validate_buses()?;
         self.validate_joints()?;
         self.safety.validate()?;
         self.validate_against_protocol()
+    }
+
+    /// The protocol and its settings (what the sim's motor model is built from too).
+    pub fn wire(&self) -> WireConfig {
+        WireConfig {
+            protocol: self.protocol,
+            cybergear: self.cybergear.clone(),
+            mit: self.mit.clone(),
+        }
+    }
+
+    /// Each motor's codec, `[leg][abad, hip, knee]`.
+    pub fn codecs(&self) -> [[MotorCodec; MOTORS_PER_LEG]; NUM_LEGS] {
+        self.wire().codecs()
     }
 
     fn validate_buses(&self) -> Result<(), ConfigValidateError> {
@@ -210,41 +234,38 @@ impl DriverConfig {
         Ok(())
     }
 
-    /// Every value the safety layer lets through must be representable on the wire.
+    /// Every value the safety layer lets through must be representable on each motor's wire.
     fn validate_against_protocol(&self) -> Result<(), ConfigValidateError> {
-        let r = self.protocol.protocol().ranges();
         let s = &self.safety;
-        let checks = [
-            ("safety.kp_max_nm_rad", s.kp_max_nm_rad, r.kp_nm_rad[1]),
-            (
-                "safety.kd_max_nm_s_rad",
-                s.kd_max_nm_s_rad,
-                r.kd_nm_s_rad[1],
-            ),
-            (
-                "safety.tau_max_nm",
-                s.tau_max_nm,
-                r.tau_nm[1].min(-r.tau_nm[0]),
-            ),
-            (
-                "safety.dq_max_rad_s",
-                s.dq_max_rad_s,
-                r.dq_rad_s[1].min(-r.dq_rad_s[0]),
-            ),
-        ];
-        for (field, v, max) in checks {
-            if v > max {
-                return Err(invalid(
-                    field,
-                    format!(
-                        "{v} exceeds the {} wire range {max}",
-                        self.protocol.protocol().name()
+        for (leg, row) in self.codecs().iter().enumerate() {
+            for (m, codec) in row.iter().enumerate() {
+                let r = codec.ranges();
+                let checks = [
+                    ("safety.kp_max_nm_rad", s.kp_max_nm_rad, r.kp_nm_rad[1]),
+                    (
+                        "safety.kd_max_nm_s_rad",
+                        s.kd_max_nm_s_rad,
+                        r.kd_nm_s_rad[1],
                     ),
-                ));
-            }
-        }
-        for leg in 0..NUM_LEGS {
-            for m in 0..MOTORS_PER_LEG {
+                    (
+                        "safety.tau_max_nm",
+                        s.tau_max_nm,
+                        r.tau_nm[1].min(-r.tau_nm[0]),
+                    ),
+                    (
+                        "safety.dq_max_rad_s",
+                        s.dq_max_rad_s,
+                        r.dq_rad_s[1].min(-r.dq_rad_s[0]),
+                    ),
+                ];
+                for (field, v, max) in checks {
+                    if v > max {
+                        return Err(invalid(
+                            field,
+                            format!("{v} exceeds the {} wire range {max}", codec.name()),
+                        ));
+                    }
+                }
                 let d = f64::from(self.joints.direction[leg][m]);
                 let off = self.joints.zero_offset_rad[leg][m];
                 for q in s.joint_limits_rad[leg][m] {

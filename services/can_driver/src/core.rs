@@ -5,7 +5,8 @@
 
 use crate::config::{ConfigValidateError, DriverConfig};
 use crate::protocol::{
-    CanFrame, FrameDecodeError, MotorCommand, MotorFeedback, MotorProtocol, MotorRequest,
+    CanFrame, FrameDecodeError, MotorCodec, MotorCommand, MotorFeedback, MotorProtocol,
+    MotorRequest,
 };
 use crate::safety::{
     JointMode, JointTargets, SafetyCauses, SafetyInput, SafetyMemory, SafetyRequest, apply_safety,
@@ -106,7 +107,8 @@ impl FrameSequence {
 /// The driver core.
 pub struct DriverCore {
     cfg: DriverConfig,
-    protocol: &'static dyn MotorProtocol,
+    /// Each motor's codec, `[leg][slot]` (the configured wire ranges).
+    codecs: [[MotorCodec; MOTORS_PER_LEG]; NUM_LEGS],
     memory: SafetyMemory,
     /// The safety causes of the previous `command` call (for the entry counters).
     safety_causes: SafetyCauses,
@@ -122,11 +124,11 @@ pub struct DriverCore {
 impl DriverCore {
     pub fn new(cfg: DriverConfig) -> Result<Self, ConfigValidateError> {
         cfg.validate()?;
-        let protocol = cfg.protocol.protocol();
+        let codecs = cfg.codecs();
         let cfg_startup = cfg.startup;
         let mut core = Self {
             cfg,
-            protocol,
+            codecs,
             memory: SafetyMemory::default(),
             safety_causes: SafetyCauses::default(),
             sensor: SensorOut::initial(),
@@ -170,8 +172,9 @@ impl DriverCore {
         &self.cfg
     }
 
-    pub fn protocol(&self) -> &'static dyn MotorProtocol {
-        self.protocol
+    /// Each motor's codec, `[leg][abad, hip, knee]`.
+    pub fn codecs(&self) -> &[[MotorCodec; MOTORS_PER_LEG]; NUM_LEGS] {
+        &self.codecs
     }
 
     /// Stop + clear faults, optionally set zero, then enable.
@@ -237,7 +240,7 @@ impl DriverCore {
         }
         for (bus, frames) in replies.iter().enumerate() {
             for frame in *frames {
-                Self::ingest(&self.cfg, self.protocol, s, bus, frame);
+                Self::ingest(&self.cfg, &self.codecs[bus], s, bus, frame);
             }
         }
         let timeout = self.cfg.motor_timeout_ticks;
@@ -290,7 +293,7 @@ impl DriverCore {
             for m in 0..MOTORS_PER_LEG {
                 let j = leg * MOTORS_PER_LEG + m;
                 let motor = self.joint_to_motor(leg, m, &out.commands[j]);
-                self.frames[leg][m] = self.protocol.encode_request(
+                self.frames[leg][m] = self.codecs[leg][m].encode_request(
                     self.cfg.host_id,
                     self.cfg.joints.motor_ids[leg][m],
                     &MotorRequest::Motion(motor),
@@ -302,13 +305,15 @@ impl DriverCore {
 
     fn ingest(
         cfg: &DriverConfig,
-        protocol: &dyn MotorProtocol,
+        codecs: &[MotorCodec; MOTORS_PER_LEG],
         s: &mut SensorOut,
         bus: usize,
         frame: &CanFrame,
     ) {
-        let (motor_id, fb) = match protocol.decode_feedback(frame) {
-            Ok(v) => v,
+        // The envelope and the sender's id are the same for every motor of a bus; the values
+        // are decoded with the sender's own codec (its configured ranges).
+        let motor_id = match codecs[0].reply_motor_id(frame) {
+            Ok(id) => id,
             Err(e) => {
                 s.counters.frames_rejected[bus] += 1;
                 s.counters.last_decode_error[bus] = Some(e);
@@ -324,6 +329,14 @@ impl DriverCore {
             s.counters.last_decode_error[bus] =
                 Some(FrameDecodeError::BadMotorId(u32::from(motor_id)));
             return;
+        };
+        let fb = match codecs[m].decode_feedback(frame) {
+            Ok((_, fb)) => fb,
+            Err(e) => {
+                s.counters.frames_rejected[bus] += 1;
+                s.counters.last_decode_error[bus] = Some(e);
+                return;
+            }
         };
         let j = bus * MOTORS_PER_LEG + m;
         let fbj = motor_to_joint(cfg, bus, m, &fb);
@@ -352,7 +365,7 @@ impl DriverCore {
     fn request_frames(&self, req: MotorRequest) -> BusFrames {
         std::array::from_fn(|leg| {
             std::array::from_fn(|m| {
-                self.protocol.encode_request(
+                self.codecs[leg][m].encode_request(
                     self.cfg.host_id,
                     self.cfg.joints.motor_ids[leg][m],
                     &req,
@@ -367,7 +380,7 @@ impl DriverCore {
             std::array::from_fn(|m| {
                 let j = leg * MOTORS_PER_LEG + m;
                 let c = self.joint_to_motor(leg, m, &self.cfg.safety.damping_command(j));
-                self.protocol.encode_request(
+                self.codecs[leg][m].encode_request(
                     self.cfg.host_id,
                     self.cfg.joints.motor_ids[leg][m],
                     &MotorRequest::Motion(c),

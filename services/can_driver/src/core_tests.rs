@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::config::BusKind;
-use crate::protocol::{FAULT_OVER_CURRENT, ProtocolKind, quantum};
+use crate::protocol::{FAULT_OVER_CURRENT, MotorCodec, ProtocolKind, quantum};
 use crate::safety::JointTarget;
 
 fn config_file(name: &str) -> std::path::PathBuf {
@@ -30,7 +30,7 @@ fn stand() -> JointTargets {
 /// An ideal motor per id on each bus, built only from the protocol's motor side: it
 /// reaches the commanded angle and velocity at once and reports the PD torque it used.
 struct MotorModel {
-    protocol: &'static dyn MotorProtocol,
+    codecs: [[MotorCodec; 3]; 4],
     host_id: u8,
     ids: [[u8; 3]; 4],
     last_cmd: [[Option<MotorCommand>; 3]; 4],
@@ -42,7 +42,7 @@ struct MotorModel {
 impl MotorModel {
     fn new(cfg: &DriverConfig) -> Self {
         Self {
-            protocol: cfg.protocol.protocol(),
+            codecs: cfg.codecs(),
             host_id: cfg.host_id,
             ids: cfg.joints.motor_ids,
             last_cmd: [[None; 3]; 4],
@@ -56,8 +56,9 @@ impl MotorModel {
         for (bus, leg) in frames.iter().enumerate() {
             self.replies[bus].clear();
             for f in leg {
-                let (id, req) = self.protocol.decode_request(f).unwrap();
+                let id = self.codecs[bus][0].request_motor_id(f).unwrap();
                 let slot = self.ids[bus].iter().position(|&i| i == id).unwrap();
+                let (_, req) = self.codecs[bus][slot].decode_request(f).unwrap();
                 let MotorRequest::Motion(c) = req else {
                     panic!("step sent {req:?}");
                 };
@@ -73,7 +74,8 @@ impl MotorModel {
                     fault_bits: self.fault[bus][slot],
                     mode: 2,
                 };
-                self.replies[bus].push(self.protocol.encode_feedback(self.host_id, id, &fb));
+                let codec = &self.codecs[bus][slot];
+                self.replies[bus].push(codec.encode_feedback(self.host_id, id, &fb));
             }
         }
     }
@@ -96,6 +98,9 @@ fn commands_round_trip_through_both_protocols_with_mapping() {
     for kind in [ProtocolKind::CyberGear, ProtocolKind::Mit] {
         let mut cfg = sim_config();
         cfg.protocol = kind;
+        if kind == ProtocolKind::Mit {
+            cfg.cybergear = None;
+        }
         cfg.host_id = 0;
         // Mirror the left legs and offset the knees, as a real robot may need.
         cfg.joints.direction[1] = [-1, -1, -1];
@@ -107,11 +112,13 @@ fn commands_round_trip_through_both_protocols_with_mapping() {
         let mut model = MotorModel::new(&cfg);
         let t = stand();
         run(&mut core, &mut model, &t, 3);
-        let r = core.protocol().ranges();
-        let (qq, vq, tq) = (
+        let r = *core.codecs()[0][0].ranges();
+        let bits = if kind == ProtocolKind::Mit { 12 } else { 16 };
+        let (qq, vq, tq, reply_tq) = (
             quantum(r.q_rad, 16),
-            quantum(r.dq_rad_s, if kind == ProtocolKind::Mit { 12 } else { 16 }),
-            quantum(r.tau_nm, if kind == ProtocolKind::Mit { 12 } else { 16 }),
+            quantum(r.dq_rad_s, bits),
+            quantum(r.tau_nm, bits),
+            quantum(r.reply_tau_nm, bits),
         );
         let (s, _) = core.step(model.replies(), Some(&t), 0, SafetyRequest::None);
         for j in 0..NUM_JOINTS {
@@ -128,7 +135,7 @@ fn commands_round_trip_through_both_protocols_with_mapping() {
             // Two quantisations (command, reply) separate the report from the target.
             assert!((s.q_rad[j] - t[j].q_rad).abs() <= 2.0 * qq, "{kind:?} j{j}");
             assert!((s.dq_rad_s[j] - t[j].dq_rad_s).abs() <= 2.0 * vq);
-            assert!((s.tau_nm[j] - t[j].tau_ff_nm).abs() <= 2.0 * tq);
+            assert!((s.tau_nm[j] - t[j].tau_ff_nm).abs() <= tq + reply_tq);
             assert_eq!(s.ticks_since_reply[j], 0);
             assert!(!s.joint_stale[j]);
             assert_eq!(s.joint_mode[j], JointMode::Command);
@@ -212,7 +219,7 @@ fn fault_bits_make_the_leg_damp() {
 #[test]
 fn bad_frames_are_rejected_and_counted_per_bus() {
     let cfg = sim_config();
-    let p = cfg.protocol.protocol();
+    let p = cfg.codecs()[0][0];
     let mut core = DriverCore::new(cfg.clone()).unwrap();
     let good = p.encode_feedback(cfg.host_id, 1, &MotorFeedback::default());
     let mut short = good;
@@ -262,7 +269,7 @@ fn startup_and_shutdown_sequences_decode_on_the_motor_side() {
         let mut cfg = sim_config();
         cfg.set_zero_on_startup = set_zero;
         let core = DriverCore::new(cfg.clone()).unwrap();
-        let p = core.protocol();
+        let p = core.codecs()[0][0];
         let expect: Vec<MotorRequest> = if set_zero {
             vec![
                 MotorRequest::Stop { clear_faults: true },
@@ -351,7 +358,10 @@ fn bad_configs_are_rejected_naming_the_field() {
     let e = err(&text.replace("tau_max_nm = 12.0", "tau_max_nm = 15.0"));
     assert!(e.contains("safety.tau_max_nm"), "{e}");
     // 15 N m fits the MIT wire (+-18) but not CyberGear's (+-12).
-    let mit = text
+    // (The [cybergear] table is the file's last: a [cybergear] table with protocol = "mit" is
+    // refused.)
+    let without_cybergear = &text[..text.find("\n[cybergear]").unwrap()];
+    let mit = without_cybergear
         .replace("tau_max_nm = 12.0", "tau_max_nm = 15.0")
         .replace("protocol = \"cybergear\"", "protocol = \"mit\"");
     assert!(DriverConfig::from_toml_str(&mit, "mit.toml").is_ok());
@@ -567,7 +577,7 @@ fn a_lost_enable_frame_is_noticed_in_the_replies_and_sent_again() {
     use crate::startup::StartupStep;
     let cfg = sim_config();
     let mut core = DriverCore::new(cfg.clone()).unwrap();
-    let p = core.protocol();
+    let p = core.codecs()[0][0];
     let mut enabled = [false; NUM_JOINTS];
     let mut enables_to_fl_hip = 0;
     let mut replies: [Vec<CanFrame>; 4] = std::array::from_fn(|_| Vec::new());

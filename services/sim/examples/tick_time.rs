@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use can_driver::protocol::{CanFrame, MotorCommand, MotorRequest, ProtocolKind};
+use can_driver::protocol::{CanFrame, MotorCommand, MotorProtocol, MotorRequest, ProtocolKind};
 use nalgebra::Vector3;
 use robot::{Leg, RobotParams};
 use sim::{Scenario, SimConfig, SimCore, SimModelParams, SimTickOutput};
@@ -15,7 +15,7 @@ fn main() {
         robot,
         scenario: Scenario::load(&dir.join("scenarios/flat.toml")).unwrap(),
         model: SimModelParams::load(&dir.join("config/sim.toml")).unwrap(),
-        protocol: ProtocolKind::CyberGear,
+        wire: sim::MotorWire::defaults(ProtocolKind::CyberGear),
     };
     let t0 = Instant::now();
     let mut core = SimCore::new(cfg).unwrap();
@@ -23,7 +23,7 @@ fn main() {
         "SimCore::new (incl. settling): {:.1} ms",
         t0.elapsed().as_secs_f64() * 1e3
     );
-    let proto = ProtocolKind::CyberGear.protocol();
+    let proto = ProtocolKind::CyberGear.default_codec();
     let mut q = [0.0; 12];
     for leg in Leg::ALL {
         let g = &robot.geometry;

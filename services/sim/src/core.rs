@@ -1,7 +1,7 @@
 //! `SimCore`: MuJoCo world + motor models + simulated CAN buses, one 2 ms tick per `step`.
 
 use can_driver::protocol::{
-    CanFrame, MODE_RESET, MODE_RUN, MotorFeedback, MotorProtocol, MotorRequest, ProtocolKind,
+    CanFrame, MODE_RESET, MODE_RUN, MotorFeedback, MotorProtocol, MotorRequest,
 };
 use mujoco_rs::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -16,6 +16,7 @@ use crate::motor::{
     MotorActivity, MotorState, MotorWatchdog, PdCommand, TorqueSpeedLimits, motor_torque_nm,
     quantise_angle_rad,
 };
+use crate::motor_wire::MotorWire;
 use crate::wire::frame_bits;
 
 /// One control tick of the robot (500 Hz).
@@ -39,7 +40,8 @@ pub struct SimConfig {
     pub robot: RobotParams,
     pub scenario: Scenario,
     pub model: SimModelParams,
-    pub protocol: ProtocolKind,
+    /// Each motor's codec (the driver's configured wire).
+    pub wire: MotorWire,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -181,7 +183,7 @@ pub struct SimTickOutput {
 /// The simulator core. Deterministic: same config and same input frames, same output bits.
 pub struct SimCore {
     data: MjData<Box<MjModel>>,
-    protocol: &'static dyn MotorProtocol,
+    wire: MotorWire,
     params: SimModelParams,
     limits: TorqueSpeedLimits,
     envelope: CommandEnvelope,
@@ -285,11 +287,11 @@ impl SimCore {
             accel_bias_m_s2[k] = gauss(&mut rng, imu.accel_bias_sigma_m_s2);
         }
         let a = &cfg.robot.actuator;
-        let protocol = cfg.protocol.protocol();
+        let wire = cfg.wire;
         let mut core = SimCore {
             data,
-            protocol,
-            envelope: CommandEnvelope::new(&cfg.robot, &cfg.model.motor, protocol.ranges()),
+            wire,
+            envelope: CommandEnvelope::new(&cfg.robot, &cfg.model.motor, &wire),
             limits: TorqueSpeedLimits {
                 torque_max_nm: a.torque_max_nm,
                 full_torque_speed_rad_s: a.full_torque_speed_rad_s,
@@ -481,19 +483,26 @@ impl SimCore {
                     st.dropped_frames += 1;
                     continue;
                 }
-                let (id, req) = match self.protocol.decode_request(f) {
-                    Ok(x) => x,
+                // The addressed motor first, then its own codec (its configured ranges).
+                let local = match self.wire.codecs[bus * MOTORS_PER_BUS].request_motor_id(f) {
+                    Ok(id) => usize::from(id),
                     Err(_) => {
                         st.rejected_frames += 1;
                         continue;
                     }
                 };
-                let local = usize::from(id);
                 if !(1..=MOTORS_PER_BUS).contains(&local) {
                     st.rejected_frames += 1;
                     continue;
                 }
                 let motor = bus * MOTORS_PER_BUS + local - 1;
+                let req = match self.wire.codecs[motor].decode_request(f) {
+                    Ok((_, req)) => req,
+                    Err(_) => {
+                        st.rejected_frames += 1;
+                        continue;
+                    }
+                };
                 if let MotorRequest::Motion(c) = &req
                     && self.envelope.is_bad(motor, c)
                 {
@@ -547,7 +556,7 @@ impl SimCore {
                 mode: if m.enabled { MODE_RUN } else { MODE_RESET },
             };
             let local = (motor % MOTORS_PER_BUS + 1) as u8;
-            let mut frame = self.protocol.encode_feedback(host, local, &fb);
+            let mut frame = self.wire.codecs[motor].encode_feedback(host, local, &fb);
             st.wire_bits += frame_bits(frame.id, frame.extended, frame.len, &frame.data);
             if self.params.bus.drop_rate > 0.0 && self.rng.random_bool(self.params.bus.drop_rate) {
                 st.dropped_frames += 1;

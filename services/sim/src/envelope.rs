@@ -7,14 +7,15 @@
 //! q over +-4 pi): q within the joint's limits (`RobotParams::limits`), |dq| up to the speed
 //! where the motor's torque reaches zero, |tau_ff| up to the actuator's torque limit, kp and kd
 //! up to the simulator's `[motor] command_kp_max_nm_rad` / `command_kd_max_nm_s_rad`. Each bound
-//! is widened by one quantum of a 12-bit field over the protocol's range (the coarsest field of
-//! either protocol), so a value the driver clamped to a limit exactly is not counted for its
+//! is widened by one quantum of a 12-bit field over the motor's wire range (the coarsest field
+//! of either protocol), so a value the driver clamped to a limit exactly is not counted for its
 //! rounding on the wire.
 
-use can_driver::protocol::{MotionRanges, MotorCommand};
+use can_driver::protocol::{MotorCommand, MotorProtocol};
 use robot::{Leg, RobotParams};
 
 use crate::config::MotorModelParams;
+use crate::motor_wire::MotorWire;
 
 const JOINTS: usize = 12;
 
@@ -40,15 +41,18 @@ fn widened(lo: f64, hi: f64, r: [f64; 2]) -> [f64; 2] {
 
 impl CommandEnvelope {
     /// The envelope of `robot` (joints in the sim's order: leg-major, abad / hip / knee; the
-    /// sim's motors use the controller convention) for a wire with `ranges`.
-    pub fn new(robot: &RobotParams, motor: &MotorModelParams, ranges: &MotionRanges) -> Self {
+    /// sim's motors use the controller convention) for the motors' `wire`.
+    pub fn new(robot: &RobotParams, motor: &MotorModelParams, wire: &MotorWire) -> Self {
         let mut q_rad = [[0.0; 2]; JOINTS];
         for leg in Leg::ALL {
             let limits = robot.joint_limits_rad(leg);
             for (j, [lo, hi]) in limits.into_iter().enumerate() {
-                q_rad[3 * leg.index() + j] = widened(lo, hi, ranges.q_rad);
+                let k = 3 * leg.index() + j;
+                q_rad[k] = widened(lo, hi, wire.codecs[k].ranges().q_rad);
             }
         }
+        // Every motor has the same ranges but for the CyberGear position range.
+        let ranges = wire.codecs[0].ranges();
         let a = &robot.actuator;
         let dq = a.zero_torque_speed_rad_s;
         CommandEnvelope {
@@ -77,7 +81,7 @@ impl CommandEnvelope {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use can_driver::protocol::{MotorProtocol, ProtocolKind};
+    use can_driver::protocol::ProtocolKind;
 
     fn envelope() -> CommandEnvelope {
         let robot = RobotParams::cyberdog2().expect("robot");
@@ -86,7 +90,7 @@ mod tests {
         CommandEnvelope::new(
             &robot,
             &model.motor,
-            ProtocolKind::CyberGear.protocol().ranges(),
+            &MotorWire::defaults(ProtocolKind::CyberGear),
         )
     }
 

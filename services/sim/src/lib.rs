@@ -7,6 +7,7 @@ pub mod envelope;
 pub mod fall;
 pub mod mjcf;
 pub mod motor;
+pub mod motor_wire;
 pub mod stairs;
 pub mod stairs_score;
 pub mod wire;
@@ -21,4 +22,5 @@ pub use core::{
     SimTickOutput, TICK_S, leg_mask,
 };
 pub use motor::MotorActivity;
+pub use motor_wire::{MotorWire, MotorWireBuildError, motor_wire};
 pub use stairs::{StairGeometry, StairsWorldDraw, draw_stairs_world};

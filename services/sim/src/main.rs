@@ -10,7 +10,8 @@
 mod record;
 
 use anyhow::{Context, Result, bail};
-use can_driver::protocol::{CanFrame, ProtocolKind};
+use can_driver::DriverConfig;
+use can_driver::protocol::CanFrame;
 use clap::Parser;
 use record::{EstimateRecorder, Recorder, TickEstimates, WorldReport};
 use robot::RobotParams;
@@ -68,9 +69,10 @@ struct Args {
     /// Sim time to run (s); 0 = until stopped.
     #[arg(long, default_value_t = 0.0)]
     duration: f64,
-    /// Motor protocol on the buses (must match the driver's).
-    #[arg(long, default_value = "cybergear")]
-    protocol: String,
+    /// The driver's config file: the motors speak its protocol with its per-motor wire ranges
+    /// (the orchestrator passes the driver's; default: the can_driver.toml lookup).
+    #[arg(long)]
+    driver_config: Option<PathBuf>,
     /// Lockstep: wall-clock wait for the driver's frames before a tick counts as missed (ms).
     #[arg(long, default_value_t = 500)]
     lockstep_timeout_ms: u64,
@@ -214,11 +216,14 @@ fn run() -> Result<()> {
     if let Some(r) = args.corrupt_rate {
         model.bus.corrupt_rate = r;
     }
-    let protocol = match args.protocol.as_str() {
-        "cybergear" => ProtocolKind::CyberGear,
-        "mit" => ProtocolKind::Mit,
-        other => bail!("--protocol {other:?}: expected cybergear or mit"),
-    };
+    let driver_config = sd_runtime::lookup::find_config(
+        args.driver_config.as_deref(),
+        "can_driver.toml",
+        &sd_runtime::lookup::source_root().join("services/can_driver/config/sim.toml"),
+    )?;
+    let driver = DriverConfig::load(&driver_config)
+        .context("loading the driver's wire settings (--driver-config)")?;
+    let wire = sim::motor_wire(&driver).context("the driver's motor layout")?;
     let (scenario_name, seed) = (scenario.name.clone(), scenario.seed);
     let world = WorldReport {
         start_x_m: scenario.start.x_m,
@@ -235,7 +240,7 @@ fn run() -> Result<()> {
         robot,
         scenario,
         model,
-        protocol,
+        wire,
     })
     .context("building the simulation")?;
     let mut shell = Shell::start(ServiceId::Sim, &args.shell, Duration::from_millis(2))?;

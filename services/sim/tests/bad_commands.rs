@@ -3,7 +3,7 @@
 
 mod common;
 
-use can_driver::protocol::{MotorCommand, MotorRequest, ProtocolKind};
+use can_driver::protocol::{MotorCommand, MotorProtocol, MotorRequest, ProtocolKind};
 use common::{HOST_ID, Host, core};
 use sim::SimTickOutput;
 

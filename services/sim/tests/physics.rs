@@ -3,7 +3,7 @@
 
 mod common;
 
-use can_driver::protocol::{MODE_RESET, MODE_RUN, MotorRequest, ProtocolKind};
+use can_driver::protocol::{MODE_RESET, MODE_RUN, MotorProtocol, MotorRequest, ProtocolKind};
 use common::{Host, config, core, stand_up};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -307,7 +307,7 @@ fn imu_reads_gravity_at_rest() {
 #[test]
 fn mit_protocol_drives_the_same_motors() {
     let mut cfg = config("flat");
-    cfg.protocol = ProtocolKind::Mit;
+    cfg.wire = sim::MotorWire::defaults(ProtocolKind::Mit);
     let mut c = SimCore::new(cfg).expect("core");
     let mut host = Host::new(ProtocolKind::Mit);
     let mut out = SimTickOutput::default();

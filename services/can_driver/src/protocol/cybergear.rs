@@ -20,13 +20,20 @@ use super::{
     check_motor_id, float_to_uint, uint_to_float,
 };
 
-/// Field ranges of the CyberGear wire (manual values).
+/// Half-range of the position field in the manual's protocol tables (+-4 pi rad).
+pub const CYBERGEAR_Q_MAX_TABLES_RAD: f64 = 4.0 * std::f64::consts::PI;
+/// Half-range of the position field in the manual's sample code and most libraries.
+pub const CYBERGEAR_Q_MAX_SAMPLE_CODE_RAD: f64 = 12.5;
+
+/// Field ranges of the CyberGear wire (manual protocol tables; the position range is per motor,
+/// see [`CyberGear::new`]).
 pub const CYBERGEAR_RANGES: MotionRanges = MotionRanges {
-    q_rad: [-4.0 * std::f64::consts::PI, 4.0 * std::f64::consts::PI],
+    q_rad: [-CYBERGEAR_Q_MAX_TABLES_RAD, CYBERGEAR_Q_MAX_TABLES_RAD],
     dq_rad_s: [-30.0, 30.0],
     kp_nm_rad: [0.0, 500.0],
     kd_nm_s_rad: [0.0, 5.0],
     tau_nm: [-12.0, 12.0],
+    reply_tau_nm: [-12.0, 12.0],
 };
 
 /// `fault_bits` bit 0 (id bit 16).
@@ -56,11 +63,32 @@ const TYPE_STOP: u8 = 4;
 const TYPE_SET_ZERO: u8 = 6;
 
 const BITS: u32 = 16;
-const R: MotionRanges = CYBERGEAR_RANGES;
 
-/// The CyberGear codec (stateless).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct CyberGear;
+/// The CyberGear codec of one motor (its position range is the only setting).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CyberGear {
+    ranges: MotionRanges,
+}
+
+impl CyberGear {
+    /// The manual's protocol tables: position over +-4 pi.
+    pub const TABLES: CyberGear = CyberGear {
+        ranges: CYBERGEAR_RANGES,
+    };
+
+    /// A motor whose position field spans `[-q_max_rad, q_max_rad]` (validated by the config).
+    pub const fn new(q_max_rad: f64) -> Self {
+        let mut ranges = CYBERGEAR_RANGES;
+        ranges.q_rad = [-q_max_rad, q_max_rad];
+        CyberGear { ranges }
+    }
+}
+
+impl Default for CyberGear {
+    fn default() -> Self {
+        Self::TABLES
+    }
+}
 
 fn make_id(kind: u8, data_area: u16, target: u8) -> u32 {
     (u32::from(kind & 0x1F) << 24) | (u32::from(data_area) << 8) | u32::from(target)
@@ -109,20 +137,34 @@ impl MotorProtocol for CyberGear {
         "cybergear"
     }
 
-    fn ranges(&self) -> &'static MotionRanges {
-        &CYBERGEAR_RANGES
+    fn ranges(&self) -> &MotionRanges {
+        &self.ranges
+    }
+
+    fn reply_motor_id(&self, frame: &CanFrame) -> Result<u8, FrameDecodeError> {
+        let (kind, area, _host) = envelope(frame)?;
+        if kind != TYPE_FEEDBACK {
+            return Err(FrameDecodeError::UnknownType(kind));
+        }
+        check_motor_id(u32::from(area & 0xFF))
+    }
+
+    fn request_motor_id(&self, frame: &CanFrame) -> Result<u8, FrameDecodeError> {
+        let (_kind, _area, target) = envelope(frame)?;
+        check_motor_id(u32::from(target))
     }
 
     fn encode_request(&self, host_id: u8, motor_id: u8, req: &MotorRequest) -> CanFrame {
+        let r = &self.ranges;
         let host_area = u16::from(host_id);
         let mut data = [0u8; 8];
         let id = match req {
             MotorRequest::Motion(c) => {
-                put_u16(&mut data, 0, enc(c.q_rad, R.q_rad));
-                put_u16(&mut data, 2, enc(c.dq_rad_s, R.dq_rad_s));
-                put_u16(&mut data, 4, enc(c.kp_nm_rad, R.kp_nm_rad));
-                put_u16(&mut data, 6, enc(c.kd_nm_s_rad, R.kd_nm_s_rad));
-                let tau = enc(c.tau_ff_nm, R.tau_nm) as u16;
+                put_u16(&mut data, 0, enc(c.q_rad, r.q_rad));
+                put_u16(&mut data, 2, enc(c.dq_rad_s, r.dq_rad_s));
+                put_u16(&mut data, 4, enc(c.kp_nm_rad, r.kp_nm_rad));
+                put_u16(&mut data, 6, enc(c.kd_nm_s_rad, r.kd_nm_s_rad));
+                let tau = enc(c.tau_ff_nm, r.tau_nm) as u16;
                 make_id(TYPE_MOTION, tau, motor_id)
             }
             MotorRequest::Enable => make_id(TYPE_ENABLE, host_area, motor_id),
@@ -144,11 +186,12 @@ impl MotorProtocol for CyberGear {
             return Err(FrameDecodeError::UnknownType(kind));
         }
         let motor = check_motor_id(u32::from(area & 0xFF))?;
+        let r = &self.ranges;
         let d = &frame.data;
         let fb = MotorFeedback {
-            q_rad: dec(get_u16(d, 0), R.q_rad),
-            dq_rad_s: dec(get_u16(d, 2), R.dq_rad_s),
-            tau_nm: dec(get_u16(d, 4), R.tau_nm),
+            q_rad: dec(get_u16(d, 0), r.q_rad),
+            dq_rad_s: dec(get_u16(d, 2), r.dq_rad_s),
+            tau_nm: dec(get_u16(d, 4), r.reply_tau_nm),
             temperature_c: f64::from(get_u16(d, 6)) / 10.0,
             fault_bits: ((area >> 8) & 0x3F) as u8,
             mode: ((area >> 14) & 0x3) as u8,
@@ -160,13 +203,14 @@ impl MotorProtocol for CyberGear {
         let (kind, area, target) = envelope(frame)?;
         let req = match kind {
             TYPE_MOTION => {
+                let r = &self.ranges;
                 let d = &frame.data;
                 MotorRequest::Motion(super::MotorCommand {
-                    q_rad: dec(get_u16(d, 0), R.q_rad),
-                    dq_rad_s: dec(get_u16(d, 2), R.dq_rad_s),
-                    kp_nm_rad: dec(get_u16(d, 4), R.kp_nm_rad),
-                    kd_nm_s_rad: dec(get_u16(d, 6), R.kd_nm_s_rad),
-                    tau_ff_nm: dec(u32::from(area), R.tau_nm),
+                    q_rad: dec(get_u16(d, 0), r.q_rad),
+                    dq_rad_s: dec(get_u16(d, 2), r.dq_rad_s),
+                    kp_nm_rad: dec(get_u16(d, 4), r.kp_nm_rad),
+                    kd_nm_s_rad: dec(get_u16(d, 6), r.kd_nm_s_rad),
+                    tau_ff_nm: dec(u32::from(area), r.tau_nm),
                 })
             }
             TYPE_ENABLE => MotorRequest::Enable,
@@ -182,10 +226,11 @@ impl MotorProtocol for CyberGear {
     }
 
     fn encode_feedback(&self, host_id: u8, motor_id: u8, fb: &MotorFeedback) -> CanFrame {
+        let r = &self.ranges;
         let mut data = [0u8; 8];
-        put_u16(&mut data, 0, enc(fb.q_rad, R.q_rad));
-        put_u16(&mut data, 2, enc(fb.dq_rad_s, R.dq_rad_s));
-        put_u16(&mut data, 4, enc(fb.tau_nm, R.tau_nm));
+        put_u16(&mut data, 0, enc(fb.q_rad, r.q_rad));
+        put_u16(&mut data, 2, enc(fb.dq_rad_s, r.dq_rad_s));
+        put_u16(&mut data, 4, enc(fb.tau_nm, r.reply_tau_nm));
         // Temperature x 10 as uint16: below 0 C or NaN reads 0, above 6553.5 C saturates.
         put_u16(
             &mut data,
@@ -204,7 +249,7 @@ mod tests {
     use super::*;
     use crate::protocol::MotorCommand;
 
-    const P: CyberGear = CyberGear;
+    const P: CyberGear = CyberGear::TABLES;
 
     #[test]
     fn golden_motion_frame() {
@@ -254,6 +299,43 @@ mod tests {
         assert!((back.temperature_c - 35.2).abs() < 1e-12);
         // decoded -pi: 24576 * 8pi / 65535 - 4pi; error below one quantum (8pi/65535 = 3.8e-4)
         assert!((back.q_rad + std::f64::consts::PI).abs() < 3.9e-4);
+    }
+
+    #[test]
+    fn golden_motion_frame_with_the_sample_code_range() {
+        // q = pi over +-12.5: (pi + 12.5) * 65535 / 25 = 41002.87 -> 41003 = 0xA02B.
+        let p = CyberGear::new(super::CYBERGEAR_Q_MAX_SAMPLE_CODE_RAD);
+        let cmd = MotorCommand {
+            q_rad: std::f64::consts::PI,
+            ..MotorCommand::default()
+        };
+        let f = p.encode_request(0xFD, 1, &MotorRequest::Motion(cmd));
+        assert_eq!(&f.data[..2], &[0xA0, 0x2B]);
+        let (_, MotorRequest::Motion(back)) = p.decode_request(&f).unwrap() else {
+            panic!("not motion");
+        };
+        assert!(
+            (back.q_rad - std::f64::consts::PI).abs() < crate::protocol::quantum([-12.5, 12.5], 16)
+        );
+        // The same bytes read with the tables' range: the 0.5 % scale error of a wrong setting.
+        let (_, MotorRequest::Motion(wrong)) = P.decode_request(&f).unwrap() else {
+            panic!("not motion");
+        };
+        let scale = wrong.q_rad / back.q_rad;
+        assert!(
+            (scale - 4.0 * std::f64::consts::PI / 12.5).abs() < 1e-3,
+            "{scale}"
+        );
+        // Feedback too, and the reply's motor id is read without the range.
+        let fb = MotorFeedback {
+            q_rad: -2.0,
+            ..MotorFeedback::default()
+        };
+        let f = p.encode_feedback(0xFD, 7, &fb);
+        assert_eq!(p.reply_motor_id(&f), Ok(7));
+        assert_eq!(P.reply_motor_id(&f), Ok(7));
+        let (_, back) = p.decode_feedback(&f).unwrap();
+        assert!((back.q_rad + 2.0).abs() < 4e-4);
     }
 
     #[test]

@@ -9,12 +9,18 @@
 //! `..FD` exit motor mode (= stop; there is no fault clearing), `..FE` set zero.
 //! No temperature, fault or mode on this wire: decoded as 0.0, 0 and [`MODE_NOT_REPORTED`].
 //!
-//! Ranges are the classic mini-cheetah ones ([`MIT_RANGES`]); other MIT-protocol actuators
-//! use other ranges and would need their own constants.
+//! The ranges and the reply layout are per firmware ([`MitFirmware`], configured in the
+//! driver's `[mit]` table): [`MIT_RANGES`] are the classic mini-cheetah command ranges; Ben
+//! Katz's current firmware scales the reply torque by +-I_MAX*KT*GR (+-40 N m by default), his
+//! older firmware and most libraries by the command's +-18 N m. CubeMars (AK series) firmware
+//! sends 8-byte replies: the 6 bytes above, then byte 6 the driver temperature + 40 C (uint8) and
+//! byte 7 an error code (0 none, 1 over-temperature, 2 over-current, 3 over-voltage,
+//! 4 under-voltage, 5 encoder, 6 phase-current unbalance), mapped onto `fault_bits`.
 
 use super::{
-    CanFrame, FrameDecodeError, MODE_NOT_REPORTED, MotionRanges, MotorCommand, MotorFeedback,
-    MotorProtocol, MotorRequest, check_motor_id, float_to_uint, uint_to_float,
+    CanFrame, FAULT_ENCODER_MAGNETIC, FAULT_OTHER, FAULT_OVER_CURRENT, FAULT_OVER_TEMPERATURE,
+    FAULT_UNDER_VOLTAGE, FrameDecodeError, MODE_NOT_REPORTED, MotionRanges, MotorCommand,
+    MotorFeedback, MotorProtocol, MotorRequest, check_motor_id, float_to_uint, uint_to_float,
 };
 
 /// Classic mini-cheetah field ranges: p [-12.5, 12.5] rad, v [-65, 65] rad/s,
@@ -25,17 +31,97 @@ pub const MIT_RANGES: MotionRanges = MotionRanges {
     kp_nm_rad: [0.0, 500.0],
     kd_nm_s_rad: [0.0, 5.0],
     tau_nm: [-18.0, 18.0],
+    reply_tau_nm: [-18.0, 18.0],
 };
 
-const R: MotionRanges = MIT_RANGES;
+/// Reply torque half-range of Ben Katz's current firmware: I_MAX * KT * GR with its defaults.
+pub const MIT_REPLY_TAU_MAX_BEN_KATZ_NM: f64 = 40.0;
+/// Reply length of Ben Katz's firmware (and the mini-cheetah libraries).
+pub const MIT_REPLY_LEN_BEN_KATZ: u8 = 6;
+/// Reply length of CubeMars firmware (adds temperature and error code).
+pub const MIT_REPLY_LEN_CUBEMARS: u8 = 8;
+/// CubeMars's temperature byte is the temperature + 40 C.
+const CUBEMARS_TEMPERATURE_OFFSET_C: f64 = 40.0;
+
+/// What one firmware puts on the MIT wire: the field ranges and the reply length (6 or 8).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MitFirmware {
+    pub ranges: MotionRanges,
+    pub reply_len: u8,
+}
+
+impl MitFirmware {
+    /// Ben Katz's current motor firmware: classic command ranges, reply torque over +-40 N m.
+    pub const BEN_KATZ: MitFirmware = MitFirmware {
+        ranges: MotionRanges {
+            reply_tau_nm: [
+                -MIT_REPLY_TAU_MAX_BEN_KATZ_NM,
+                MIT_REPLY_TAU_MAX_BEN_KATZ_NM,
+            ],
+            ..MIT_RANGES
+        },
+        reply_len: MIT_REPLY_LEN_BEN_KATZ,
+    };
+}
+
+impl Default for MitFirmware {
+    fn default() -> Self {
+        Self::BEN_KATZ
+    }
+}
 const SPECIAL_PREFIX: [u8; 7] = [0xFF; 7];
 const SPECIAL_ENTER: u8 = 0xFC;
 const SPECIAL_EXIT: u8 = 0xFD;
 const SPECIAL_ZERO: u8 = 0xFE;
 
-/// The MIT mini-cheetah codec (stateless).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct MitCheetah;
+/// The MIT mini-cheetah codec for one firmware.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MitCheetah {
+    fw: MitFirmware,
+}
+
+impl MitCheetah {
+    /// Ben Katz's current firmware ([`MitFirmware::BEN_KATZ`]).
+    pub const BEN_KATZ: MitCheetah = MitCheetah {
+        fw: MitFirmware::BEN_KATZ,
+    };
+
+    /// The codec of `fw` (validated by the config: reply length 6 or 8, ordered ranges).
+    pub const fn new(fw: MitFirmware) -> Self {
+        MitCheetah { fw }
+    }
+}
+
+/// CubeMars error code (byte 7 of an 8-byte reply) -> `fault_bits`.
+fn cubemars_fault_bits(code: u8) -> u8 {
+    match code {
+        0 => 0,
+        1 => FAULT_OVER_TEMPERATURE,
+        2 => FAULT_OVER_CURRENT,
+        4 => FAULT_UNDER_VOLTAGE,
+        5 => FAULT_ENCODER_MAGNETIC,
+        _ => FAULT_OTHER,
+    }
+}
+
+/// `fault_bits` -> CubeMars error code (the motor side of [`cubemars_fault_bits`]; one code
+/// per reply, the first set bit in the order below wins).
+fn cubemars_error_code(bits: u8) -> u8 {
+    if bits == 0 {
+        0
+    } else if bits & FAULT_OVER_TEMPERATURE != 0 {
+        1
+    } else if bits & FAULT_OVER_CURRENT != 0 {
+        2
+    } else if bits & FAULT_UNDER_VOLTAGE != 0 {
+        4
+    } else if bits & FAULT_ENCODER_MAGNETIC != 0 {
+        5
+    } else {
+        // Over-voltage (3) has no bit of its own; 6 stands for every other fault.
+        6
+    }
+}
 
 fn enc(x: f64, r: [f64; 2], bits: u32) -> u32 {
     float_to_uint(x, r[0], r[1], bits)
@@ -70,12 +156,12 @@ fn standard(frame: &CanFrame, expected_len: u8) -> Result<(), FrameDecodeError> 
 /// Packs a motion command. A saturated command could spell a special frame
 /// (`FF..FC`-`FF..FE`); the torque code is then lowered by up to 3 LSB (< 0.03 N m at
 /// +18 N m) so a motion frame can never be read as enter/exit/zero.
-fn pack_motion(c: &MotorCommand) -> [u8; 8] {
-    let p = enc(c.q_rad, R.q_rad, 16);
-    let v = enc(c.dq_rad_s, R.dq_rad_s, 12);
-    let kp = enc(c.kp_nm_rad, R.kp_nm_rad, 12);
-    let kd = enc(c.kd_nm_s_rad, R.kd_nm_s_rad, 12);
-    let t = enc(c.tau_ff_nm, R.tau_nm, 12);
+fn pack_motion(c: &MotorCommand, r: &MotionRanges) -> [u8; 8] {
+    let p = enc(c.q_rad, r.q_rad, 16);
+    let v = enc(c.dq_rad_s, r.dq_rad_s, 12);
+    let kp = enc(c.kp_nm_rad, r.kp_nm_rad, 12);
+    let kd = enc(c.kd_nm_s_rad, r.kd_nm_s_rad, 12);
+    let t = enc(c.tau_ff_nm, r.tau_nm, 12);
     let mut d = [
         (p >> 8) as u8,
         (p & 0xFF) as u8,
@@ -97,13 +183,23 @@ impl MotorProtocol for MitCheetah {
         "mit"
     }
 
-    fn ranges(&self) -> &'static MotionRanges {
-        &MIT_RANGES
+    fn ranges(&self) -> &MotionRanges {
+        &self.fw.ranges
+    }
+
+    fn reply_motor_id(&self, frame: &CanFrame) -> Result<u8, FrameDecodeError> {
+        standard(frame, self.fw.reply_len)?;
+        check_motor_id(u32::from(frame.data[0]))
+    }
+
+    fn request_motor_id(&self, frame: &CanFrame) -> Result<u8, FrameDecodeError> {
+        standard(frame, 8)?;
+        check_motor_id(frame.id)
     }
 
     fn encode_request(&self, _host_id: u8, motor_id: u8, req: &MotorRequest) -> CanFrame {
         let data = match req {
-            MotorRequest::Motion(c) => pack_motion(c),
+            MotorRequest::Motion(c) => pack_motion(c, &self.fw.ranges),
             MotorRequest::Enable => special(SPECIAL_ENTER),
             MotorRequest::Stop { .. } => special(SPECIAL_EXIT),
             MotorRequest::SetZero => special(SPECIAL_ZERO),
@@ -112,26 +208,31 @@ impl MotorProtocol for MitCheetah {
     }
 
     fn decode_feedback(&self, frame: &CanFrame) -> Result<(u8, MotorFeedback), FrameDecodeError> {
-        standard(frame, 6)?;
+        let motor = self.reply_motor_id(frame)?;
+        let r = &self.fw.ranges;
         let d = &frame.data;
-        let motor = check_motor_id(u32::from(d[0]))?;
+        let long = self.fw.reply_len == MIT_REPLY_LEN_CUBEMARS;
         let p = (u32::from(d[1]) << 8) | u32::from(d[2]);
         let v = (u32::from(d[3]) << 4) | (u32::from(d[4]) >> 4);
         let i = ((u32::from(d[4]) & 0xF) << 8) | u32::from(d[5]);
         let fb = MotorFeedback {
-            q_rad: dec(p, R.q_rad, 16),
-            dq_rad_s: dec(v, R.dq_rad_s, 12),
-            tau_nm: dec(i, R.tau_nm, 12),
-            temperature_c: 0.0,
-            fault_bits: 0,
+            q_rad: dec(p, r.q_rad, 16),
+            dq_rad_s: dec(v, r.dq_rad_s, 12),
+            tau_nm: dec(i, r.reply_tau_nm, 12),
+            temperature_c: if long {
+                f64::from(d[6]) - CUBEMARS_TEMPERATURE_OFFSET_C
+            } else {
+                0.0
+            },
+            fault_bits: if long { cubemars_fault_bits(d[7]) } else { 0 },
             mode: MODE_NOT_REPORTED,
         };
         Ok((motor, fb))
     }
 
     fn decode_request(&self, frame: &CanFrame) -> Result<(u8, MotorRequest), FrameDecodeError> {
-        standard(frame, 8)?;
-        let motor = check_motor_id(frame.id)?;
+        let motor = self.request_motor_id(frame)?;
+        let r = &self.fw.ranges;
         let d = &frame.data;
         if d[..7] == SPECIAL_PREFIX {
             match d[7] {
@@ -156,20 +257,21 @@ impl MotorProtocol for MitCheetah {
         Ok((
             motor,
             MotorRequest::Motion(MotorCommand {
-                q_rad: dec(p, R.q_rad, 16),
-                dq_rad_s: dec(v, R.dq_rad_s, 12),
-                kp_nm_rad: dec(kp, R.kp_nm_rad, 12),
-                kd_nm_s_rad: dec(kd, R.kd_nm_s_rad, 12),
-                tau_ff_nm: dec(t, R.tau_nm, 12),
+                q_rad: dec(p, r.q_rad, 16),
+                dq_rad_s: dec(v, r.dq_rad_s, 12),
+                kp_nm_rad: dec(kp, r.kp_nm_rad, 12),
+                kd_nm_s_rad: dec(kd, r.kd_nm_s_rad, 12),
+                tau_ff_nm: dec(t, r.tau_nm, 12),
             }),
         ))
     }
 
     fn encode_feedback(&self, host_id: u8, motor_id: u8, fb: &MotorFeedback) -> CanFrame {
-        let p = enc(fb.q_rad, R.q_rad, 16);
-        let v = enc(fb.dq_rad_s, R.dq_rad_s, 12);
-        let i = enc(fb.tau_nm, R.tau_nm, 12);
-        let data = [
+        let r = &self.fw.ranges;
+        let p = enc(fb.q_rad, r.q_rad, 16);
+        let v = enc(fb.dq_rad_s, r.dq_rad_s, 12);
+        let i = enc(fb.tau_nm, r.reply_tau_nm, 12);
+        let mut data = [
             motor_id,
             (p >> 8) as u8,
             (p & 0xFF) as u8,
@@ -179,10 +281,20 @@ impl MotorProtocol for MitCheetah {
             0,
             0,
         ];
+        if self.fw.reply_len == MIT_REPLY_LEN_CUBEMARS {
+            // Below -40 C or NaN reads -40 C, above 215 C saturates.
+            data[6] = float_to_uint(
+                fb.temperature_c + CUBEMARS_TEMPERATURE_OFFSET_C,
+                0.0,
+                255.0,
+                8,
+            ) as u8;
+            data[7] = cubemars_error_code(fb.fault_bits);
+        }
         CanFrame {
             id: u32::from(host_id),
             extended: false,
-            len: 6,
+            len: self.fw.reply_len,
             data,
         }
     }
@@ -192,7 +304,7 @@ impl MotorProtocol for MitCheetah {
 mod tests {
     use super::*;
 
-    const P: MitCheetah = MitCheetah;
+    const P: MitCheetah = MitCheetah::BEN_KATZ;
 
     #[test]
     fn golden_motion_frame() {
@@ -224,24 +336,107 @@ mod tests {
         assert!((back.tau_ff_nm - 6.0).abs() < 1e-12);
     }
 
+    /// Ben Katz's firmware before I_MAX*KT*GR scaling (and most libraries): reply torque +-18.
+    const LEGACY: MitCheetah = MitCheetah::new(MitFirmware {
+        ranges: MIT_RANGES,
+        reply_len: MIT_REPLY_LEN_BEN_KATZ,
+    });
+
+    /// CubeMars AK firmware: 8-byte replies (ranges as legacy here; they vary by model).
+    const CUBEMARS: MitCheetah = MitCheetah::new(MitFirmware {
+        ranges: MIT_RANGES,
+        reply_len: MIT_REPLY_LEN_CUBEMARS,
+    });
+
+    fn reply(q: f64, dq: f64, tau: f64) -> MotorFeedback {
+        MotorFeedback {
+            q_rad: q,
+            dq_rad_s: dq,
+            tau_nm: tau,
+            ..MotorFeedback::default()
+        }
+    }
+
     #[test]
     fn golden_reply_frame() {
         // p = -2.5: 10 * 65535 / 25 = 26214 = 0x6666; v = -13: 52 * 4095 / 130 = 1638 = 0x666;
-        // t = -6: 12 * 4095 / 36 = 1365 = 0x555.
+        // legacy t = -6 over +-18: 12 * 4095 / 36 = 1365 = 0x555.
         // bytes: 03 | 66 66 | 66 | 6<<4|5 = 65 | 55 ; id = host 0, 6 bytes
-        let fb = MotorFeedback {
-            q_rad: -2.5,
-            dq_rad_s: -13.0,
-            tau_nm: -6.0,
-            ..MotorFeedback::default()
-        };
-        let f = P.encode_feedback(0, 3, &fb);
+        let f = LEGACY.encode_feedback(0, 3, &reply(-2.5, -13.0, -6.0));
         assert_eq!((f.id, f.extended, f.len), (0, false, 6));
         assert_eq!(f.payload(), &[0x03, 0x66, 0x66, 0x66, 0x65, 0x55]);
-        let (m, back) = P.decode_feedback(&f).unwrap();
+        let (m, back) = LEGACY.decode_feedback(&f).unwrap();
         assert_eq!(m, 3);
         assert!((back.tau_nm + 6.0).abs() < 1e-12);
         assert_eq!(back.mode, MODE_NOT_REPORTED);
+    }
+
+    #[test]
+    fn golden_reply_frame_of_the_current_ben_katz_firmware() {
+        // Reply torque over +-I_MAX*KT*GR = +-40: t = -6 -> 34 * 4095 / 80 = 1740.375 -> 1740
+        // = 0x6CC; t = 20 -> 60 * 4095 / 80 = 3071.25 -> 3071 = 0xBFF.
+        let f = P.encode_feedback(0, 3, &reply(-2.5, -13.0, -6.0));
+        assert_eq!(f.payload(), &[0x03, 0x66, 0x66, 0x66, 0x66, 0xCC]);
+        let f = P.encode_feedback(0, 3, &reply(-2.5, -13.0, 20.0));
+        assert_eq!(f.payload(), &[0x03, 0x66, 0x66, 0x66, 0x6B, 0xFF]);
+        let (_, back) = P.decode_feedback(&f).unwrap();
+        // 20 N m would saturate the legacy +-18 range; here it is within one quantum (0.0195).
+        assert!((back.tau_nm - 20.0).abs() < crate::protocol::quantum([-40.0, 40.0], 12));
+        // The same bytes read with the legacy range: the 0.45 scale error the setting prevents.
+        let (_, legacy) = LEGACY.decode_feedback(&f).unwrap();
+        assert!((legacy.tau_nm - 9.0).abs() < 0.01, "{}", legacy.tau_nm);
+    }
+
+    #[test]
+    fn cubemars_replies_are_8_bytes_with_temperature_and_error_code() {
+        // Byte 6: 35 C + 40 = 75 = 0x4B; byte 7: error code 2 (over-current).
+        let fb = MotorFeedback {
+            temperature_c: 35.0,
+            fault_bits: FAULT_OVER_CURRENT,
+            ..reply(-2.5, -13.0, -6.0)
+        };
+        let f = CUBEMARS.encode_feedback(0, 3, &fb);
+        assert_eq!(f.len, 8);
+        assert_eq!(f.data, [0x03, 0x66, 0x66, 0x66, 0x65, 0x55, 0x4B, 0x02]);
+        let (m, back) = CUBEMARS.decode_feedback(&f).unwrap();
+        assert_eq!(m, 3);
+        assert_eq!(back.temperature_c, 35.0);
+        assert_eq!(back.fault_bits, FAULT_OVER_CURRENT);
+        // Every error code maps to a fault bit; 3 (over-voltage), 6 and unknown ones to OTHER.
+        for (code, bits) in [
+            (0, 0),
+            (1, FAULT_OVER_TEMPERATURE),
+            (2, FAULT_OVER_CURRENT),
+            (3, FAULT_OTHER),
+            (4, FAULT_UNDER_VOLTAGE),
+            (5, FAULT_ENCODER_MAGNETIC),
+            (6, FAULT_OTHER),
+            (200, FAULT_OTHER),
+        ] {
+            let mut g = f;
+            g.data[7] = code;
+            assert_eq!(
+                CUBEMARS.decode_feedback(&g).unwrap().1.fault_bits,
+                bits,
+                "{code}"
+            );
+        }
+        // An 8-byte reply is refused by a 6-byte firmware's codec and the other way round.
+        assert_eq!(
+            P.decode_feedback(&f),
+            Err(FrameDecodeError::WrongLength {
+                expected: 6,
+                got: 8
+            })
+        );
+        let short = LEGACY.encode_feedback(0, 3, &fb);
+        assert_eq!(
+            CUBEMARS.decode_feedback(&short),
+            Err(FrameDecodeError::WrongLength {
+                expected: 8,
+                got: 6
+            })
+        );
     }
 
     #[test]
@@ -304,7 +499,7 @@ mod tests {
     }
 
     fn quantum_t() -> f64 {
-        crate::protocol::quantum(R.tau_nm, 12)
+        crate::protocol::quantum(MIT_RANGES.tau_nm, 12)
     }
 
     #[test]

@@ -6,13 +6,22 @@
 
 mod cybergear;
 mod mit;
+mod wire;
 
 pub use cybergear::{
-    CYBERGEAR_RANGES, CyberGear, FAULT_ENCODER_HALL, FAULT_ENCODER_MAGNETIC, FAULT_OVER_CURRENT,
-    FAULT_OVER_TEMPERATURE, FAULT_UNCALIBRATED, FAULT_UNDER_VOLTAGE, MODE_CALIBRATION, MODE_RESET,
-    MODE_RUN,
+    CYBERGEAR_Q_MAX_SAMPLE_CODE_RAD, CYBERGEAR_Q_MAX_TABLES_RAD, CYBERGEAR_RANGES, CyberGear,
+    FAULT_ENCODER_HALL, FAULT_ENCODER_MAGNETIC, FAULT_OVER_CURRENT, FAULT_OVER_TEMPERATURE,
+    FAULT_UNCALIBRATED, FAULT_UNDER_VOLTAGE, MODE_CALIBRATION, MODE_RESET, MODE_RUN,
 };
-pub use mit::{MIT_RANGES, MitCheetah};
+pub use mit::{
+    MIT_RANGES, MIT_REPLY_LEN_BEN_KATZ, MIT_REPLY_LEN_CUBEMARS, MIT_REPLY_TAU_MAX_BEN_KATZ_NM,
+    MitCheetah, MitFirmware,
+};
+pub use wire::{CyberGearWireConfig, MitWireConfig, MotorCodec, PositionHalfRange, WireConfig};
+
+/// `fault_bits` bit 6: a fault without a CyberGear bit of its own (CubeMars error codes 3, 6
+/// and unknown ones).
+pub const FAULT_OTHER: u8 = 1 << 6;
 
 use serde::Deserialize;
 
@@ -130,7 +139,10 @@ pub struct MotionRanges {
     pub dq_rad_s: [f64; 2],
     pub kp_nm_rad: [f64; 2],
     pub kd_nm_s_rad: [f64; 2],
+    /// Torque of the motion command.
     pub tau_nm: [f64; 2],
+    /// Torque of the reply (wider than the command's on Ben Katz's current MIT firmware).
+    pub reply_tau_nm: [f64; 2],
 }
 
 /// A motor wire protocol, both directions.
@@ -141,7 +153,12 @@ pub trait MotorProtocol: Send + Sync {
     /// Human-readable name for logs.
     fn name(&self) -> &'static str;
     /// Ranges of the motion fields on this wire.
-    fn ranges(&self) -> &'static MotionRanges;
+    fn ranges(&self) -> &MotionRanges;
+    /// Driver side: the id of the motor that sent a reply (the frame's envelope checked, its
+    /// values not decoded), to pick that motor's codec before [`MotorProtocol::decode_feedback`].
+    fn reply_motor_id(&self, frame: &CanFrame) -> Result<u8, FrameDecodeError>;
+    /// Motor side: the id a request is addressed to (envelope checked, values not decoded).
+    fn request_motor_id(&self, frame: &CanFrame) -> Result<u8, FrameDecodeError>;
     /// Driver side: a request to one motor.
     fn encode_request(&self, host_id: u8, motor_id: u8, req: &MotorRequest) -> CanFrame;
     /// Driver side: a motor reply -> (motor id, feedback).
@@ -161,15 +178,13 @@ pub enum ProtocolKind {
     Mit,
 }
 
-static CYBERGEAR: CyberGear = CyberGear;
-static MIT: MitCheetah = MitCheetah;
-
 impl ProtocolKind {
-    /// The codec for this kind (stateless, shared).
-    pub fn protocol(&self) -> &'static dyn MotorProtocol {
+    /// The codec of this kind with its default settings (CyberGear: the manual's tables;
+    /// MIT: Ben Katz's current firmware). Configured codecs come from [`WireConfig`].
+    pub fn default_codec(&self) -> MotorCodec {
         match self {
-            ProtocolKind::CyberGear => &CYBERGEAR,
-            ProtocolKind::Mit => &MIT,
+            ProtocolKind::CyberGear => MotorCodec::CyberGear(CyberGear::TABLES),
+            ProtocolKind::Mit => MotorCodec::Mit(MitCheetah::BEN_KATZ),
         }
     }
 }
@@ -261,9 +276,9 @@ mod tests {
             protocol: ProtocolKind,
         }
         let w: W = toml::from_str("protocol = \"mit\"").unwrap();
-        assert_eq!(w.protocol.protocol().name(), "mit");
+        assert_eq!(w.protocol.default_codec().name(), "mit");
         let w: W = toml::from_str("protocol = \"cybergear\"").unwrap();
-        assert_eq!(w.protocol.protocol().name(), "cybergear");
+        assert_eq!(w.protocol.default_codec().name(), "cybergear");
         assert!(toml::from_str::<W>("protocol = \"can\"").is_err());
     }
 }

@@ -23,7 +23,7 @@ pub fn config(scenario: &str) -> SimConfig {
         robot,
         scenario,
         model,
-        protocol: ProtocolKind::CyberGear,
+        wire: sim::MotorWire::defaults(ProtocolKind::CyberGear),
     }
 }
 
@@ -50,14 +50,14 @@ pub fn stand_pose(p: &RobotParams, height_m: f64) -> [f64; 12] {
 
 /// A host that speaks the real codec: one frame per motor per tick.
 pub struct Host {
-    pub proto: &'static dyn MotorProtocol,
+    pub proto: can_driver::protocol::MotorCodec,
     pub frames: [[CanFrame; 3]; 4],
 }
 
 impl Host {
     pub fn new(kind: ProtocolKind) -> Self {
         Self {
-            proto: kind.protocol(),
+            proto: kind.default_codec(),
             frames: [[CanFrame::default(); 3]; 4],
         }
     }
