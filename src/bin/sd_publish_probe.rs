@@ -8,8 +8,7 @@ use anyhow::{Context, Result};
 use iceoryx2::node::Node;
 use iceoryx2::prelude::ZeroCopySend;
 use sd_runtime::HasHeader;
-use sd_runtime::domain::open_node;
-use sd_runtime::{Ipc, LatestPublisher};
+use sd_runtime::{Ipc, LatestPublisher, open_node};
 use shm_types::Zeroed;
 use shm_types::topics::{self, Topic};
 

@@ -9,7 +9,7 @@
 
 mod record;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use can_driver::DriverConfig;
 use can_driver::protocol::CanFrame;
 use clap::Parser;
