@@ -31,16 +31,14 @@ fn probe_copy(dir: &std::path::Path) -> std::path::PathBuf {
     dst
 }
 
-fn probe(bin: &std::path::Path, as_nobody: bool, prefix: &str, topic: &str) -> Output {
-    let mut cmd = if as_nobody {
-        let mut c = Command::new("setpriv");
-        c.args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
-            .arg(bin);
-        c
-    } else {
-        Command::new(bin)
-    };
-    cmd.args(["--prefix", prefix, topic]).output().unwrap()
+/// The probe run as `nobody`.
+fn probe_as_nobody(bin: &std::path::Path, prefix: &str, topic: &str) -> Output {
+    Command::new("setpriv")
+        .args(["--reuid=65534", "--regid=65534", "--clear-groups", "--"])
+        .arg(bin)
+        .args(["--prefix", prefix, topic])
+        .output()
+        .unwrap()
 }
 
 /// Every file of the run in /dev/shm and iceoryx2's folders, with its mode.
@@ -95,7 +93,7 @@ fn another_user_cannot_publish_motor_commands() {
 
         for topic in COMMAND_TOPICS {
             // Another user: refused, by the probe itself (exit 3 node, 4 topic), not by exec.
-            let out = probe(&bin, true, &prefix, topic);
+            let out = probe_as_nobody(&bin, &prefix, topic);
             let code = out.status.code();
             let stderr = String::from_utf8_lossy(&out.stderr);
             assert!(
@@ -105,18 +103,28 @@ fn another_user_cannot_publish_motor_commands() {
             eprintln!("as nobody, {topic}: exit {code:?}: {}", stderr.trim());
             assert!(!arrived(topic), "{topic}: a message of nobody arrived");
 
-            // The stack's user: the same probe publishes and the subscriber gets it.
-            let out = probe(&bin, false, &prefix, topic);
+            // The stack's user: the same probe publishes and the subscriber gets it (while the
+            // probe still runs: a sample lives in its publisher's segment).
+            let child = Command::new(&bin)
+                .args(["--prefix", &prefix, topic])
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap();
+            let t0 = std::time::Instant::now();
+            let mut got = false;
+            while !got && t0.elapsed() < std::time::Duration::from_secs(5) {
+                got = arrived(topic);
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            let out = child.wait_with_output().unwrap();
             assert!(
                 out.status.success(),
                 "{topic} as the owner: {:?}\n{}",
                 out.status,
                 String::from_utf8_lossy(&out.stderr)
             );
-            assert!(
-                arrived(topic),
-                "{topic}: the owner's message did not arrive"
-            );
+            assert!(got, "{topic}: the owner's message did not arrive");
         }
 
         // No file of the run is writable by group or others, but iceoryx2's node registry

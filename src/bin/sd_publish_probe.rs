@@ -18,6 +18,9 @@ where
 {
     let mut p = LatestPublisher::new(node, topic).context("opening the publisher")?;
     p.publish(T::zeroed()).context("publishing")?;
+    println!("published");
+    // A sample lives in its publisher's data segment: stay until the subscribers have read it.
+    std::thread::sleep(std::time::Duration::from_millis(1500));
     Ok(())
 }
 
@@ -46,10 +49,7 @@ fn main() -> std::process::ExitCode {
         other => Err(anyhow::anyhow!("unknown topic {other}")),
     };
     match r {
-        Ok(()) => {
-            println!("published on {topic}");
-            std::process::ExitCode::SUCCESS
-        }
+        Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("sd_publish_probe: {topic}: {e:#}");
             std::process::ExitCode::from(4)
