@@ -66,6 +66,15 @@ fn files_with_modes(prefix: &str) -> Vec<(String, u32)> {
     v
 }
 
+/// Removes the run's files however the test ends.
+struct DomainFiles(String);
+
+impl Drop for DomainFiles {
+    fn drop(&mut self) {
+        let _ = remove_domain_files(&self.0);
+    }
+}
+
 #[test]
 fn another_user_cannot_publish_motor_commands() {
     if !is_root() {
@@ -74,6 +83,7 @@ fn another_user_cannot_publish_motor_commands() {
         return;
     }
     let prefix = unique_prefix("perm");
+    let _cleanup = DomainFiles(prefix.clone());
     let tmp = tempfile::TempDir::new().unwrap();
     let bin = probe_copy(tmp.path());
     {
@@ -140,5 +150,4 @@ fn another_user_cannot_publish_motor_commands() {
         }
         eprintln!("modes: {files:?}");
     }
-    let _ = remove_domain_files(&prefix);
 }
