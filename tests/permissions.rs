@@ -92,13 +92,10 @@ fn another_user_cannot_publish_motor_commands() {
         let mut joint = LatestSubscriber::new(&node, &topics::JOINT_COMMAND).unwrap();
         let mut safety = LatestSubscriber::new(&node, &topics::SAFETY_COMMAND).unwrap();
         let mut can_tx = LatestSubscriber::new(&node, &topics::SIM_CAN_TX).unwrap();
-        let mut arrived = |topic: &str| {
-            let r = match topic {
-                "joint_command" => !matches!(joint.receive(), Received::Nothing),
-                "safety_command" => !matches!(safety.receive(), Received::Nothing),
-                _ => !matches!(can_tx.receive(), Received::Nothing),
-            };
-            r
+        let mut arrived = |topic: &str| match topic {
+            "joint_command" => !matches!(joint.receive(), Received::Nothing),
+            "safety_command" => !matches!(safety.receive(), Received::Nothing),
+            _ => !matches!(can_tx.receive(), Received::Nothing),
         };
 
         for topic in COMMAND_TOPICS {
