@@ -8,6 +8,7 @@ pub mod fall;
 pub mod faults;
 pub mod mjcf;
 pub mod motor;
+pub mod motor_wire;
 pub mod stairs;
 pub mod stairs_score;
 pub mod wire;
@@ -22,4 +23,5 @@ pub use core::{
     SimTickOutput, TICK_S, leg_mask,
 };
 pub use motor::MotorActivity;
+pub use motor_wire::{MotorWire, MotorWireBuildError, motor_wire};
 pub use stairs::{StairGeometry, StairsWorldDraw, draw_stairs_world};
