@@ -120,7 +120,7 @@ fn the_up_swing_clears_the_expected_rise_and_a_hind_foot_lands_on_the_tread_foun
 #[test]
 fn the_down_swing_moves_across_above_its_tread_then_descends_past_the_expected_one() {
     let p = params();
-    let mut s = StairsState::new();
+    let s = StairsState::new();
     let lift = Vector3::new(0.2, -0.1, 0.3);
     let SwingShape::T(t) = plan(
         &s,
