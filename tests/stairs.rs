@@ -274,3 +274,34 @@ fn the_blind_stair_gait_climbs_and_descends_three_steps_of_0_08_m() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A configuration every seed would fail on stops the bench at its first failed run (it used to
+/// start every seed and print the same parse error for each), exit non-zero, naming the seed.
+#[test]
+fn bench_stairs_stops_at_the_first_failed_run() {
+    let dir = std::env::temp_dir().join(unique_prefix("bsf"));
+    let out = std::process::Command::new(stairdog::target_bin("stairdog").expect("stairdog built"))
+        .args([
+            "bench-stairs",
+            "--rise",
+            "0.04",
+            "--seeds",
+            "6",
+            "--jobs",
+            "1",
+        ])
+        .args(["--config", "/nonexistent/stairdog.toml"])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("run stairdog");
+    let _ = std::fs::remove_dir_all(&dir);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{stderr}");
+    assert_eq!(
+        stderr.matches("run failed").count(),
+        1,
+        "one failed run, then no more: {stderr}"
+    );
+    assert!(stderr.contains("seed 0"), "{stderr}");
+}

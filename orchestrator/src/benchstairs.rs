@@ -161,6 +161,9 @@ pub fn run(a: &BenchStairsArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
         base.display()
     );
     let next = AtomicUsize::new(0);
+    // The bench fails on any run's error (a bad configuration fails every seed the same way):
+    // no new seed starts after the first failure.
+    let failed = AtomicBool::new(false);
     let results: Mutex<Vec<(u64, Result<Value>)>> = Mutex::new(Vec::new());
     std::thread::scope(|sc| {
         for _ in 0..a.jobs.min(seeds.len()) {
@@ -168,7 +171,7 @@ pub fn run(a: &BenchStairsArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&seed) = seeds.get(i) else { break };
-                    if shutdown.load(Ordering::SeqCst) {
+                    if shutdown.load(Ordering::SeqCst) || failed.load(Ordering::SeqCst) {
                         break;
                     }
                     let dir = base.join(format!("seed_{seed}"));
@@ -176,7 +179,10 @@ pub fn run(a: &BenchStairsArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
                         .and_then(|s| simcmd::run(&s, shutdown.clone()));
                     match &r {
                         Ok(j) => eprintln!("[bench-stairs] seed {seed}: {}", brief(j)),
-                        Err(e) => eprintln!("[bench-stairs] seed {seed}: run failed: {e:#}"),
+                        Err(e) => {
+                            failed.store(true, Ordering::SeqCst);
+                            eprintln!("[bench-stairs] seed {seed}: run failed: {e:#}");
+                        }
                     }
                     if let Ok(mut v) = results.lock() {
                         v.push((seed, r));
