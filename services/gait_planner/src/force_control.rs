@@ -239,16 +239,19 @@ impl ForceController {
         let on_flight = stairs_mode && gait_table.family != GaitFamily::Ordinary;
         // Index of the flight's set in the [up, down] parameter pairs.
         let set = usize::from(gait_table.family == GaitFamily::Down);
-        let slopes = |min_span_m| {
-            on_flight
-                .then(|| {
-                    self.stairs.memory.flight_slopes(
-                        [yaw.cos(), yaw.sin()],
-                        p.stairs.slope_footfalls,
-                        min_span_m,
-                    )
-                })
-                .flatten()
+        let heading_xy = [yaw.cos(), yaw.sin()];
+        // One fit per tick, judged against the attitude's and the heading's span.
+        let plane = on_flight
+            .then(|| {
+                self.stairs
+                    .memory
+                    .flight_plane(heading_xy, p.stairs.slope_footfalls)
+            })
+            .flatten();
+        let slopes = |min_span_m: f64| {
+            plane
+                .filter(|f| f.span_m >= min_span_m)
+                .map(|f| (f.along, f.across))
         };
         let flight_slopes = slopes(p.stairs.slope_min_span_m);
         let flight_cmd;
@@ -320,7 +323,6 @@ impl ForceController {
         let mut reach = [ReachNow::No; NUM_LEGS];
         let feet_world: [Vector3<f64>; NUM_LEGS] =
             std::array::from_fn(|i| body.point_to_world(&legs[i].p_body_m));
-        let heading_xy = [yaw.cos(), yaw.sin()];
         let foot_radius_m = ctx.robot.geometry.foot_radius_m;
         for leg in Leg::ALL {
             let i = leg.index();

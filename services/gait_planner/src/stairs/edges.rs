@@ -76,7 +76,6 @@ pub struct Edge {
 /// The edges fitted on the newest footfalls.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StairEdges {
-    heading_xy: [f64; 2],
     edges: [Option<Edge>; MAX_EDGES],
     /// Where the footfalls end along the heading (heights are known between them).
     s_span_m: (f64, f64),
@@ -104,7 +103,6 @@ impl StairEdges {
     /// No edges known.
     pub fn none() -> Self {
         Self {
-            heading_xy: [1.0, 0.0],
             edges: [None; MAX_EDGES],
             s_span_m: (0.0, 0.0),
             run_m: None,
@@ -122,7 +120,6 @@ impl StairEdges {
         foot_radius_m: f64,
     ) -> Self {
         let mut out = Self::none();
-        out.heading_xy = heading_xy;
         let h = Vector2::new(heading_xy[0], heading_xy[1]);
         // (s, z) of every footfall, sorted by height.
         let mut sz = [(0.0, 0.0); MAX_FALLS];
@@ -222,11 +219,6 @@ impl StairEdges {
 
     pub fn edges(&self) -> impl Iterator<Item = Edge> + '_ {
         self.edges.iter().flatten().copied()
-    }
-
-    /// The position of a point along the model's heading.
-    pub fn along_m(&self, xy: [f64; 2]) -> f64 {
-        self.heading_xy[0] * xy[0] + self.heading_xy[1] * xy[1]
     }
 
     /// Height of the level at `s_m`, where the footfalls tell it (between the first and the

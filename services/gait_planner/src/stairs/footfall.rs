@@ -38,6 +38,15 @@ pub struct StepEvent {
     pub dz_m: f64,
 }
 
+/// The flight's plane through the newest footfalls: slopes along and to the left of a heading,
+/// and how far the footfalls span along it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightPlane {
+    pub along: f64,
+    pub across: f64,
+    pub span_m: f64,
+}
+
 /// Ring buffers of footfalls per leg plus the recent step heights.
 #[derive(Debug, Clone)]
 pub struct FootfallMemory {
@@ -152,6 +161,14 @@ impl FootfallMemory {
         newest: usize,
         min_span_m: f64,
     ) -> Option<(f64, f64)> {
+        self.flight_plane(heading_xy, newest)
+            .filter(|f| f.span_m >= min_span_m)
+            .map(|f| (f.along, f.across))
+    }
+
+    /// The fit of [`Self::flight_slopes`] with the footfalls' span along the heading, so that
+    /// one fit serves several span thresholds (the trunk's attitude and its heading).
+    pub fn flight_plane(&self, heading_xy: [f64; 2], newest: usize) -> Option<FlightPlane> {
         let mut all = [None::<Footfall>; KEPT * NUM_LEGS];
         for (slot, f) in all.iter_mut().zip(self.falls.iter().flatten()) {
             *slot = *f;
@@ -172,12 +189,13 @@ impl FootfallMemory {
             s_min = s_min.min(row.y);
             s_max = s_max.max(row.y);
         }
-        if s_max - s_min < min_span_m {
-            return None;
-        }
         // Feet on one line (too few, or all on one side): no plane.
         let x = ata.cholesky()?.solve(&atz);
-        (x.iter().all(|v| v.is_finite())).then_some((x.y, x.z))
+        (x.iter().all(|v| v.is_finite())).then_some(FlightPlane {
+            along: x.y,
+            across: x.z,
+            span_m: s_max - s_min,
+        })
     }
 
     /// The largest step height measured recently, `default_m` before any.
