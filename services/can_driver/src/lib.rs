@@ -16,6 +16,7 @@ pub mod config;
 pub mod core;
 pub mod protocol;
 pub mod safety;
+pub mod serve;
 pub mod shm_bus;
 pub mod startup;
 

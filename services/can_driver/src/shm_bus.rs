@@ -4,15 +4,15 @@
 
 use crate::bus::{CanBus, CanBusError};
 use crate::protocol::CanFrame;
-use sd_runtime::{LatestPublisher, LatestSubscriber, Received};
+use sd_runtime::{Flavour, Ipc, LatestPublisher, LatestSubscriber, Received};
 use shm_types::{CanFrameBatchV1, CanFrameRaw, Header, MAX_FRAMES_PER_BUS, NUM_BUSES, Zeroed};
 use std::cell::RefCell;
 use std::rc::Rc;
 
-/// The link shared by the four simulated buses.
-pub struct SimLink {
-    tx: LatestPublisher<CanFrameBatchV1>,
-    rx: LatestSubscriber<CanFrameBatchV1>,
+/// The link shared by the four simulated buses (over either iceoryx2 flavour).
+pub struct SimLink<S: Flavour = Ipc> {
+    tx: LatestPublisher<CanFrameBatchV1, S>,
+    rx: LatestSubscriber<CanFrameBatchV1, S>,
     out: CanFrameBatchV1,
     inbox: CanFrameBatchV1,
     read_pos: [usize; NUM_BUSES],
@@ -22,11 +22,11 @@ pub struct SimLink {
     pub rx_rejected: u64,
 }
 
-impl SimLink {
+impl<S: Flavour> SimLink<S> {
     /// Opens the two topics.
     pub fn new(
-        tx: LatestPublisher<CanFrameBatchV1>,
-        rx: LatestSubscriber<CanFrameBatchV1>,
+        tx: LatestPublisher<CanFrameBatchV1, S>,
+        rx: LatestSubscriber<CanFrameBatchV1, S>,
     ) -> Self {
         SimLink {
             tx,
@@ -98,18 +98,18 @@ impl SimLink {
 }
 
 /// One simulated bus.
-pub struct ShmCanBus {
-    link: Rc<RefCell<SimLink>>,
+pub struct ShmCanBus<S: Flavour = Ipc> {
+    link: Rc<RefCell<SimLink<S>>>,
     bus: usize,
     name: String,
 }
 
-impl ShmCanBus {
+impl<S: Flavour> ShmCanBus<S> {
     /// The four buses of a link, in leg order.
     pub fn four(
-        link: &Rc<RefCell<SimLink>>,
+        link: &Rc<RefCell<SimLink<S>>>,
         names: &[String; NUM_BUSES],
-    ) -> [ShmCanBus; NUM_BUSES] {
+    ) -> [ShmCanBus<S>; NUM_BUSES] {
         std::array::from_fn(|bus| ShmCanBus {
             link: link.clone(),
             bus,
@@ -118,7 +118,7 @@ impl ShmCanBus {
     }
 }
 
-impl CanBus for ShmCanBus {
+impl<S: Flavour> CanBus for ShmCanBus<S> {
     fn send(&mut self, frame: &CanFrame) -> Result<(), CanBusError> {
         if !frame.is_well_formed() {
             return Err(CanBusError::InvalidFrame {

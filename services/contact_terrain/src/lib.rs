@@ -31,6 +31,7 @@
 pub mod config;
 pub mod momentum;
 pub mod plane;
+pub mod serve;
 pub mod touchdown;
 
 use nalgebra::{UnitQuaternion, Vector3};

@@ -19,6 +19,7 @@
 pub mod config;
 pub mod kf;
 pub mod orientation;
+pub mod serve;
 pub mod wire;
 
 use nalgebra::{UnitQuaternion, Vector3};

@@ -21,6 +21,7 @@ mod kinematics;
 pub mod leg_model;
 pub mod params;
 mod planner;
+pub mod serve;
 pub mod stairs;
 pub mod stand_up;
 pub mod swing;

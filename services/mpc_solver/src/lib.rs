@@ -9,6 +9,7 @@ pub mod problem;
 pub mod qp;
 pub mod reference;
 pub mod scenario;
+pub mod serve;
 pub mod solver;
 pub mod wire;
 

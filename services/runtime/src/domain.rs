@@ -67,6 +67,14 @@ pub fn domain_config(prefix: &str) -> Result<Config, DomainError> {
 /// Opens a node in the run's domain with iceoryx2's signal handling disabled (we use ctrlc;
 /// NOTES.md: otherwise a stuck process ignores SIGTERM).
 pub fn open_node(prefix: &str, name: &str) -> Result<Node<Ipc>, DomainError> {
+    open_node_as::<Ipc>(prefix, name)
+}
+
+/// [`open_node`] for any iceoryx2 service variant (e.g. [`crate::Local`]: threads of one process).
+pub fn open_node_as<S: iceoryx2::service::Service>(
+    prefix: &str,
+    name: &str,
+) -> Result<Node<S>, DomainError> {
     let config = domain_config(prefix)?;
     let err = |detail: String| DomainError::Node {
         name: name.into(),
@@ -78,7 +86,7 @@ pub fn open_node(prefix: &str, name: &str) -> Result<Node<Ipc>, DomainError> {
         .name(&node_name)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Ipc>()
+        .create::<S>()
         .map_err(|e| err(format!("{e:?}")))
 }
 

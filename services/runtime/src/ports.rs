@@ -1,5 +1,9 @@
 //! "Latest value" ports: a publish-subscribe service (history 1, buffer 1, safe overflow) plus an
 //! event service of the same name used as the "new sample" doorbell.
+//!
+//! Every port is generic over the iceoryx2 service variant `S`: [`Ipc`] (shared memory between
+//! processes, the default) or [`crate::Local`] (threads of one process, `stairdog profile
+//! --single-process`); the settings are the same for both.
 
 use crate::{Ipc, clock::now_ns};
 use iceoryx2::node::Node;
@@ -8,6 +12,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{ServiceName, ZeroCopySend};
+use iceoryx2::service::Service;
 use shm_types::topics::Topic;
 use shm_types::{MessageRejectError, Validate};
 use std::fmt::Debug;
@@ -46,10 +51,10 @@ pub const RECORDER_BUFFER: usize = 64;
 
 /// The publish-subscribe half of a latest-value topic. Every port opens it with the same
 /// settings, so whichever process comes first creates it compatibly.
-pub(crate) fn latest_service<T: Debug + ZeroCopySend + 'static>(
-    node: &Node<Ipc>,
+pub(crate) fn latest_service<T: Debug + ZeroCopySend + 'static, S: Service>(
+    node: &Node<S>,
     t: &'static str,
-) -> Result<PsFactory<T>, PortError> {
+) -> Result<PsFactory<T, S>, PortError> {
     node.service_builder(&service_name(t)?)
         .publish_subscribe::<T>()
         .history_size(1)
@@ -64,7 +69,10 @@ pub(crate) fn latest_service<T: Debug + ZeroCopySend + 'static>(
 }
 
 /// The doorbell half of a latest-value topic (an event service of the same name).
-fn event_service(node: &Node<Ipc>, t: &'static str) -> Result<EventFactory, PortError> {
+fn event_service<S: Service>(
+    node: &Node<S>,
+    t: &'static str,
+) -> Result<EventFactory<S>, PortError> {
     node.service_builder(&service_name(t)?)
         .event()
         .max_notifiers(4)
@@ -74,11 +82,11 @@ fn event_service(node: &Node<Ipc>, t: &'static str) -> Result<EventFactory, Port
         .map_err(|e| setup(t, "event service")(format!("{e:?}")))
 }
 
-type PsFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
-type EventFactory = iceoryx2::service::port_factory::event::PortFactory<Ipc>;
+type PsFactory<T, S> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>;
+type EventFactory<S> = iceoryx2::service::port_factory::event::PortFactory<S>;
 
 /// Opens a doorbell listener for a topic (the trigger a service loop waits on).
-pub fn doorbell<T>(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Listener<Ipc>, PortError> {
+pub fn doorbell<T, S: Service>(node: &Node<S>, topic: &Topic<T>) -> Result<Listener<S>, PortError> {
     let t = topic.name;
     let ev = event_service(node, t)?;
     ev.listener_builder()
@@ -87,18 +95,18 @@ pub fn doorbell<T>(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Listener<Ipc>, 
 }
 
 /// Publishing end of a latest-value topic. Sets `seq` and `t_publish_ns` in the header.
-pub struct LatestPublisher<T: Debug + ZeroCopySend + 'static> {
+pub struct LatestPublisher<T: Debug + ZeroCopySend + 'static, S: Service = Ipc> {
     topic: &'static str,
-    publisher: Publisher<Ipc, T, ()>,
-    notifier: Notifier<Ipc>,
+    publisher: Publisher<S, T, ()>,
+    notifier: Notifier<S>,
     seq: u64,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static> LatestPublisher<T> {
+impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static, S: Service> LatestPublisher<T, S> {
     /// Opens (or creates) the topic's services and a publisher + notifier.
-    pub fn new(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, PortError> {
+    pub fn new(node: &Node<S>, topic: &Topic<T>) -> Result<Self, PortError> {
         let t = topic.name;
-        let ps = latest_service::<T>(node, t)?;
+        let ps = latest_service::<T, S>(node, t)?;
         let publisher = ps
             .publisher_builder()
             .create()
@@ -156,20 +164,22 @@ pub enum Received<T> {
 }
 
 /// Subscribing end of a latest-value topic, with its doorbell listener.
-pub struct LatestSubscriber<T: Debug + ZeroCopySend + 'static> {
+pub struct LatestSubscriber<T: Debug + ZeroCopySend + 'static, S: Service = Ipc> {
     topic: &'static str,
-    subscriber: Subscriber<Ipc, T, ()>,
+    subscriber: Subscriber<S, T, ()>,
     last_valid: Option<T>,
     last_seq: u64,
     /// Messages rejected by validation since start.
     pub rejected: u64,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static> LatestSubscriber<T> {
+impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static, S: Service>
+    LatestSubscriber<T, S>
+{
     /// Opens (or creates) the topic's services and a subscriber + listener.
-    pub fn new(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, PortError> {
+    pub fn new(node: &Node<S>, topic: &Topic<T>) -> Result<Self, PortError> {
         let t = topic.name;
-        let ps = latest_service::<T>(node, t)?;
+        let ps = latest_service::<T, S>(node, t)?;
         let subscriber = ps
             .subscriber_builder()
             .buffer_size(1)

@@ -8,19 +8,20 @@ use crate::ports::{PortError, RECORDER_BUFFER, latest_service, setup};
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::service::Service;
 use shm_types::topics::Topic;
 use std::fmt::Debug;
 
 /// Every sample of one topic, in publication order.
-pub struct RecordingSubscriber<T: Debug + ZeroCopySend + 'static> {
-    subscriber: Subscriber<Ipc, T, ()>,
+pub struct RecordingSubscriber<T: Debug + ZeroCopySend + 'static, S: Service = Ipc> {
+    subscriber: Subscriber<S, T, ()>,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> RecordingSubscriber<T> {
+impl<T: Debug + ZeroCopySend + Copy + 'static, S: Service> RecordingSubscriber<T, S> {
     /// Opens (or creates) the topic's publish-subscribe service and a subscriber.
-    pub fn new(node: &Node<Ipc>, topic: &Topic<T>) -> Result<Self, PortError> {
+    pub fn new(node: &Node<S>, topic: &Topic<T>) -> Result<Self, PortError> {
         let t = topic.name;
-        let subscriber = latest_service::<T>(node, t)?
+        let subscriber = latest_service::<T, S>(node, t)?
             .subscriber_builder()
             .buffer_size(RECORDER_BUFFER)
             .create()

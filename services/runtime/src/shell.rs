@@ -5,7 +5,8 @@ use crate::stats::LoopStats;
 use crate::{DomainError, Ipc, cleanup_domain, clock::now_ns, open_node};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
-use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder, ZeroCopySend};
+use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::service::Service;
 use shm_types::topics::{self, Topic};
 use shm_types::{HeartbeatV2, ServiceId, ServiceState, Validate};
 use std::fmt::Debug;
@@ -88,7 +89,7 @@ pub enum ShellError {
     Port(#[from] PortError),
     #[error("cannot install the signal handler: {0}")]
     Signal(String),
-    #[error("waitset: {0}")]
+    #[error("waiting for the trigger: {0}")]
     WaitSet(String),
     #[error(transparent)]
     Realtime(#[from] crate::realtime::RealtimeSetupError),
@@ -110,19 +111,21 @@ pub enum Flow {
     Stop,
 }
 
-/// One service process's shell.
-pub struct Shell {
+/// One service's shell: a process of its own ([`Shell::start`], over [`Ipc`]) or a thread of
+/// one process ([`Shell::in_thread`], e.g. over [`crate::Local`]).
+pub struct Shell<S: Service = Ipc> {
     service: ServiceId,
-    node: Node<Ipc>,
+    node: Node<S>,
     shutdown: Arc<AtomicBool>,
-    heartbeat: LatestPublisher<HeartbeatV2>,
-    parent_pid: i32,
+    heartbeat: LatestPublisher<HeartbeatV2, S>,
+    /// The parent process at start (a process shell stops once re-parented); None in a thread.
+    parent_pid: Option<i32>,
     /// Loop statistics, published in heartbeats.
     pub stats: LoopStats,
     last_heartbeat_ns: u64,
 }
 
-impl Shell {
+impl Shell<Ipc> {
     /// Sets up logging, the signal handler, cleans stale resources of the domain, and opens the node.
     pub fn start(
         service: ServiceId,
@@ -147,20 +150,36 @@ impl Shell {
             crate::realtime::make_current_thread_realtime(p)?;
             tracing::info!(priority = p, "SCHED_FIFO, memory locked");
         }
+        let mut shell = Shell::in_thread(service, node, shutdown, budget)?;
+        shell.parent_pid = Some(nix::unistd::getppid().as_raw());
+        Ok(shell)
+    }
+}
+
+impl<S: Service> Shell<S> {
+    /// The shell of a service running as a thread: `node` is the thread's own (iceoryx2's
+    /// local nodes and ports stay on the thread that made them), `shutdown` the process's stop
+    /// flag. No logging set-up, signal handler or stale-resource cleanup: the process owns those.
+    pub fn in_thread(
+        service: ServiceId,
+        node: Node<S>,
+        shutdown: Arc<AtomicBool>,
+        budget: Duration,
+    ) -> Result<Shell<S>, ShellError> {
         let heartbeat = LatestPublisher::new(&node, &topics::heartbeat(service))?;
         Ok(Shell {
             service,
             node,
             shutdown,
             heartbeat,
-            parent_pid: nix::unistd::getppid().as_raw(),
+            parent_pid: None,
             stats: LoopStats::new(budget.as_nanos() as u64),
             last_heartbeat_ns: 0,
         })
     }
 
     /// The iceoryx2 node (for ports this shell has no helper for).
-    pub fn node(&self) -> &Node<Ipc> {
+    pub fn node(&self) -> &Node<S> {
         &self.node
     }
 
@@ -173,7 +192,7 @@ impl Shell {
     pub fn publisher<T: Debug + ZeroCopySend + Copy + crate::HasHeader + 'static>(
         &self,
         topic: &Topic<T>,
-    ) -> Result<LatestPublisher<T>, ShellError> {
+    ) -> Result<LatestPublisher<T, S>, ShellError> {
         Ok(LatestPublisher::new(&self.node, topic)?)
     }
 
@@ -181,12 +200,12 @@ impl Shell {
     pub fn subscriber<T: Debug + ZeroCopySend + Copy + crate::HasHeader + Validate + 'static>(
         &self,
         topic: &Topic<T>,
-    ) -> Result<LatestSubscriber<T>, ShellError> {
+    ) -> Result<LatestSubscriber<T, S>, ShellError> {
         Ok(LatestSubscriber::new(&self.node, topic)?)
     }
 
     /// A doorbell listener for a topic, to pass to [`Shell::run`] as the trigger.
-    pub fn trigger<T>(&self, topic: &Topic<T>) -> Result<Listener<Ipc>, ShellError> {
+    pub fn trigger<T>(&self, topic: &Topic<T>) -> Result<Listener<S>, ShellError> {
         Ok(doorbell(&self.node, topic)?)
     }
 
@@ -207,7 +226,10 @@ impl Shell {
         if force || now.saturating_sub(self.last_heartbeat_ns) >= period_ns {
             self.last_heartbeat_ns = now;
             // The orchestrator died (we were re-parented): stop cleanly rather than run orphaned.
-            if nix::unistd::getppid().as_raw() != self.parent_pid {
+            if self
+                .parent_pid
+                .is_some_and(|p| nix::unistd::getppid().as_raw() != p)
+            {
                 self.shutdown.store(true, Ordering::SeqCst);
             }
             let mut hb = self.stats.to_heartbeat(self.service);
@@ -222,42 +244,23 @@ impl Shell {
     /// a failed publish (a control process that cannot publish must stop and be restarted).
     pub fn run<F>(
         &mut self,
-        trigger: &Listener<Ipc>,
+        trigger: &Listener<S>,
         timeout: Duration,
         mut step: F,
     ) -> Result<(), ShellError>
     where
         F: FnMut(Wake, &mut LoopStats) -> Result<Flow, PortError>,
     {
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<Ipc>()
-            .map_err(|e| ShellError::WaitSet(format!("{e:?}")))?;
-        let guard = waitset
-            .attach_notification(trigger)
-            .map_err(|e| ShellError::WaitSet(format!("{e:?}")))?;
         self.stats.state = ServiceState::Running;
         self.heartbeat_if_due(true);
         while !self.shutdown_requested() {
-            let mut fired = false;
-            let r = waitset.wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&guard) {
-                        fired = true;
-                    }
-                    CallbackProgression::Continue
-                },
-                timeout,
-            );
-            if let Err(e) = r {
-                return Err(ShellError::WaitSet(format!("{e:?}")));
-            }
-            let wake = if fired {
-                // Consume the doorbell so the next wait blocks until the next sample.
-                let _ = trigger.try_wait(|_| {});
-                Wake::Input
-            } else {
-                Wake::Timeout
+            // One doorbell: the listener's own blocking wait (it drains every pending
+            // notification, so the next wait blocks until the next sample). No WaitSet: it
+            // allocates per wait, and a generic one needs the flavour's multiplexing bound.
+            // A failed wait (EINTR after SIGSTOP/SIGCONT) is a timeout: the loop goes on.
+            let wake = match trigger.timed_wait(|_| {}, timeout) {
+                Ok(n) if n > 0 => Wake::Input,
+                _ => Wake::Timeout,
             };
             let t0 = now_ns();
             self.stats.begin_step(t0);

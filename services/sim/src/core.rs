@@ -201,7 +201,13 @@ pub struct SimCore {
     mjcf: String,
     /// Motor index of each pending reply, per bus (scratch, fixed size).
     pending: [[u8; MAX_FRAMES_PER_BUS]; NUM_BUSES],
+    /// MuJoCo's position and velocity stages are those of the current state (a `forward` ran
+    /// and nothing moved since): the next physics step may skip them (`mj_step2`).
+    forwarded: bool,
 }
+
+/// MuJoCo's `mjMAXVAL`: `mj_checkPos` / `mj_checkVel` reset a state with a value beyond it.
+const MJ_MAX_VAL: f64 = 1e10;
 
 /// The robot part a geom belongs to (terrain geoms are `World`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -313,6 +319,7 @@ impl SimCore {
             tick: 0,
             mjcf,
             pending: [[0; MAX_FRAMES_PER_BUS]; NUM_BUSES],
+            forwarded: false,
         };
         core.place_lying(&cfg.robot, &cfg.scenario);
         Ok(core)
@@ -355,6 +362,7 @@ impl SimCore {
         }
         self.data.set_time(0.0);
         self.data.forward();
+        self.forwarded = true;
     }
 
     /// The generated MJCF text (for inspection and debugging).
@@ -378,6 +386,7 @@ impl SimCore {
         }
         self.data.qvel_mut().fill(0.0);
         self.data.forward();
+        self.forwarded = true;
     }
 
     /// Foot centre in the trunk (body) frame from MuJoCo's kinematics of the current state.
@@ -462,7 +471,25 @@ impl SimCore {
         }
         let applied = self.data.qfrc_applied_mut();
         applied[NV_FREE..NV_FREE + NUM_JOINTS].copy_from_slice(&self.tau_applied_nm);
-        self.data.step();
+        // mj_step = mj_step1 (checks, position and velocity stages: kinematics, collisions,
+        // constraints, passive forces, their sensors) + mj_step2 (actuation, acceleration,
+        // constraint solve, integration). The applied torques enter only mj_step2, so right
+        // after a `forward` of the same state mj_step1 would recompute the same bits: skip it
+        // (one of the tick's five position/velocity passes). A state mj_step1's checks would
+        // reset (a value beyond mjMAXVAL or NaN) takes the full step, as before.
+        let state_ok = || {
+            let d = &self.data;
+            d.qpos()
+                .iter()
+                .chain(d.qvel())
+                .all(|x| x.abs() <= MJ_MAX_VAL)
+        };
+        if self.forwarded && state_ok() {
+            self.data.step2();
+        } else {
+            self.data.step();
+        }
+        self.forwarded = false;
     }
 
     /// One 2 ms tick: apply the requests received on each bus, advance physics, and fill the
@@ -515,6 +542,7 @@ impl SimCore {
         }
         // Sensors and contacts at the end-of-tick state.
         self.data.forward();
+        self.forwarded = true;
         self.tick += 1;
 
         for (bus, &n) in n_pending.iter().enumerate() {

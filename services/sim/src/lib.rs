@@ -7,6 +7,7 @@ pub mod envelope;
 pub mod fall;
 pub mod mjcf;
 pub mod motor;
+pub mod serve;
 pub mod stairs;
 pub mod stairs_score;
 pub mod wire;

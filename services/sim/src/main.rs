@@ -1,25 +1,21 @@
-//! sim process: the MuJoCo robot on four simulated CAN buses. It is the clock of a simulated run:
-//! each tick it publishes the motors' reply frames and the IMU sample for tick k, takes the
-//! driver's request frames of tick k and advances the physics by 2 ms.
-//!
-//! - `lockstep`: tick k+1 starts only when the driver's frames of tick k arrived (or a wall-clock
-//!   timeout expired, which counts as a deadline miss). Deterministic: same scenario and seed,
-//!   same bytes in the truth log.
-//! - `realtime`: ticks on wall time (absolute-time 500 Hz), like the robot.
+//! sim process: the MuJoCo robot on four simulated CAN buses, the clock of a simulated run
+//! (the loop: `sim::serve`). This file reads the flags, builds the world and keeps the run's
+//! records: `truth.csv`, `summary.json` and, with `--record-estimates`, `estimates.csv`.
 
+mod csv_rows;
 mod record;
 
 use anyhow::{Context, Result, bail};
-use can_driver::protocol::{CanFrame, ProtocolKind};
+use can_driver::protocol::ProtocolKind;
 use clap::Parser;
 use record::{EstimateRecorder, Recorder, TickEstimates, WorldReport};
 use robot::RobotParams;
-use sd_runtime::clock::{Ticker, now_ns};
-use sd_runtime::{ClockMode, LatestSubscriber, ServiceArgs, Shell};
+use sd_runtime::{LatestSubscriber, ServiceArgs, Shell};
 use shm_types::*;
+use sim::serve::{LoopOptions, SimServeError, TickRecords, serve};
 use sim::{Scenario, SimConfig, SimCore, SimModelParams, SimTickOutput, StartPose, Terrain};
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use shm_types::counters::sim as counter;
 
@@ -114,7 +110,7 @@ impl EstimateTap {
     }
 
     /// Records the messages stamped exactly `tick` (older or missing ones are written as absent).
-    fn record(&mut self, tick: u64, stats: &mut sd_runtime::LoopStats) -> std::io::Result<()> {
+    fn record(&mut self, tick: u64, stats: &mut sd_runtime::LoopStats) -> csv::Result<()> {
         let e = TickEstimates {
             body: self.body.fresh(tick, 0, stats),
             contact: self.contact.fresh(tick, 0, stats),
@@ -239,16 +235,11 @@ fn run() -> Result<()> {
     })
     .context("building the simulation")?;
     let mut shell = Shell::start(ServiceId::Sim, &args.shell, Duration::from_millis(2))?;
-    let mut rx_pub = shell.publisher(&topics::SIM_CAN_RX)?;
-    let mut imu_pub = shell.publisher(&topics::SIM_IMU)?;
-    let mut truth_pub = shell.publisher(&topics::SIM_GROUND_TRUTH)?;
-    let mut tx_sub: LatestSubscriber<CanFrameBatchV1> = shell.subscriber(&topics::SIM_CAN_TX)?;
-    let tx_doorbell = shell.trigger(&topics::SIM_CAN_TX)?;
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let log_path = args.out.as_ref().map(|d| d.join("truth.csv"));
-    let mut recorder = Recorder::new(
+    let recorder = Recorder::new(
         &scenario_name,
         seed,
         args.shell.clock.as_str(),
@@ -257,121 +248,24 @@ fn run() -> Result<()> {
     )
     .context("opening the truth log")?
     .with_world(world, stairs_score);
-    let mut tap = match &args.out {
+    let tap = match &args.out {
         Some(dir) if args.record_estimates => {
             Some(EstimateTap::open(&shell, &dir.join("estimates.csv"))?)
         }
         _ => None,
     };
-    let lockstep = args.shell.clock == ClockMode::Lockstep;
-    let lockstep_timeout = Duration::from_millis(args.lockstep_timeout_ms);
-    let max_ticks = if args.duration > 0.0 {
-        (args.duration / TICK_S).round() as u64
-    } else {
-        u64::MAX
-    };
-
-    let mut out = SimTickOutput::default();
-    let mut tick: u64 = 0;
-    let mut ticker = Ticker::new(Duration::from_nanos(TICK_NS));
-    let mut rx_frames: [[CanFrame; MAX_FRAMES_PER_BUS]; NUM_BUSES] =
-        [[CanFrame::default(); MAX_FRAMES_PER_BUS]; NUM_BUSES];
-    shell.stats.state = ServiceState::Running;
-    shell.heartbeat_if_due(true);
-    let mut sim_error = None;
-    while !shell.shutdown_requested() && tick < max_ticks {
-        // 1. Publish tick k: IMU, replies, truth.
-        let t_sensor = now_ns();
-        let totals = TruthCounters {
-            lockstep_timeouts: shell.stats.counters[counter::LOCKSTEP_TIMEOUTS],
-            frames_dropped: recorder.summary().frames_dropped,
-            frames_corrupted: recorder.summary().frames_corrupted,
-        };
-        if let Err(e) = publish_tick(
-            tick,
-            t_sensor,
-            &out,
-            &totals,
-            &mut imu_pub,
-            &mut rx_pub,
-            &mut truth_pub,
-        ) {
-            sim_error = Some(e);
-            break;
-        }
-        // 2. Take the driver's frames for tick k.
-        let mut rx_len = [0usize; NUM_BUSES];
-        let got = if lockstep {
-            // The first tick waits as long as it takes: the chain must be complete before time starts.
-            let deadline = if tick == 0 {
-                None
-            } else {
-                Some(Instant::now() + lockstep_timeout)
-            };
-            wait_for_batch(&mut tx_sub, &tx_doorbell, tick, deadline, &shell)
+    let opts = LoopOptions {
+        clock: args.shell.clock,
+        lockstep_timeout: Duration::from_millis(args.lockstep_timeout_ms),
+        max_ticks: if args.duration > 0.0 {
+            (args.duration / TICK_S).round() as u64
         } else {
-            ticker.wait();
-            match tx_sub.receive() {
-                sd_runtime::Received::New(b) => Some(b),
-                _ => None,
-            }
-        };
-        match got {
-            Some(batch) => {
-                for bus in 0..NUM_BUSES {
-                    let n = usize::from(batch.count[bus]).min(MAX_FRAMES_PER_BUS);
-                    for (dst, f) in rx_frames[bus].iter_mut().zip(&batch.frames[bus][..n]) {
-                        *dst = CanFrame {
-                            id: f.id,
-                            extended: f.extended == 1,
-                            len: f.len,
-                            data: f.data,
-                        };
-                    }
-                    rx_len[bus] = n;
-                    shell.stats.counters[counter::FRAMES_IN] += n as u64;
-                }
-            }
-            None if lockstep && tick > 0 => shell.stats.counters[counter::LOCKSTEP_TIMEOUTS] += 1,
-            None => {}
-        }
-        // The chain published tick k's estimates before the driver's frames of tick k.
-        if let Some(tap) = &mut tap
-            && let Err(e) = tap.record(tick, &mut shell.stats)
-        {
-            sim_error = Some(anyhow::Error::from(e).context("writing the estimates log"));
-            break;
-        }
-        // 3. Physics.
-        let t0 = now_ns();
-        core.step(
-            [
-                &rx_frames[0][..rx_len[0]],
-                &rx_frames[1][..rx_len[1]],
-                &rx_frames[2][..rx_len[2]],
-                &rx_frames[3][..rx_len[3]],
-            ],
-            &mut out,
-        );
-        shell.stats.record_step(now_ns().saturating_sub(t0));
-        tick = out.tick;
-        shell.stats.counters[counter::FRAMES_OUT] +=
-            out.replies.iter().map(|r| r.len as u64).sum::<u64>();
-        shell.stats.counters[counter::SIM_TIME_MS] = (out.sim_time_s * 1e3) as u64;
-        if out.bus_stats.iter().any(|b| b.over_budget) {
-            shell.stats.counters[counter::BUS_OVER_BUDGET_TICKS] += 1;
-        }
-        shell.stats.counters[counter::BAD_COMMANDS_TO_MOTORS] += out
-            .bus_stats
-            .iter()
-            .map(|b| u64::from(b.bad_commands))
-            .sum::<u64>();
-        if let Err(e) = recorder.record(&out) {
-            sim_error = Some(anyhow::Error::from(e).context("writing the truth log"));
-            break;
-        }
-        shell.heartbeat_if_due(false);
-    }
+            u64::MAX
+        },
+    };
+    let mut records = ProcessRecords { recorder, tap };
+    let served = serve(&mut shell, &mut core, opts, &mut records);
+    let ProcessRecords { mut recorder, tap } = records;
     recorder.set_lockstep_timeouts(shell.stats.counters[counter::LOCKSTEP_TIMEOUTS]);
     let summary = recorder.finish().context("flushing the truth log")?;
     if let Some(tap) = tap {
@@ -379,9 +273,7 @@ fn run() -> Result<()> {
     }
     shell.stats.state = ServiceState::Stopping;
     shell.heartbeat_if_due(true);
-    if let Some(e) = sim_error {
-        return Err(e);
-    }
+    served?;
     if let Some(dir) = &args.out {
         let p = dir.join("summary.json");
         std::fs::write(&p, serde_json::to_string_pretty(&summary)? + "\n")
@@ -390,99 +282,33 @@ fn run() -> Result<()> {
     Ok(())
 }
 
-/// Lockstep: waits until the driver's batch of `tick` arrived (or the deadline / shutdown).
-fn wait_for_batch(
-    sub: &mut LatestSubscriber<CanFrameBatchV1>,
-    doorbell: &sd_runtime::Listener,
-    tick: u64,
-    deadline: Option<Instant>,
-    shell: &Shell,
-) -> Option<CanFrameBatchV1> {
-    loop {
-        if let sd_runtime::Received::New(b) = sub.receive()
-            && b.header.tick == tick
-        {
-            return Some(b);
-        }
-        if shell.shutdown_requested() || deadline.is_some_and(|d| Instant::now() >= d) {
-            return None;
-        }
-        let _ = doorbell.timed_wait(|_| {}, Duration::from_millis(20));
-    }
+/// The process's records: the truth log and summary, and the estimate tap.
+struct ProcessRecords {
+    recorder: Recorder,
+    tap: Option<EstimateTap>,
 }
 
-/// Run totals carried by the ground-truth topic.
-struct TruthCounters {
-    lockstep_timeouts: u64,
-    frames_dropped: u64,
-    frames_corrupted: u64,
-}
-
-fn publish_tick(
-    tick: u64,
-    t_sensor_ns: u64,
-    out: &SimTickOutput,
-    totals: &TruthCounters,
-    imu_pub: &mut sd_runtime::LatestPublisher<ImuSampleV1>,
-    rx_pub: &mut sd_runtime::LatestPublisher<CanFrameBatchV1>,
-    truth_pub: &mut sd_runtime::LatestPublisher<GroundTruthV1>,
-) -> Result<()> {
-    let header = Header {
-        tick,
-        t_sensor_ns,
-        ..Header::default()
-    };
-    let mut imu = ImuSampleV1::zeroed();
-    imu.header = header;
-    imu.quat_wxyz = if tick == 0 {
-        out.truth.base_quat_wxyz
-    } else {
-        out.imu.quat_wxyz
-    };
-    imu.gyro_body_rad_s = out.imu.gyro_body_rad_s;
-    imu.accel_body_m_s2 = out.imu.accel_body_m_s2;
-    let mut rx = CanFrameBatchV1::zeroed();
-    rx.header = header;
-    for (bus, r) in out.replies.iter().enumerate() {
-        let frames = r.as_slice();
-        let n = frames.len().min(MAX_FRAMES_PER_BUS);
-        for (i, f) in frames.iter().take(n).enumerate() {
-            rx.frames[bus][i] = CanFrameRaw {
-                id: f.id,
-                len: f.len,
-                extended: u8::from(f.extended),
-                _pad: [0; 2],
-                data: f.data,
-            };
+impl TickRecords for ProcessRecords {
+    fn chain_done(
+        &mut self,
+        tick: u64,
+        stats: &mut sd_runtime::LoopStats,
+    ) -> Result<(), SimServeError> {
+        match &mut self.tap {
+            Some(tap) => tap.record(tick, stats).map_err(|e| SimServeError::Record {
+                what: "writing the estimates log",
+                source: Box::new(e),
+            }),
+            None => Ok(()),
         }
-        rx.count[bus] = n as u8;
-        rx.wire_time_ns[bus] = (out.bus_stats[bus].wire_time_s * 1e9) as u32;
     }
-    let t = &out.truth;
-    let mut g = GroundTruthV1::zeroed();
-    g.header = header;
-    g.sim_time_s = out.sim_time_s;
-    g.base_p_world_m = t.base_pos_world_m;
-    g.base_quat_wxyz = t.base_quat_wxyz;
-    g.base_v_world_m_s = t.base_v_world_m_s;
-    g.base_omega_body_rad_s = t.base_omega_body_rad_s;
-    g.foot_force_world_n = t.foot_force_world_n;
-    g.foot_p_world_m = t.foot_pos_world_m;
-    g.weight_n = t.weight_n;
-    g.ground_under_trunk_z_m = t.ground_under_trunk_z_m;
-    g.lockstep_timeouts = totals.lockstep_timeouts;
-    g.frames_dropped = totals.frames_dropped;
-    g.frames_corrupted = totals.frames_corrupted;
-    for leg in 0..NUM_LEGS {
-        g.foot_contact[leg] = u8::from(t.foot_contact[leg]);
+
+    fn stepped(&mut self, out: &SimTickOutput) -> Result<(), SimServeError> {
+        self.recorder
+            .record(out)
+            .map_err(|e| SimServeError::Record {
+                what: "writing the truth log",
+                source: Box::new(e),
+            })
     }
-    g.trunk_contact = u8::from(t.trunk_contact);
-    g.thigh_contact_mask = sim::leg_mask(&t.thigh_contact);
-    g.shin_contact_mask = sim::leg_mask(&t.shin_contact);
-    g.fallen = u8::from(t.fallen());
-    // IMU and truth first: the driver is woken by the reply batch and reads the IMU of the same tick.
-    imu_pub.publish(imu)?;
-    truth_pub.publish(g)?;
-    rx_pub.publish(rx)?;
-    Ok(())
 }

@@ -1,11 +1,11 @@
 //! Recording of a simulated run: a deterministic per-tick truth log (CSV) and the run summary the
 //! orchestrator prints. Ground truth only; nothing here feeds back into control.
 
+use crate::csv_rows::{EstimateRow, TruthRow};
 use serde::Serialize;
-use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1, Zeroed};
+use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1};
 use sim::stairs_score::{StairsScore, TruthVerdictInput, truth_success};
-use sim::{GroundTruth, SimTickOutput, leg_mask};
-use std::io::Write;
+use sim::{GroundTruth, SimTickOutput};
 
 /// Nominal standing height of the trunk above the ground, and the band that counts as standing.
 const STAND_HEIGHT_M: f64 = 0.25;
@@ -112,7 +112,7 @@ pub struct WorldReport {
 /// Accumulates the summary and writes the truth log.
 pub struct Recorder {
     s: RunSummary,
-    log: Option<std::io::BufWriter<std::fs::File>>,
+    log: Option<csv::Writer<std::fs::File>>,
     stand_candidate_s: Option<f64>,
     force_window: std::collections::VecDeque<f64>,
     walk_samples: u64,
@@ -123,20 +123,6 @@ pub struct Recorder {
     yaw_unwrapped: f64,
     prev_contact: (bool, [bool; 4], [bool; 4]),
     stairs: Option<StairsScore>,
-}
-
-/// Leg names in shm_types leg order, for column names.
-const LEGS: [&str; 4] = ["fr", "fl", "rr", "rl"];
-
-/// `foot_x_fr_m,foot_y_fr_m,foot_z_fr_m,...` for the four legs.
-fn foot_columns() -> String {
-    let mut cols = Vec::with_capacity(12);
-    for leg in LEGS {
-        for axis in ["x", "y", "z"] {
-            cols.push(format!("foot_{axis}_{leg}_m"));
-        }
-    }
-    cols.join(",")
 }
 
 /// Rising edges from `prev` to `now`.
@@ -152,19 +138,9 @@ impl Recorder {
         clock: &str,
         metrics_after_s: f64,
         log_path: Option<&std::path::Path>,
-    ) -> std::io::Result<Recorder> {
-        let log = match log_path {
-            Some(p) => {
-                let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(p)?);
-                writeln!(
-                    w,
-                    "tick,t_s,x_m,y_m,z_m,roll_rad,pitch_rad,yaw_rad,vx_m_s,vy_m_s,vz_m_s,fz_fr_n,fz_fl_n,fz_rr_n,fz_rl_n,contacts,{},ground_z_m,height_above_ground_m,trunk_contact,thigh_contact_mask,shin_contact_mask,fallen",
-                    foot_columns()
-                )?;
-                Some(w)
-            }
-            None => None,
-        };
+    ) -> csv::Result<Recorder> {
+        // The header (the row struct's field names) comes with the first row.
+        let log = log_path.map(crate::csv_rows::writer).transpose()?;
         Ok(Recorder {
             s: RunSummary {
                 scenario: scenario.into(),
@@ -244,7 +220,7 @@ impl Recorder {
     }
 
     /// Records one tick.
-    pub fn record(&mut self, out: &SimTickOutput) -> std::io::Result<()> {
+    pub fn record(&mut self, out: &SimTickOutput) -> csv::Result<()> {
         let t: &GroundTruth = &out.truth;
         let s = &mut self.s;
         s.ticks = out.tick;
@@ -349,42 +325,7 @@ impl Recorder {
             }
         }
         if let Some(w) = &mut self.log {
-            let v = t.base_v_world_m_s;
-            let f = &t.foot_force_world_n;
-            write!(
-                w,
-                "{},{:.3},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{:.3},{:.3},{:.3},{:.3},{}",
-                out.tick,
-                out.sim_time_s,
-                t.base_pos_world_m[0],
-                t.base_pos_world_m[1],
-                z,
-                roll,
-                pitch,
-                yaw,
-                v[0],
-                v[1],
-                v[2],
-                f[0][2],
-                f[1][2],
-                f[2][2],
-                f[3][2],
-                leg_mask(&t.foot_contact)
-            )?;
-            // Foot-sphere centres: the points the contact/terrain estimator fits its plane through.
-            for p in &t.foot_pos_world_m {
-                write!(w, ",{:.6},{:.6},{:.6}", p[0], p[1], p[2])?;
-            }
-            writeln!(
-                w,
-                ",{:.6},{:.6},{},{},{},{}",
-                t.ground_under_trunk_z_m,
-                h,
-                u8::from(t.trunk_contact),
-                leg_mask(&t.thigh_contact),
-                leg_mask(&t.shin_contact),
-                u8::from(fallen)
-            )?;
+            w.serialize(TruthRow::new(out))?;
         }
         Ok(())
     }
@@ -440,102 +381,26 @@ pub struct TickEstimates {
 /// Writes `estimates.csv`: one row per tick with what the estimators published for that tick,
 /// to be joined with `truth.csv` on `tick` by `stairdog validate-estimation`. Observation only.
 pub struct EstimateRecorder {
-    w: std::io::BufWriter<std::fs::File>,
+    w: csv::Writer<std::fs::File>,
 }
 
 impl EstimateRecorder {
-    /// Creates the file and writes the header.
-    pub fn new(path: &std::path::Path) -> std::io::Result<EstimateRecorder> {
-        let mut w = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(path)?);
-        let mut cols: Vec<String> = [
-            "tick",
-            "body_ok",
-            "body_validity",
-            "px_m",
-            "py_m",
-            "pz_m",
-            "vx_m_s",
-            "vy_m_s",
-            "vz_m_s",
-            "roll_rad",
-            "pitch_rad",
-            "yaw_rad",
-            "rel_height_m",
-            "contact_ok",
-            "contact_validity",
-        ]
-        .iter()
-        .map(|c| (*c).to_owned())
-        .collect();
-        for prefix in ["contact", "prob", "early", "late", "fz_body_n"] {
-            cols.extend(LEGS.iter().map(|l| format!("{prefix}_{l}")));
-        }
-        cols.extend(
-            [
-                "terrain_ok",
-                "terrain_validity",
-                "plane_a_m",
-                "plane_b",
-                "plane_c",
-                "slope_rad",
-                "confidence_feet",
-            ]
-            .iter()
-            .map(|c| (*c).to_owned()),
-        );
-        cols.extend(["gait_ok", "gait", "mode"].iter().map(|c| (*c).to_owned()));
-        cols.extend(LEGS.iter().map(|l| format!("sched_stance_{l}")));
-        // The frontal force (body x) the blocked-swing reflex reads, and the gait family.
-        cols.extend(LEGS.iter().map(|l| format!("fx_body_n_{l}")));
-        cols.push("family".to_owned());
-        writeln!(w, "{}", cols.join(","))?;
-        Ok(EstimateRecorder { w })
+    /// Creates the file; the header (the row struct's field names) comes with the first row.
+    pub fn new(path: &std::path::Path) -> csv::Result<EstimateRecorder> {
+        Ok(EstimateRecorder {
+            w: crate::csv_rows::writer(path)?,
+        })
     }
 
     /// Appends the row of `tick`; missing messages are written as zeros with their `_ok` flag 0.
-    pub fn record(&mut self, tick: u64, e: &TickEstimates) -> std::io::Result<()> {
-        let w = &mut self.w;
-        let b = e.body.unwrap_or_else(BodyStateV1::zeroed);
-        write!(w, "{tick},{},{}", u8::from(e.body.is_some()), b.validity)?;
-        for v in b
-            .p_world_m
-            .iter()
-            .chain(&b.v_world_m_s)
-            .chain(&b.rpy_rad)
-            .chain([&b.rel_height_m])
-        {
-            write!(w, ",{v:.6}")?;
-        }
-        let c = e.contact.unwrap_or_else(ContactStateV1::zeroed);
-        write!(w, ",{},{}", u8::from(e.contact.is_some()), c.validity)?;
-        for v in c.contact {
-            write!(w, ",{v}")?;
-        }
-        for v in c.contact_probability {
-            write!(w, ",{v:.4}")?;
-        }
-        for v in c.early_touchdown.iter().chain(&c.late) {
-            write!(w, ",{v}")?;
-        }
-        for f in &c.force_body_n {
-            write!(w, ",{:.3}", f[2])?;
-        }
-        let t = e.terrain.unwrap_or_else(TerrainEstimateV1::zeroed);
-        write!(w, ",{},{}", u8::from(e.terrain.is_some()), t.validity)?;
-        for v in t.plane_abc.iter().chain([&t.slope_rad]) {
-            write!(w, ",{v:.6}")?;
-        }
-        write!(w, ",{}", t.confidence_feet)?;
-        let g = e.gait.unwrap_or_else(GaitStateV1::zeroed);
-        write!(w, ",{},{},{}", u8::from(e.gait.is_some()), g.gait, g.mode)?;
-        for v in g.scheduled_stance {
-            write!(w, ",{v}")?;
-        }
-        for f in &c.force_body_n {
-            write!(w, ",{:.3}", f[0])?;
-        }
-        write!(w, ",{}", g.family)?;
-        writeln!(w)
+    pub fn record(&mut self, tick: u64, e: &TickEstimates) -> csv::Result<()> {
+        self.w.serialize(EstimateRow::new(
+            tick,
+            e.body.as_ref(),
+            e.contact.as_ref(),
+            e.terrain.as_ref(),
+            e.gait.as_ref(),
+        ))
     }
 
     /// Flushes the file.
