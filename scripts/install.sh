@@ -50,7 +50,9 @@ prefix=$(abs "$prefix"); etc=$(abs "$etc")
 
 bins=(stairdog can_driver estimator contact_terrain gait_planner mpc_solver)
 if [[ -z "$binaries" ]]; then
-    cargo build --release --locked -p orchestrator -p can_driver -p estimator \
+    # No default features: the robot's stairdog does not link the simulator (MuJoCo), which
+    # only `stairdog profile --single-process` needs.
+    cargo build --release --locked --no-default-features -p orchestrator -p can_driver -p estimator \
         -p contact_terrain -p gait_planner -p mpc_solver
     binaries="${CARGO_TARGET_DIR:-$root/target}/release"
 fi

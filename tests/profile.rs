@@ -107,3 +107,58 @@ fn a_realtime_trot_profile_reports_every_figure() {
     let left = sd_runtime::shm_files_of_prefix(&prefix);
     assert!(left.is_empty(), "left behind: {left:?}");
 }
+
+/// `--single-process`: the same pipeline again as threads of one process over iceoryx2's local
+/// flavour; its figures and the isolation ratio are reported beside the process run's.
+#[test]
+fn the_single_process_pipeline_is_profiled_beside_the_processes() {
+    let prefix = unique_prefix("prof1");
+    let dir = std::env::temp_dir().join(&prefix);
+    let (r, stderr) = command_json(
+        "profile",
+        &[
+            "--mode",
+            "walk",
+            "--vx",
+            "0.3",
+            "--clock",
+            "realtime",
+            "--duration",
+            "6",
+            "--warmup-s",
+            "3",
+            "--single-process",
+            "--prefix",
+            &prefix,
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    let s = &r["single_process"];
+    let num = |v: &Value, k: &str| {
+        v[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} missing or null: {r}\n{stderr}"))
+    };
+    // About 3 s of ticks after the warm-up: the single process ran the whole chain.
+    let ticks = num(s, "ticks");
+    assert!((700.0..=1600.0).contains(&ticks), "ticks {ticks}: {r}");
+    assert!(num(s, "deadline_misses") <= ticks);
+    assert!(num(s, "e2e_p50_us") > 0.0 && num(s, "e2e_p50_us") <= num(s, "e2e_p99_us"));
+    for st in [
+        "driver",
+        "contact_terrain",
+        "estimator",
+        "gait_planner",
+        "e2e",
+    ] {
+        assert!(
+            s["stages"][st]["count"].as_u64().is_some_and(|n| n > 0),
+            "{st}: {r}"
+        );
+    }
+    let ratio = num(&r, "multi_over_single_e2e_p50");
+    let expected = num(&r, "e2e_p50_us") / num(s, "e2e_p50_us");
+    assert!((ratio - expected).abs() < 1e-9, "{ratio} vs {expected}");
+    let left = sd_runtime::shm_files_of_prefix(&prefix);
+    assert!(left.is_empty(), "left behind: {left:?}");
+}

@@ -140,6 +140,19 @@ pub trait RunHook {
     fn ended(&mut self);
 }
 
+/// The deployment file of the flags with their clock and operator command.
+pub fn deployment(a: &SimArgs) -> Result<Deployment> {
+    let mut d = Deployment::load(&a.config)?;
+    d.run.clock = a.clock;
+    d.operator.mode = a.mode().to_owned();
+    d.operator.gait = a.gait.clone();
+    d.operator.vx_m_s = a.vx_m_s();
+    d.operator.vy_m_s = a.vy;
+    d.operator.wz_rad_s = a.wz;
+    d.check_operator_limits()?;
+    Ok(d)
+}
+
 /// Runs one simulation; returns the summary JSON object.
 pub fn run(a: &SimArgs, shutdown: Arc<AtomicBool>) -> Result<Value> {
     run_with(a, shutdown, None)
@@ -154,14 +167,7 @@ pub fn run_with(
     if !(a.duration.is_finite() && a.duration > 0.0 && a.duration <= 3600.0) {
         bail!("--duration {}: must be in (0, 3600] s", a.duration);
     }
-    let mut d = Deployment::load(&a.config)?;
-    d.run.clock = a.clock;
-    d.operator.mode = a.mode().to_owned();
-    d.operator.gait = a.gait.clone();
-    d.operator.vx_m_s = a.vx_m_s();
-    d.operator.vy_m_s = a.vy;
-    d.operator.wz_rad_s = a.wz;
-    d.check_operator_limits()?;
+    let mut d = deployment(a)?;
     crate::faults::check(&a.faults, &d, a.duration)?;
     // The simulator's own world flags come from this command, not from the deployment file.
     for s in &mut d.services {

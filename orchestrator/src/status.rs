@@ -31,7 +31,7 @@ impl LiveObserver {
             pids: Vec::new(),
             live: Some(live.clone()),
         };
-        let thread = Some(observer::spawn(cfg, stop.clone()));
+        let thread = Some(observer::spawn::<sd_runtime::Ipc>(cfg, stop.clone()));
         LiveObserver { live, stop, thread }
     }
 

@@ -218,7 +218,7 @@ impl Supervisor {
     fn publish_poison(&mut self, topic: crate::poison::PoisonTopic) {
         match topic {
             crate::poison::PoisonTopic::OperatorCommand => {
-                let good = self.operator_command();
+                let good = operator_command(&self.deployment);
                 let _ = self
                     .operator
                     .publish(crate::poison::PoisonTopic::poison_operator(good));
@@ -243,27 +243,9 @@ impl Supervisor {
     /// Publishes the operator command of the deployment.
     pub fn publish_operator(&mut self) -> Result<()> {
         self.last_operator = Some(Instant::now());
-        let c = self.operator_command();
+        let c = operator_command(&self.deployment);
         self.operator.publish(c)?;
         Ok(())
-    }
-
-    /// The operator command of the deployment.
-    fn operator_command(&self) -> OperatorCommandV1 {
-        let o = &self.deployment.operator;
-        let mut c = OperatorCommandV1::zeroed();
-        c.mode = self.deployment.operator_mode().as_u8();
-        c.vx_m_s = o.vx_m_s;
-        c.vy_m_s = o.vy_m_s;
-        c.wz_rad_s = o.wz_rad_s;
-        c.body_height_m = o.body_height_m;
-        c.step_height_m = o.step_height_m;
-        c.walk_gait = self
-            .deployment
-            .walk_gait()
-            .unwrap_or(shm_types::GaitId::Trot)
-            .as_u8();
-        c
     }
 
     /// Orders the driver into a safe state now (or releases it: `SafetyAction::None`).
@@ -647,6 +629,20 @@ impl Supervisor {
             .map(|m| (m.spec.name.clone(), m.total_restarts))
             .collect()
     }
+}
+
+/// The operator command of a deployment (published at 10 Hz while it runs).
+pub fn operator_command(d: &Deployment) -> OperatorCommandV1 {
+    let o = &d.operator;
+    let mut c = OperatorCommandV1::zeroed();
+    c.mode = d.operator_mode().as_u8();
+    c.vx_m_s = o.vx_m_s;
+    c.vy_m_s = o.vy_m_s;
+    c.wz_rad_s = o.wz_rad_s;
+    c.body_height_m = o.body_height_m;
+    c.step_height_m = o.step_height_m;
+    c.walk_gait = d.walk_gait().unwrap_or(shm_types::GaitId::Trot).as_u8();
+    c
 }
 
 /// "exited with code N" / "killed by signal SIGX".

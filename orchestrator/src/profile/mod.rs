@@ -10,6 +10,8 @@ mod plot;
 mod probe;
 mod procstat;
 mod report;
+#[cfg(feature = "single-process")]
+mod single;
 mod ticks;
 
 use crate::simcmd::{RunHook, SimArgs};
@@ -27,6 +29,10 @@ pub struct ProfileArgs {
     /// Seconds of sim time at the start left out of the figures (start-up and stand-up).
     #[arg(long, default_value_t = 3.0)]
     pub warmup_s: f64,
+    /// Then run the same pipeline again with every service a thread of this process (iceoryx2's
+    /// in-process flavour; flat world or --scenario) and report both, and their e2e p50 ratio.
+    #[arg(long)]
+    pub single_process: bool,
 }
 
 /// The observer and the probe while the run lasts, and what they found.
@@ -54,7 +60,7 @@ impl RunHook for Profiler {
                 .collect(),
             live: None,
         };
-        self.observer = Some(observer::spawn(cfg, self.stop.clone()));
+        self.observer = Some(observer::spawn::<sd_runtime::Ipc>(cfg, self.stop.clone()));
         self.probe = Some(probe::spawn(self.stop.clone()));
         Ok(())
     }
@@ -71,6 +77,18 @@ impl RunHook for Profiler {
             self.floor = h.join().ok();
         }
     }
+}
+
+/// The single-process pipeline's run of the same flags (`--single-process`).
+#[cfg(feature = "single-process")]
+fn single_process(sim: &SimArgs, ticks: usize, warmup_ticks: u64) -> Result<observer::Observed> {
+    let d = crate::simcmd::deployment(sim)?;
+    single::run(sim, &d, warmup_ticks, ticks).context("the single-process pipeline")
+}
+
+#[cfg(not(feature = "single-process"))]
+fn single_process(_: &SimArgs, _: usize, _: u64) -> Result<observer::Observed> {
+    bail!("this stairdog was built without the single-process pipeline (feature single-process)")
 }
 
 /// Runs the profile; prints the table (or the JSON with `--json`) and writes the run folder.
@@ -113,7 +131,11 @@ pub fn run(a: &ProfileArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
         .context("the observer never started")?
         .context("observing the run")?;
     let floor = p.floor.take().context("the floor probe failed")?;
-    let report = report::build(&observed, &floor, &summary, a.warmup_s);
+    let mut report = report::build(&observed, &floor, &summary, a.warmup_s);
+    if a.single_process {
+        let single = single_process(&sim, ticks, p.warmup_ticks)?;
+        report::add_single_process(&mut report, &single);
+    }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)

@@ -8,9 +8,11 @@ use super::deadline::DeadlineStats;
 use super::procstat::{self, ProcSample};
 use super::ticks::{Cause, TickHeaders};
 use anyhow::{Context, Result, anyhow};
-use iceoryx2::prelude::{CallbackProgression, SignalHandlingMode, WaitSetBuilder, ZeroCopySend};
+use iceoryx2::prelude::{
+    CallbackProgression, SignalHandlingMode, SynchronousMultiplexing, WaitSetBuilder, ZeroCopySend,
+};
 use sd_runtime::percentile::Percentiles;
-use sd_runtime::{HasHeader, Ipc, LatestSubscriber, Received, doorbell, open_node};
+use sd_runtime::{Flavour, HasHeader, LatestSubscriber, Received, doorbell, open_node_as};
 use shm_types::{Header, Validate, topics};
 use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -143,20 +145,24 @@ pub struct Observed {
     pub warmup_ticks_seen: u64,
 }
 
-/// Starts the observer thread; it runs until `stop` is set.
-pub fn spawn(cfg: ObserverConfig, stop: Arc<AtomicBool>) -> JoinHandle<Result<Observed>> {
-    std::thread::spawn(move || observe(&cfg, &stop))
+/// Starts the observer thread over the iceoryx2 flavour `S` of the run (`Ipc`: the processes;
+/// `Local`: the single-process pipeline); it runs until `stop` is set.
+pub fn spawn<S: Flavour>(cfg: ObserverConfig, stop: Arc<AtomicBool>) -> JoinHandle<Result<Observed>>
+where
+    sd_runtime::Listener<S>: SynchronousMultiplexing,
+{
+    std::thread::spawn(move || observe::<S>(&cfg, &stop))
 }
 
 /// A subscriber with the sequence number of its last sample (to count the ones never seen).
-struct Tracked<T: Debug + ZeroCopySend + 'static> {
-    sub: LatestSubscriber<T>,
+struct Tracked<T: Debug + ZeroCopySend + 'static, S: Flavour> {
+    sub: LatestSubscriber<T, S>,
     last_seq: u64,
     last_tick: u64,
 }
 
-impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static> Tracked<T> {
-    fn new(node: &iceoryx2::node::Node<Ipc>, t: &topics::Topic<T>) -> Result<Self> {
+impl<T: Debug + ZeroCopySend + Copy + HasHeader + Validate + 'static, S: Flavour> Tracked<T, S> {
+    fn new(node: &iceoryx2::node::Node<S>, t: &topics::Topic<T>) -> Result<Self> {
         Ok(Tracked {
             sub: LatestSubscriber::new(node, t)
                 .with_context(|| format!("subscribing {}", t.name))?,
@@ -293,8 +299,11 @@ impl Gather {
     }
 }
 
-fn observe(cfg: &ObserverConfig, stop: &AtomicBool) -> Result<Observed> {
-    let node = open_node(&cfg.prefix, "profile")?;
+fn observe<S: Flavour>(cfg: &ObserverConfig, stop: &AtomicBool) -> Result<Observed>
+where
+    sd_runtime::Listener<S>: SynchronousMultiplexing,
+{
+    let node = open_node_as::<S>(&cfg.prefix, "profile")?;
     let mut sensor = Tracked::new(&node, &topics::SENSOR_FRAME)?;
     let mut contact = Tracked::new(&node, &topics::CONTACT_STATE)?;
     let mut body = Tracked::new(&node, &topics::BODY_STATE)?;
@@ -306,7 +315,7 @@ fn observe(cfg: &ObserverConfig, stop: &AtomicBool) -> Result<Observed> {
     let command_bell = doorbell(&node, &topics::JOINT_COMMAND)?;
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<Ipc>()
+        .create::<S>()
         .map_err(|e| anyhow!("waitset: {e:?}"))?;
     let _g1 = waitset
         .attach_notification(&frames_bell)

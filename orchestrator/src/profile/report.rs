@@ -81,8 +81,8 @@ fn deadline_json(d: &DeadlineStats) -> Value {
     })
 }
 
-/// The report object.
-pub fn build(o: &Observed, floor: &Floor, sim: &Value, warmup_s: f64) -> Value {
+/// Each stage's distribution, end to end, MPC request -> solution.
+fn stages_json(o: &Observed) -> Map<String, Value> {
     let d = &o.deadline;
     let mut stages: Map<String, Value> = STAGES
         .iter()
@@ -91,6 +91,42 @@ pub fn build(o: &Observed, floor: &Floor, sim: &Value, warmup_s: f64) -> Value {
         .collect();
     stages.insert("e2e".into(), dist(&d.e2e));
     stages.insert("mpc_request_to_solution".into(), dist(&o.mpc_latency));
+    stages
+}
+
+/// Adds the single-process pipeline's figures (`single_process`) and the process run's e2e p50
+/// over the single process's (`multi_over_single_e2e_p50`: what isolation costs) to a report.
+pub fn add_single_process(r: &mut Value, single: &Observed) {
+    let d = &single.deadline;
+    let p50 = d.e2e.quantile(0.5).map(|v| v as f64 / NS_PER_US);
+    let cpu = single.procs.first().and_then(|p| p.cpu_per_tick_us());
+    let rss = single
+        .procs
+        .iter()
+        .map(|p| p.max_rss_mb)
+        .fold(0.0, f64::max);
+    let ratio = match (r["e2e_p50_us"].as_f64(), p50) {
+        (Some(m), Some(s)) if s > 0.0 => json!(m / s),
+        _ => Value::Null,
+    };
+    r["single_process"] = json!({
+        "ticks": d.ticks,
+        "deadline_misses": d.misses,
+        "e2e_p50_us": p50,
+        "e2e_p99_us": us(&d.e2e, 0.99),
+        "e2e_max_us": json!(d.e2e.max().map(|v| v as f64 / NS_PER_US)),
+        "stages": stages_json(single),
+        "cpu_per_tick_us": cpu,
+        "rss_mb": rss,
+        "lost_samples": serde_json::to_value(single.lost).unwrap_or(Value::Null),
+    });
+    r["multi_over_single_e2e_p50"] = ratio;
+}
+
+/// The report object.
+pub fn build(o: &Observed, floor: &Floor, sim: &Value, warmup_s: f64) -> Value {
+    let d = &o.deadline;
+    let stages = stages_json(o);
 
     // Step compute per tick: the chain's services from the headers (mean per tick), the MPC's
     // solves spread over the ticks.
@@ -264,4 +300,24 @@ pub fn print_table(r: &Value) {
             .as_f64()
             .map_or("-".into(), |x| format!("{x:.2}"))
     );
+    let s = &r["single_process"];
+    if s.is_object() {
+        println!(
+            "  single process ({} ticks, {} misses): e2e p50 {} p99 {} max {} us, cpu {} us/tick",
+            s["ticks"],
+            s["deadline_misses"],
+            f(&s["e2e_p50_us"]),
+            f(&s["e2e_p99_us"]),
+            f(&s["e2e_max_us"]),
+            f(&s["cpu_per_tick_us"]),
+        );
+        println!(
+            "  isolation: multi/single e2e p50 = {} / {} us = x{}",
+            f(&r["e2e_p50_us"]),
+            f(&s["e2e_p50_us"]),
+            r["multi_over_single_e2e_p50"]
+                .as_f64()
+                .map_or("-".into(), |x| format!("{x:.2}"))
+        );
+    }
 }
