@@ -6,29 +6,35 @@
 use serde_json::Value;
 use stairdog::{command_json, unique_prefix};
 
+/// A realtime 0.3 m/s trot profiled for `duration` s (3 s warm-up) into a fresh folder, with
+/// `extra` flags: the report and stderr.
+fn profile_trot(prefix: &str, duration: &str, extra: &[&str]) -> (Value, String) {
+    let dir = std::env::temp_dir().join(prefix);
+    let mut args = vec![
+        "--mode",
+        "walk",
+        "--vx",
+        "0.3",
+        "--clock",
+        "realtime",
+        "--duration",
+        duration,
+        "--warmup-s",
+        "3",
+        "--prefix",
+        prefix,
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    command_json("profile", &args)
+}
+
 #[test]
 fn a_realtime_trot_profile_reports_every_figure() {
     let prefix = unique_prefix("prof");
     let dir = std::env::temp_dir().join(&prefix);
-    let (r, stderr) = command_json(
-        "profile",
-        &[
-            "--mode",
-            "walk",
-            "--vx",
-            "0.3",
-            "--clock",
-            "realtime",
-            "--duration",
-            "7",
-            "--warmup-s",
-            "3",
-            "--prefix",
-            &prefix,
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    let (r, stderr) = profile_trot(&prefix, "7", &[]);
     let num = |k: &str| {
         r[k].as_f64()
             .unwrap_or_else(|| panic!("{k} missing or null: {r}\n{stderr}"))
@@ -113,27 +119,7 @@ fn a_realtime_trot_profile_reports_every_figure() {
 #[test]
 fn the_single_process_pipeline_is_profiled_beside_the_processes() {
     let prefix = unique_prefix("prof1");
-    let dir = std::env::temp_dir().join(&prefix);
-    let (r, stderr) = command_json(
-        "profile",
-        &[
-            "--mode",
-            "walk",
-            "--vx",
-            "0.3",
-            "--clock",
-            "realtime",
-            "--duration",
-            "6",
-            "--warmup-s",
-            "3",
-            "--single-process",
-            "--prefix",
-            &prefix,
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    let (r, stderr) = profile_trot(&prefix, "6", &["--single-process"]);
     let s = &r["single_process"];
     let num = |v: &Value, k: &str| {
         v[k].as_f64()
