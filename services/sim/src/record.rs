@@ -335,11 +335,6 @@ impl Recorder {
         self.s.lockstep_timeouts = n;
     }
 
-    /// The summary so far (counters for the ground-truth topic).
-    pub fn summary(&self) -> &RunSummary {
-        &self.s
-    }
-
     /// Flushes the log and returns the summary.
     pub fn finish(mut self) -> std::io::Result<RunSummary> {
         if let Some(w) = &mut self.log {
