@@ -383,7 +383,7 @@ mod tests {
 
     #[test]
     fn a_number_too_long_for_the_stack_is_written_in_shortest_form() {
-        assert_eq!(written(&[(Fixed::<3>(1e60),)]), "1e60\n");
+        assert_eq!(written(&[(Fixed::<3>(1e70),)]), "1e70\n");
         assert_eq!(written(&[(Fixed::<3>(-0.0005),)]), "-0.001\n");
     }
 }
