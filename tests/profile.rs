@@ -6,29 +6,35 @@
 use serde_json::Value;
 use stairdog::{command_json, unique_prefix};
 
+/// A realtime 0.3 m/s trot profiled for `duration` s (3 s warm-up) into a fresh folder, with
+/// `extra` flags: the report and stderr.
+fn profile_trot(prefix: &str, duration: &str, extra: &[&str]) -> (Value, String) {
+    let dir = std::env::temp_dir().join(prefix);
+    let mut args = vec![
+        "--mode",
+        "walk",
+        "--vx",
+        "0.3",
+        "--clock",
+        "realtime",
+        "--duration",
+        duration,
+        "--warmup-s",
+        "3",
+        "--prefix",
+        prefix,
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    command_json("profile", &args)
+}
+
 #[test]
 fn a_realtime_trot_profile_reports_every_figure() {
     let prefix = unique_prefix("prof");
     let dir = std::env::temp_dir().join(&prefix);
-    let (r, stderr) = command_json(
-        "profile",
-        &[
-            "--mode",
-            "walk",
-            "--vx",
-            "0.3",
-            "--clock",
-            "realtime",
-            "--duration",
-            "7",
-            "--warmup-s",
-            "3",
-            "--prefix",
-            &prefix,
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    let (r, stderr) = profile_trot(&prefix, "7", &[]);
     let num = |k: &str| {
         r[k].as_f64()
             .unwrap_or_else(|| panic!("{k} missing or null: {r}\n{stderr}"))
@@ -104,6 +110,41 @@ fn a_realtime_trot_profile_reports_every_figure() {
         let svg = std::fs::read_to_string(dir.join(pic)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("e2e"), "{pic}");
     }
+    let left = sd_runtime::shm_files_of_prefix(&prefix);
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
+
+/// `--single-process`: the same pipeline again as threads of one process over iceoryx2's local
+/// flavour; its figures and the isolation ratio are reported beside the process run's.
+#[test]
+fn the_single_process_pipeline_is_profiled_beside_the_processes() {
+    let prefix = unique_prefix("prof1");
+    let (r, stderr) = profile_trot(&prefix, "6", &["--single-process"]);
+    let s = &r["single_process"];
+    let num = |v: &Value, k: &str| {
+        v[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} missing or null: {r}\n{stderr}"))
+    };
+    // About 3 s of ticks after the warm-up: the single process ran the whole chain.
+    let ticks = num(s, "ticks");
+    assert!((700.0..=1600.0).contains(&ticks), "ticks {ticks}: {r}");
+    assert!(num(s, "deadline_misses") <= ticks);
+    assert!(num(s, "e2e_p50_us") > 0.0 && num(s, "e2e_p50_us") <= num(s, "e2e_p99_us"));
+    for st in [
+        "driver",
+        "contact_terrain",
+        "estimator",
+        "gait_planner",
+        "e2e",
+    ] {
+        assert!(
+            s["stages"][st]["count"].as_u64().is_some_and(|n| n > 0),
+            "{st}: {r}"
+        );
+    }
+    let ratio = num(&r, "multi_over_single_e2e_p50");
+    let expected = num(&r, "e2e_p50_us") / num(s, "e2e_p50_us");
+    assert!((ratio - expected).abs() < 1e-9, "{ratio} vs {expected}");
     let left = sd_runtime::shm_files_of_prefix(&prefix);
     assert!(left.is_empty(), "left behind: {left:?}");
 }

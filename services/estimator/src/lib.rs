@@ -20,6 +20,7 @@ pub mod config;
 pub mod frozen_imu;
 pub mod kf;
 pub mod orientation;
+pub mod serve;
 pub mod wire;
 
 use nalgebra::{UnitQuaternion, Vector3};

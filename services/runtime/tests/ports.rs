@@ -73,3 +73,41 @@ fn latest_value_semantics_validation_and_isolation() {
         shm_files_of_prefix(&p)
     );
 }
+
+/// Two publishers on one topic (a producer and an injected `nan:` fault, or a restarted
+/// producer overlapping the old one): a bad sample is counted even when the other publisher's
+/// good one is pending in the same receive.
+#[test]
+fn a_bad_sample_beside_a_good_one_is_still_counted() {
+    let p = prefix("c");
+    {
+        let node = open_node(&p, "two").expect("node");
+        let mut good = LatestPublisher::new(&node, &topics::JOINT_COMMAND).expect("publisher");
+        let mut poison = LatestPublisher::new(&node, &topics::JOINT_COMMAND).expect("second");
+        let mut sub = LatestSubscriber::new(&node, &topics::JOINT_COMMAND).expect("subscriber");
+        let mut stats = sd_runtime::LoopStats::new(2_000_000);
+        // The producer has been running (its seq is past the injected publisher's).
+        for _ in 0..5 {
+            good.publish(command(0.0)).expect("send");
+            let _ = sub.take(&mut stats);
+        }
+        for (q_bad, q_good) in [(0.5, 0.1), (0.6, 0.2)] {
+            let mut bad = command(q_bad);
+            bad.q_des_rad[1] = f64::NAN;
+            // Either order of the two pending samples.
+            if q_good < 0.15 {
+                poison.publish(bad).expect("send");
+                good.publish(command(q_good)).expect("send");
+            } else {
+                good.publish(command(q_good)).expect("send");
+                poison.publish(bad).expect("send");
+            }
+            let got = sub.take(&mut stats).map(|c| c.q_des_rad[0]);
+            assert_eq!(got, Some(q_good), "the good sample is delivered");
+        }
+        assert_eq!(sub.rejected, 2);
+        assert_eq!(stats.rejected_inputs, 2, "each bad sample is counted once");
+    }
+    let _ = cleanup_domain(&p);
+    let _ = remove_domain_files(&p);
+}

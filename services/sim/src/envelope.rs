@@ -123,7 +123,8 @@ mod tests {
     #[test]
     fn every_field_out_of_range_or_non_finite_is_bad() {
         let e = envelope();
-        let cases: [(&str, fn(&mut MotorCommand)); 8] = [
+        type Spoil = fn(&mut MotorCommand);
+        let cases: [(&str, Spoil); 8] = [
             ("knee q below its limit", |c| c.q_rad = 0.3),
             ("q non-finite", |c| c.q_rad = f64::NAN),
             ("dq beyond zero-torque speed", |c| c.dq_rad_s = 40.0),

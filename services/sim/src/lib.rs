@@ -9,6 +9,7 @@ pub mod faults;
 pub mod mjcf;
 pub mod motor;
 pub mod motor_wire;
+pub mod serve;
 pub mod stairs;
 pub mod stairs_score;
 pub mod wire;

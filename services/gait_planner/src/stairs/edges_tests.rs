@@ -27,7 +27,11 @@ fn walk(x0: f64, n: usize, z_of: impl Fn(f64) -> f64) -> FootfallMemory {
     let mut x = x0;
     for k in 0..n {
         let leg = Leg::ALL[k % 4];
-        let y = if leg.index() % 2 == 0 { -0.1 } else { 0.1 };
+        let y = if leg.index().is_multiple_of(2) {
+            -0.1
+        } else {
+            0.1
+        };
         let xf = x + if k % 2 == 0 { 0.0 } else { 0.023 };
         m.record(leg, Vector3::new(xf, y, z_of(xf)), GAP_M);
         x += 0.045;

@@ -293,7 +293,11 @@ mod tests {
         let mut x = 0.05;
         for k in 0..16 {
             let leg = Leg::ALL[k % 4];
-            let y = if leg.index() % 2 == 0 { -0.1 } else { 0.1 };
+            let y = if leg.index().is_multiple_of(2) {
+                -0.1
+            } else {
+                0.1
+            };
             let xf = x + if k % 2 == 0 { 0.0 } else { 0.13 };
             m.record(leg, Vector3::new(xf, y, tread_z(xf)), 0.04);
             x += 0.09;
