@@ -123,6 +123,8 @@ pub mod planner {
     pub const STAIR_FAMILY: usize = 12;
     /// Stair gait: stair edges known now (measured from the footfalls, not predicted).
     pub const EDGES_KNOWN: usize = 13;
+    /// Stair gait: segments repeated waiting for a late foot before a lift-off.
+    pub const TOUCHDOWN_WAITS: usize = 14;
 }
 
 /// mpc_solver.
@@ -283,6 +285,7 @@ const PLANNER: &[CounterDef] = &[
     c(planner::STAIR_SET_CHANGES, "stair_set_changes", Cumulative),
     c(planner::STAIR_FAMILY, "stair_family", Gauge),
     c(planner::EDGES_KNOWN, "edges_known", Gauge),
+    c(planner::TOUCHDOWN_WAITS, "touchdown_waits", Cumulative),
 ];
 const MPC: &[CounterDef] = &[
     c(mpc::SOLVES, "solves", Cumulative),

@@ -225,8 +225,24 @@ impl ForceController {
             }
         }
         let gait_table = table(p, self.gait);
-        let in_cycle =
-            tick.saturating_sub(self.gait_start_tick) % gait_table.cycle_ticks(seg_ticks);
+        let cycle = gait_table.cycle_ticks(seg_ticks);
+        let ticks_in_gait = tick.saturating_sub(self.gait_start_tick);
+        let mut in_cycle = ticks_in_gait % cycle;
+        // On a flight, no lift-off while a foot the trunk counts on is still reaching for its
+        // tread: the segment being left runs again (stairs/wait.rs).
+        if stairs_mode
+            && gait_table.family != GaitFamily::Ordinary
+            && ticks_in_gait >= u64::from(seg_ticks)
+            && in_cycle.is_multiple_of(u64::from(seg_ticks))
+        {
+            let next = (in_cycle / u64::from(seg_ticks)) as u32;
+            let pending = Leg::ALL.map(|l| self.stairs.reach_pending(l));
+            let max = p.stairs.wait.max_segments[usize::from(gait_table.family == GaitFamily::Down)];
+            if self.stairs.wait.repeat(gait_table, next, pending, max) {
+                self.gait_start_tick += u64::from(seg_ticks);
+                in_cycle = (in_cycle + cycle - u64::from(seg_ticks)) % cycle;
+            }
+        }
         let phases: [LegPhase; NUM_LEGS] =
             std::array::from_fn(|l| gait_table.leg_phase(l, in_cycle, seg_ticks, p.timing.tick_s));
 
@@ -674,6 +690,7 @@ impl ForceController {
         }
         counters.stair_set_changes += self.stairs.decision.changes - stair_changes_before;
         counters.edges_known = self.stairs.edges.edges().filter(|e| e.measured).count() as u64;
+        counters.touchdown_waits = self.stairs.wait.total;
     }
 
     /// The stair gait's swing target for one leg this tick, after the blocked-swing reflex.

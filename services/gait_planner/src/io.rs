@@ -357,6 +357,8 @@ pub struct PlannerCounters {
     pub stair_set_changes: u64,
     /// Stair gait: stair edges measured from the footfalls now (a gauge).
     pub edges_known: u64,
+    /// Stair gait: segments the gait repeated waiting for a late foot (stairs/wait.rs).
+    pub touchdown_waits: u64,
 }
 
 /// Everything one tick produces.

@@ -136,6 +136,7 @@ pub fn serve<S: Flavour>(
         stats.counters[counter::LATE_REACHES] = c.late_reaches;
         stats.counters[counter::STAIR_SET_CHANGES] = c.stair_set_changes;
         stats.counters[counter::EDGES_KNOWN] = c.edges_known;
+        stats.counters[counter::TOUCHDOWN_WAITS] = c.touchdown_waits;
         stats.counters[counter::STAIR_FAMILY] = u64::from(out.gait.family as u8);
         // GaitState before JointCommand: contact_terrain reads GaitState(k) at tick k+1, and the
         // driver's SensorFrame(k+1) is only produced after JointCommand(k).

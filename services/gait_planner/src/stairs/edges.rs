@@ -217,6 +217,17 @@ impl StairEdges {
         (n > 0 && (p.min_run_m..=p.max_run_m).contains(&run)).then_some(run)
     }
 
+    /// Going up, a landing at `s_m` (along the fit's heading) within `behind_m` before an edge
+    /// with its upper tread ahead, or less than `past_m` past it (on the nose), is moved
+    /// forward to `past_m` past the edge: the shift along the heading and the upper level's
+    /// height. None where no edge is that near, or for edges met going down.
+    pub fn clear_up(&self, s_m: f64, behind_m: f64, past_m: f64) -> Option<(f64, f64)> {
+        self.edges()
+            .filter(|e| e.upper_ahead && s_m >= e.s_m - behind_m && s_m < e.s_m + past_m)
+            .map(|e| (e.s_m + past_m - s_m, e.z_ahead_m))
+            .next()
+    }
+
     pub fn edges(&self) -> impl Iterator<Item = Edge> + '_ {
         self.edges.iter().flatten().copied()
     }

@@ -101,3 +101,31 @@ fn flat_ground_and_a_slope_have_no_edges() {
         assert_eq!(e.edges().count(), 0, "{:?}", e.edges().collect::<Vec<_>>());
     }
 }
+
+#[test]
+fn landings_near_a_riser_going_up_move_onto_the_upper_tread() {
+    let p = params();
+    let e = StairEdges::fit(&p, &walk(0.1, 24, tread_z), [1.0, 0.0], GAP_M, RADIUS_M);
+    let edge = e.edges().find(|e| e.measured).expect("an edge");
+    // At the riser's foot (0.03 before) and on the nose (0.02 past): to 0.05 past the edge.
+    for s in [edge.s_m - 0.03, edge.s_m + 0.02] {
+        let (ds, z) = e.clear_up(s, 0.04, 0.05).expect("moved");
+        assert!((s + ds - (edge.s_m + 0.05)).abs() < 1e-12 && ds > 0.0);
+        assert_eq!(z, edge.z_ahead_m);
+    }
+    // Mid-tread, or with the band off: where it was.
+    assert_eq!(e.clear_up(edge.s_m + 0.12, 0.04, 0.05), None);
+    assert_eq!(e.clear_up(edge.s_m - 0.01, 0.0, 0.0), None);
+    // Going down nothing moves (the nose is behind the edge there).
+    let mut m = FootfallMemory::new();
+    let mut x = 1.35;
+    for k in 0..24 {
+        let xf = x - if k % 2 == 0 { 0.0 } else { 0.023 };
+        m.record(Leg::ALL[k % 4], Vector3::new(xf, 0.0, tread_z(xf)), GAP_M);
+        x -= 0.045;
+    }
+    let down = StairEdges::fit(&p, &m, [-1.0, 0.0], GAP_M, RADIUS_M);
+    for edge in down.edges() {
+        assert_eq!(down.clear_up(edge.s_m - 0.01, 0.04, 0.05), None);
+    }
+}

@@ -5,6 +5,8 @@
 //! - [`decision`]: up, down or flat from the footfalls (the `stairs` operator mode).
 //! - [`t_swing`]: the T-shaped swing going up; going down, the Bezier swing that reaches the
 //!   expected landing at 60 % and keeps descending by `depth` ([`crate::swing`]).
+//! - [`edges`]: the stair edges the footfalls bound; [`heading`]: the trunk turned toward the
+//!   flight's axis; [`wait`]: no lift-off while a stance foot still reaches for its tread.
 //! - [`StairsState`]: per-leg swing plans, the blocked-swing reflex and the late-touchdown
 //!   reach, used by `force_control` only in the stair modes (the walk mode never calls it).
 
@@ -13,6 +15,7 @@ pub mod edges;
 pub mod footfall;
 pub mod heading;
 pub mod t_swing;
+pub mod wait;
 
 use nalgebra::Vector3;
 use robot::{Leg, NUM_LEGS};
@@ -26,6 +29,7 @@ use edges::{EdgeParams, StairEdges};
 use footfall::FootfallMemory;
 use heading::HeadingParams;
 use t_swing::TSwing;
+use wait::{TouchdownWait, WaitParams};
 
 /// The up set's swing.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -38,6 +42,10 @@ pub struct UpSetParams {
     /// Swing phases between which the foot moves horizontally (it rises first).
     pub across_from: f64,
     pub across_to: f64,
+    /// [behind, past]: a landing this near before a known riser, or on its nose, moves
+    /// forward to `past` beyond the edge, onto the upper tread (`StairEdges::clear_up`;
+    /// [0, 0]: landings stay where the foothold puts them).
+    pub riser_clear_m: [f64; 2],
 }
 
 /// The down set's swing: a little up (over the nose it steps off), across while still above
@@ -125,6 +133,7 @@ pub struct StairsParams {
     pub blocked: BlockedParams,
     pub edges: EdgeParams,
     pub heading: HeadingParams,
+    pub wait: WaitParams,
 }
 
 fn bad(field: &'static str, reason: &'static str) -> PlannerParamsValidateError {
@@ -199,6 +208,11 @@ impl StairsParams {
         )?;
         let u = &self.up;
         check(pos(u.clearance_m), "stairs.up.clearance_m", P)?;
+        check(
+            u.riser_clear_m.iter().all(|d| (0.0..=0.1).contains(d)),
+            "stairs.up.riser_clear_m",
+            "must be in [0, 0.1] m",
+        )?;
         check_shape(
             (u.apex_phase, u.across_from, u.across_to),
             ("stairs.up.apex_phase", "stairs.up.across_from"),
@@ -235,7 +249,8 @@ impl StairsParams {
             "must be finite and >= 0",
         )?;
         self.edges.validate()?;
-        self.heading.validate()
+        self.heading.validate()?;
+        self.wait.validate()
     }
 }
 
@@ -310,6 +325,9 @@ pub(crate) struct StairsState {
     pub memory: FootfallMemory,
     pub decision: StairDecision,
     pub edges: StairEdges,
+    /// The heading the edges were fitted along.
+    edges_heading_xy: [f64; 2],
+    pub wait: TouchdownWait,
     legs: [StairLeg; NUM_LEGS],
     last_body_xy_m: Option<[f64; 2]>,
 }
@@ -320,6 +338,8 @@ impl StairsState {
             memory: FootfallMemory::new(),
             decision: StairDecision::new(),
             edges: StairEdges::none(),
+            edges_heading_xy: [1.0, 0.0],
+            wait: TouchdownWait::default(),
             legs: [StairLeg::default(); NUM_LEGS],
             last_body_xy_m: None,
         }
@@ -355,6 +375,7 @@ impl StairsState {
             p.step_event_m,
             foot_radius_m,
         );
+        self.edges_heading_xy = heading_xy;
     }
 
     /// A new swing begins: forget the last one's reflexes.
@@ -409,11 +430,21 @@ impl StairsState {
             GaitFamily::Ordinary => SwingShape::Bezier(*ordinary),
             GaitFamily::Up => {
                 // Aim low (the same tread): a higher tread is met on the way down and latched.
-                let landing_z = tread_z.unwrap_or(liftoff_world_m.z);
-                let expected_z = tread_z.unwrap_or(liftoff_world_m.z + rise);
+                let mut landing = at(tread_z.unwrap_or(liftoff_world_m.z));
+                let mut expected_z = tread_z.unwrap_or(liftoff_world_m.z + rise);
+                // Not at a riser's foot nor on a nose the feet found: onto the upper tread.
+                let [behind, past] = p.up.riser_clear_m;
+                let h = self.edges_heading_xy;
+                let s = h[0] * landing.x + h[1] * landing.y;
+                if let Some((ds, z_up)) = self.edges.clear_up(s, behind, past) {
+                    landing.x += ds * h[0];
+                    landing.y += ds * h[1];
+                    landing.z = z_up;
+                    expected_z = z_up;
+                }
                 SwingShape::T(TSwing {
                     start_world_m: liftoff_world_m,
-                    landing_world_m: at(landing_z),
+                    landing_world_m: landing,
                     apex_z_m: (liftoff_world_m.z.max(expected_z) + p.up.clearance_m)
                         .min(apex_cap_z_m),
                     apex_phase: p.up.apex_phase,
@@ -512,6 +543,11 @@ impl StairsState {
     ) {
         self.legs[leg.index()].reach_from =
             Some((foot_world_m, tick + u64::from(p.reach.grace_ticks)));
+    }
+
+    /// Whether `leg`'s stance began without contact and it has not landed (nor given up).
+    pub fn reach_pending(&self, leg: Leg) -> bool {
+        self.legs[leg.index()].reach_from.is_some()
     }
 
     /// The reach of a stance leg this tick.
