@@ -1,7 +1,8 @@
 //! What tells that a fault was noticed, for the faults no supervisor event reports: a counter
 //! of the service that must notice it, from that service's heartbeats. A fault is detected
 //! once the counter grew past its value at the injection; when the service also keeps the tick
-//! of its newest entry (`entry_tick`), the detection is dated to that tick, else to the sim
+//! of its newest entry or episode (`entry_tick`, at or after the injection), the detection is
+//! dated to that tick, else to the sim
 //! tick at which the orchestrator saw the heartbeat (heartbeats come at 10 Hz: up to ~50 ticks
 //! late in realtime).
 
@@ -25,7 +26,8 @@ pub struct Watch {
     pub counter: Count,
     /// The name the report gives it.
     pub name: &'static str,
-    /// A gauge with the tick of the newest entry counted by `counter`.
+    /// A gauge with the tick of the newest entry counted by `counter`, or (for counters that
+    /// grow every few ticks while the fault lasts) the tick the newest episode of them began.
     pub entry_tick: Option<usize>,
     /// A gauge with the tick the newest episode ended at (the service saw the fault go).
     pub end_tick: Option<usize>,
@@ -92,14 +94,14 @@ pub fn watch(spec: &FaultSpec) -> Option<Watch> {
                 ServiceId::CanDriver,
                 Count::Slot(driver::UNHEALTHY_LEG_TICKS),
                 "unhealthy_leg_ticks",
-                None,
+                Some(driver::UNHEALTHY_EPISODE_TICK),
                 None,
             ),
             SimFaultKind::CanCorrupt { .. } => w(
                 ServiceId::CanDriver,
                 Count::Slot(driver::REJECTED_FRAMES),
                 "rejected_frames",
-                None,
+                Some(driver::REJECTED_FRAMES_EPISODE_TICK),
                 None,
             ),
             SimFaultKind::MotorFault { .. } => w(

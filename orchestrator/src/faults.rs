@@ -454,7 +454,9 @@ impl FaultRun {
                 let c = &hb.counters;
                 let n = w.value(&hb).saturating_sub(base);
                 if n > 0 && f.detected_tick.is_none() {
-                    let entry = w.entry_tick.map(|i| c[i]).filter(|&t| t > 0);
+                    // An entry before the injection is another episode's, not this fault's.
+                    let f0 = f.injected.map_or(0, |(t, _, _)| t);
+                    let entry = w.entry_tick.map(|i| c[i]).filter(|&t| t > 0 && t >= f0);
                     f.detected_tick = entry.or(now.map(|(t, _)| t));
                     if matches!(f.spec, FaultSpec::Nan { .. }) {
                         // Refused: the poison's effect ends here; later holds are not its.
@@ -472,15 +474,25 @@ impl FaultRun {
             if let (Some((f0, _, _)), Some(c)) = (f.injected, driver)
                 && f.spec.target() != ServiceId::CanDriver
             {
-                // The newest entries' ticks: the first ones at or after the fault count.
-                let hold = c[driver::SAFETY_HOLD_ENTRY_TICK];
-                let damp = c[driver::SAFETY_DAMP_ENTRY_TICK];
+                // The first entries at or after the fault count: the newest episode's start
+                // when it began within the window (entries repeating every few ticks: the
+                // newest entry at the first heartbeat after the fault is up to a heartbeat
+                // late), else the newest entry (an episode that began before the fault).
                 let within = |t: u64| t >= f0 && t > 0 && f.window_end_tick.is_none_or(|e| t <= e);
-                if f.held_tick.is_none() && within(hold) {
-                    f.held_tick = Some(hold);
+                let first = |episode: usize, newest: usize| {
+                    [c[episode], c[newest]].into_iter().find(|&t| within(t))
+                };
+                if f.held_tick.is_none() {
+                    f.held_tick = first(
+                        driver::SAFETY_HOLD_EPISODE_TICK,
+                        driver::SAFETY_HOLD_ENTRY_TICK,
+                    );
                 }
-                if f.damped_tick.is_none() && within(damp) {
-                    f.damped_tick = Some(damp);
+                if f.damped_tick.is_none() {
+                    f.damped_tick = first(
+                        driver::SAFETY_DAMP_EPISODE_TICK,
+                        driver::SAFETY_DAMP_ENTRY_TICK,
+                    );
                 }
             }
             match f.stage {

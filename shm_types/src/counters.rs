@@ -67,6 +67,16 @@ pub mod driver {
     pub const MOTOR_FAULT_ENTRIES: usize = 18;
     /// Tick of the newest `MOTOR_FAULT_ENTRIES` entry, 0 = none yet.
     pub const MOTOR_FAULT_ENTRY_TICK: usize = 19;
+    /// Ticks the newest episodes began at (`sd_runtime::episode`: growths less than
+    /// `EPISODE_QUIET_TICKS` apart are one episode), 0 = none yet. A fault report dates its
+    /// detection to these; the newest-entry ticks above are up to a heartbeat late when
+    /// entries repeat.
+    pub const REJECTED_FRAMES_EPISODE_TICK: usize = 20;
+    pub const UNHEALTHY_EPISODE_TICK: usize = 21;
+    pub const SAFETY_HOLD_EPISODE_TICK: usize = 22;
+    pub const SAFETY_DAMP_EPISODE_TICK: usize = 23;
+    /// 0.5 s without a growth ends an episode.
+    pub const EPISODE_QUIET_TICKS: u64 = 250;
 }
 
 /// contact_terrain.
@@ -217,6 +227,26 @@ const DRIVER: &[CounterDef] = &[
     c(
         driver::MOTOR_FAULT_ENTRY_TICK,
         "motor_fault_entry_tick",
+        Gauge,
+    ),
+    c(
+        driver::REJECTED_FRAMES_EPISODE_TICK,
+        "rejected_frames_episode_tick",
+        Gauge,
+    ),
+    c(
+        driver::UNHEALTHY_EPISODE_TICK,
+        "unhealthy_episode_tick",
+        Gauge,
+    ),
+    c(
+        driver::SAFETY_HOLD_EPISODE_TICK,
+        "safety_hold_episode_tick",
+        Gauge,
+    ),
+    c(
+        driver::SAFETY_DAMP_EPISODE_TICK,
+        "safety_damp_episode_tick",
         Gauge,
     ),
 ];

@@ -35,7 +35,7 @@ pub use validate::{MessageRejectError, Validate, check_fresh, finite, in_range};
 pub const NUM_LEGS: usize = 4;
 /// Service-specific counters in every heartbeat (meaning documented per service in `counters`).
 /// 20 since `Heartbeat.v2` (the driver's safety entry ticks filled the 16 of v1).
-pub const HEARTBEAT_COUNTERS: usize = 20;
+pub const HEARTBEAT_COUNTERS: usize = 24;
 /// Joints: index = 3 * leg + {0 abad, 1 hip, 2 knee}.
 pub const NUM_JOINTS: usize = 12;
 /// Largest MPC horizon a message can carry.

@@ -16,6 +16,7 @@ use crate::{
     SafetyRequest,
 };
 use sd_runtime::clock::{Ticker, now_ns};
+use sd_runtime::episode::EpisodeStart;
 use sd_runtime::{ClockMode, Flavour, LatestSubscriber, PortError, Shell, ShellError};
 use shm_types::counters::driver as counter;
 use shm_types::*;
@@ -104,6 +105,10 @@ pub fn serve<S: Flavour + 'static>(
     let mut missed_commands: u64 = 0;
     // Safety entries (hold, damp of any cause, motor faults) at the previous tick.
     let mut seen_entries: (u64, u64, u64) = (0, 0, 0);
+    // When the newest episodes of repeated entries began (fault reports date detection so).
+    let episode = || EpisodeStart::new(counter::EPISODE_QUIET_TICKS);
+    let (mut rejected_episode, mut unhealthy_episode) = (episode(), episode());
+    let (mut hold_episode, mut damp_episode) = (episode(), episode());
     shell.stats.state = ServiceState::Running;
     shell.heartbeat_if_due(true);
 
@@ -154,6 +159,10 @@ pub fn serve<S: Flavour + 'static>(
         let rejected: u64 = sensor.counters.frames_rejected.iter().sum();
         shell.stats.counters[counter::REJECTED_FRAMES] = rejected;
         shell.stats.counters[counter::UNHEALTHY_LEG_TICKS] = sensor.counters.unhealthy_leg_ticks;
+        shell.stats.counters[counter::REJECTED_FRAMES_EPISODE_TICK] =
+            rejected_episode.update(tick, rejected);
+        shell.stats.counters[counter::UNHEALTHY_EPISODE_TICK] =
+            unhealthy_episode.update(tick, sensor.counters.unhealthy_leg_ticks);
         sensor_pub.publish(msg)?;
 
         // 3. Safety requests from the orchestrator (latched until the next one).
@@ -274,6 +283,10 @@ pub fn serve<S: Flavour + 'static>(
             shell.stats.counters[counter::SAFETY_DAMP_ENTRY_TICK] = tick;
         }
         seen_entries = (dc.safety_hold_entries, damp_entries, dc.motor_fault_entries);
+        shell.stats.counters[counter::SAFETY_HOLD_EPISODE_TICK] =
+            hold_episode.update(tick, dc.safety_hold_entries);
+        shell.stats.counters[counter::SAFETY_DAMP_EPISODE_TICK] =
+            damp_episode.update(tick, damp_entries);
         send_all(
             &mut buses,
             &frames,

@@ -88,8 +88,11 @@ pub struct EstimatorOutput {
     pub foot_world_m: [[f64; 3]; NUM_LEGS],
     pub position_cov_trace_m2: f64,
     pub velocity_cov_trace_m2_s2: f64,
-    /// Consecutive ticks with an unusable IMU sample.
+    /// Consecutive ticks with an unusable IMU sample (0 again once a usable one comes).
     pub invalid_imu_ticks: u32,
+    /// Every tick with an unusable IMU sample since start-up (invalid, non-finite or frozen):
+    /// the cumulative count the heartbeat's `invalid_imu_ticks` reports.
+    pub invalid_imu_ticks_total: u64,
     /// Ticks whose KF result was not finite and was rolled back.
     pub rejected_updates: u32,
     /// The IMU repeats its sample (`frozen_imu`): its samples are treated as invalid.
@@ -227,6 +230,8 @@ impl Estimator {
         let Some(sample) = sample else {
             // Hold the state untouched; only the flags and the counter change.
             self.output.invalid_imu_ticks = self.output.invalid_imu_ticks.saturating_add(1);
+            self.output.invalid_imu_ticks_total =
+                self.output.invalid_imu_ticks_total.saturating_add(1);
             self.output.status.orientation_valid = false;
             self.output.status.position_valid = false;
             self.output.status.relative_height_valid = false;

@@ -38,7 +38,7 @@ pub fn serve<S: Flavour>(shell: &mut Shell<S>, core: &mut Estimator) -> Result<(
         let g = gait.fresh(tick, MAX_GAIT_AGE_TICKS, stats);
         let input = to_input(&s, &c, t.as_ref(), g.as_ref());
         let out = core.step(&input);
-        stats.counters[counter::INVALID_IMU_TICKS] = u64::from(out.invalid_imu_ticks);
+        stats.counters[counter::INVALID_IMU_TICKS] = out.invalid_imu_ticks_total;
         stats.counters[counter::REJECTED_UPDATES] = u64::from(out.rejected_updates);
         stats.counters[counter::STANCE_LEGS] = u64::from(out.status.stance_legs);
         let frozen_entries = u64::from(out.imu_frozen_entries);

@@ -243,6 +243,7 @@ fn nan_imu_marks_output_invalid_without_corrupting_the_state() {
         assert_eq!(out.position_world_m, before.position_world_m);
         assert_eq!(out.velocity_world_m_s, before.velocity_world_m_s);
         assert_eq!(out.invalid_imu_ticks, bad + 1);
+        assert_eq!(out.invalid_imu_ticks_total, u64::from(bad) + 1);
         k += 1;
     }
     for _ in 0..250 {
@@ -251,6 +252,8 @@ fn nan_imu_marks_output_invalid_without_corrupting_the_state() {
     }
     let out = *est.output();
     assert!(out.status.position_valid && out.invalid_imu_ticks == 0);
+    // The cumulative count keeps the three (the heartbeat counter must not fall back to 0).
+    assert_eq!(out.invalid_imu_ticks_total, 3);
     assert!(
         out.position_world_m
             .iter()
@@ -261,6 +264,51 @@ fn nan_imu_marks_output_invalid_without_corrupting_the_state() {
     let t = (k - 1) as f64 * DT;
     assert!((out.position_world_m[0] - body_x(t)).abs() < 0.05);
     assert!((out.velocity_world_m_s[0] - SPEED_M_S).abs() < 0.12);
+}
+
+#[test]
+fn frozen_imu_samples_are_counted_as_invalid_ticks_and_the_count_survives_the_thaw() {
+    // A stuck IMU (same sample counter every tick) for 100 ticks, then live again: every
+    // frozen tick from the detection on is an invalid-IMU tick, and the cumulative count the
+    // heartbeat reports keeps them after the thaw (it used to be the consecutive count, back
+    // to 0 at the first live sample: a 496-tick freeze ended a run with 0).
+    let after = est_params().orientation.imu_frozen_after_ticks;
+    let mut s = sim();
+    let mut est = Estimator::new(est_params(), s.robot).unwrap();
+    let mut k: u32 = 0;
+    while k < 500 {
+        let mut inp = s.input(f64::from(k) * DT);
+        inp.imu_sample_seq = k + 1;
+        est.step(&inp);
+        k += 1;
+    }
+    assert_eq!(est.output().invalid_imu_ticks_total, 0);
+    let stuck = s.input(f64::from(k) * DT);
+    const FROZEN_TICKS: u32 = 100;
+    for _ in 0..FROZEN_TICKS {
+        let mut inp = s.input(f64::from(k) * DT);
+        inp.imu_quat_wxyz = stuck.imu_quat_wxyz;
+        inp.imu_gyro_body_rad_s = stuck.imu_gyro_body_rad_s;
+        inp.imu_accel_body_m_s2 = stuck.imu_accel_body_m_s2;
+        inp.imu_sample_seq = k; // the counter stopped at the last live sample's
+        est.step(&inp);
+        k += 1;
+    }
+    let out = *est.output();
+    assert!(out.imu_frozen && out.imu_frozen_entries == 1);
+    assert!(!out.status.orientation_valid);
+    // The repeats before the threshold were still integrated; every one after is invalid.
+    let invalid = u64::from(FROZEN_TICKS - after + 1);
+    assert_eq!(out.invalid_imu_ticks_total, invalid, "{out:?}");
+    for _ in 0..10 {
+        let mut inp = s.input(f64::from(k) * DT);
+        inp.imu_sample_seq = k + 1;
+        est.step(&inp);
+        k += 1;
+    }
+    let out = *est.output();
+    assert!(!out.imu_frozen && out.invalid_imu_ticks == 0);
+    assert_eq!(out.invalid_imu_ticks_total, invalid);
 }
 
 #[test]

@@ -23,6 +23,7 @@
 pub mod clock;
 mod config;
 mod domain;
+pub mod episode;
 pub mod lookup;
 pub mod percentile;
 mod ports;
