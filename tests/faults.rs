@@ -343,7 +343,6 @@ fn counted(f: &Value) -> u64 {
 }
 
 #[test]
-#[ignore = "bounds written before the fault was ever run; the first run missed them (docs/FAULTS.md): measure, then re-enable"]
 fn a_frozen_imu_is_detected_by_the_estimator_and_the_robot_stays_safe() {
     let _one = one_stack();
     let (v, f, stderr) = run_with(
@@ -362,35 +361,48 @@ fn a_frozen_imu_is_detected_by_the_estimator_and_the_robot_stays_safe() {
         (Some("imu_freeze"), Some("imu"), Some("imu_frozen_entries")),
         "{f}"
     );
-    // One frozen episode, seen after imu_frozen_after_ticks (5) repeated samples.
+    // One frozen episode. The sample of the injection tick (2000) is the first repeat; the
+    // estimator judges it frozen at the 5th (imu_frozen_after_ticks): tick 2004. Measured 4
+    // in every lockstep run (the entry is dated by the estimator's own gauge).
     assert_eq!(counted(&f), 1, "{f}\n{stderr}");
     let detected = u(&f, "detected_after_ticks");
     assert!(
-        (4..=6).contains(&detected),
+        (4..=5).contains(&detected),
         "detected after {detected} ticks: {f}"
     );
-    // The estimator takes the IMU back once it moves again (1 s = 500 ticks later).
+    // The estimator takes the IMU back at the first new sample: the window's end, 1 s (500
+    // ticks) after the injection; measured 1000.0 ms (one tick of slack).
     let back = f["recovered_after_ms"].as_f64().expect("thawed");
     assert!(
-        (1000.0..1020.0).contains(&back),
+        (1000.0..=1002.0).contains(&back),
         "IMU usable again after {back} ms: {f}"
     );
-    // Without attitude the walking planner degrades: no command it cannot stand behind.
+    // Every frozen tick is an invalid-IMU tick and an invalid BodyState: ticks 2004..2499,
+    // 496 (measured 496; before the fix the heartbeat counter was the consecutive count and
+    // read 0 after the thaw). The planner refuses the same ticks' input (measured 497: the
+    // frozen ticks plus one more; a margin of 4 either way).
     let c = &v["counters"];
-    assert!(
-        c["estimator"]["invalid_imu_ticks"].as_u64().unwrap() >= 490,
+    let frozen_ticks = c["estimator"]["invalid_imu_ticks"].as_u64().unwrap();
+    assert_eq!(frozen_ticks, 496, "{c}");
+    assert_eq!(
+        c["estimator"]["invalid_output_ticks"].as_u64(),
+        Some(frozen_ticks),
         "{c}"
     );
-    assert!(
-        c["gait_planner"]["invalid_input_ticks"].as_u64().unwrap() >= 490,
-        "{c}"
-    );
+    let refused = c["gait_planner"]["invalid_input_ticks"].as_u64().unwrap();
+    assert!((492..=500).contains(&refused), "{c}");
+    // Without attitude the walking planner degrades to damping: the robot sits down (the sim
+    // calls it a fall, measured at 4.56 s), softly (measured 0.49 m/s), and walks on after
+    // the thaw at its height (measured 0.259 m at the end).
     let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
-    assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+    assert!(impact < 0.8, "hard landing at {impact} m/s: {v}");
+    let h = v["final_height_above_ground_m"].as_f64().expect("height");
+    assert!((0.22..0.28).contains(&h), "not up again: {h} m: {v}");
+    // It never needed the driver's safety layer: the planner's damping did it.
+    assert_eq!(v["safety_stops"].as_u64(), Some(0), "{v}");
 }
 
 #[test]
-#[ignore = "bounds written before the fault was ever run; the first run missed them (docs/FAULTS.md): measure, then re-enable"]
 fn corrupted_replies_are_rejected_and_counted_and_the_robot_stands_on() {
     let _one = one_stack();
     let (v, f, stderr) = run_with(
@@ -405,28 +417,42 @@ fn corrupted_replies_are_rejected_and_counted_and_the_robot_stands_on() {
         (Some("bus FL"), Some("rejected_frames")),
         "{f}"
     );
-    // 3 replies x 500 ticks x 0.3, two kinds of three (id, length) rejectable: ~300.
+    // 3 replies x 500 ticks x 0.3 = ~450 corrupted (measured 456), of which the wrong ids
+    // and lengths (two kinds of three) are rejectable: ~300 expected, measured 210 (a flipped
+    // id bit can land on another valid motor id of the bus and then decodes, wrongly; the
+    // same run gives the same figures every time). Bounds: 150-300.
     let rejected = counted(&f);
     assert!(
-        (200..400).contains(&rejected),
+        (150..=300).contains(&rejected),
         "{rejected} rejected: {f}\n{stderr}"
     );
-    assert!(u(&f, "detected_after_ticks") <= 60, "{f}");
     let corrupted = v["frames_corrupted"].as_u64().expect("sim count");
     assert!(
-        corrupted >= rejected,
+        corrupted >= rejected && (350..=550).contains(&corrupted),
         "{corrupted} corrupted, {rejected} rejected"
     );
+    // The first corrupted reply comes in the injection tick and is rejected in it: dated by
+    // the driver's episode gauge, measured 0 (was 70-213, the next 10 Hz heartbeat's sim tick,
+    // different every run). A tick of slack.
+    assert!(u(&f, "detected_after_ticks") <= 1, "{f}");
+    // A flipped data bit can set a reply's fault bits: the driver damps every joint for the
+    // tick(s) the bit is set (measured 23 motor-fault entries, the first 18 ticks in), and the
+    // robot stands on (measured trunk down speed 0.0005 m/s, final 0.238 m).
+    let c = &v["counters"]["can_driver"];
+    let damped = u(&f, "damped_after_ticks");
+    assert!(damped <= 100, "{f}");
+    assert!(c["motor_fault_entries"].as_u64().unwrap() > 0, "{c}");
     assert_eq!(
         v["restarts"].as_u64(),
         Some(0),
         "the driver did not crash: {stderr}"
     );
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
+    let h = v["final_height_above_ground_m"].as_f64().expect("height");
+    assert!((0.22..0.28).contains(&h), "final height {h} m: {v}");
 }
 
 #[test]
-#[ignore = "bounds written before the fault was ever run; the first run missed them (docs/FAULTS.md): measure, then re-enable"]
 fn dropped_frames_make_a_leg_unhealthy_and_the_robot_survives() {
     let _one = one_stack();
     let (v, f, stderr) = run_with(
@@ -437,13 +463,28 @@ fn dropped_frames_make_a_leg_unhealthy_and_the_robot_survives() {
         "fcd",
     );
     assert_eq!(f["counter"].as_str(), Some("unhealthy_leg_ticks"), "{f}");
-    // Five lost replies in a row (0.6^5 = 8 % per joint and tick) make a joint stale.
-    assert!(counted(&f) > 0, "{f}\n{stderr}");
-    assert!(u(&f, "detected_after_ticks") <= 100, "{f}");
-    assert!(v["frames_dropped"].as_u64().unwrap() > 1000, "{v}");
+    // Five lost replies in a row (0.6^5 = 8 % per joint and tick) make a joint stale: the
+    // first stale joint is at the injection tick + 4 (the 5th lost reply), measured 4 (dated
+    // by the driver's episode gauge; was 49-249, the next heartbeat's sim tick). The leg is
+    // then unhealthy on most ticks of the window (measured 385 of 500; bounds 300-500).
+    let detected = u(&f, "detected_after_ticks");
+    assert!((4..=10).contains(&detected), "{f}\n{stderr}");
+    let unhealthy = counted(&f);
+    assert!((300..=500).contains(&unhealthy), "{f}");
+    // Frames lost both ways: 3 requests + 3 replies x 500 ticks x 0.6 = 1800 at most (a
+    // request lost means no reply to lose): measured 1259.
+    let dropped = v["frames_dropped"].as_u64().unwrap();
+    assert!((1000..=1500).contains(&dropped), "{v}");
+    // The driver damps the unhealthy leg (measured 33 entries, the first with the detection).
+    let damped = u(&f, "damped_after_ticks");
+    assert!(damped <= detected + 1, "{f}");
     assert_eq!(v["restarts"].as_u64(), Some(0), "{stderr}");
+    // The robot sags on the damped leg (the sim calls it a fall, measured at 4.65 s), softly
+    // (measured 0.42 m/s), and stands up again after the window (measured 0.238 m).
     let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
-    assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+    assert!(impact < 0.8, "hard landing at {impact} m/s: {v}");
+    let h = v["final_height_above_ground_m"].as_f64().expect("height");
+    assert!((0.22..0.28).contains(&h), "not up again: {h} m: {v}");
 }
 
 #[test]
@@ -492,4 +533,59 @@ fn poisoned_chain_messages_are_refused_by_their_consumers() {
         assert_eq!(f["damped_after_ticks"], Value::Null, "{fault}: {f}");
         assert_eq!(v["fell"], Value::Bool(false), "{fault}: {v}");
     }
+}
+
+#[test]
+fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
+    let _one = one_stack();
+    // 2 ms of sleep inside every estimator step from 4 s for 1 s: the chain's compute (the
+    // stages' step times) is over the 1.6 ms budget on exactly those 500 ticks. Lockstep: the
+    // driver waits for the late command, so nothing else changes.
+    let (v, f, stderr) = run_with(
+        "lockstep",
+        &["--mode", "stand"],
+        "slow:estimator@4+1:2",
+        "6",
+        "fsl",
+    );
+    assert_eq!(
+        (
+            f["kind"].as_str(),
+            f["target"].as_str(),
+            f["counter"].as_str()
+        ),
+        (
+            Some("slow"),
+            Some("estimator"),
+            Some("chain_over_budget_ticks")
+        ),
+        "{f}"
+    );
+    // The window's ticks, each once: measured 500 in three runs. The step times are wall
+    // times even in lockstep, so a step preempted on a loaded host (load ~12 here) can go
+    // over the budget outside the window too: a margin of 3 ticks after it (the count runs
+    // from the injection to the run's end).
+    let counted = counted(&f);
+    assert!((500..=503).contains(&counted), "{f}\n{stderr}");
+    // Nothing outside it beyond such a preempted tick: before the injection the chain was
+    // over budget on at most 3 ticks (measured 0 and 1; the chain's compute is ~0.2-0.6 ms).
+    let c = &v["counters"]["can_driver"];
+    let total = c["chain_over_budget_ticks"].as_u64().unwrap();
+    assert!(total - counted <= 3, "{total} over budget in all: {c}");
+    assert!(
+        c["chain_compute_max_us"].as_u64().unwrap() >= 2000,
+        "the sleep is in the chain's compute: {c}"
+    );
+    // The counter has no episode gauge (the driver's 24 heartbeat slots are taken): the
+    // detection is dated to the sim tick of the next 10 Hz heartbeat, measured 20 and 27
+    // ticks; bounded by a heartbeat at the fastest lockstep pace seen (~2500 ticks/s).
+    assert!(u(&f, "detected_after_ticks") <= 300, "{f}");
+    // Late is not lost in lockstep: no missed command, no hold, no damping, no fall.
+    assert_eq!(c["missed_commands"].as_u64(), Some(0), "{c}");
+    assert_eq!(v["safety_stops"].as_u64(), Some(0), "{v}");
+    assert_eq!(v["safety_holds"].as_u64(), Some(0), "{v}");
+    assert_eq!(v["restarts"].as_u64(), Some(0), "{v}");
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
+    let h = v["final_height_above_ground_m"].as_f64().expect("height");
+    assert!((0.22..0.28).contains(&h), "final height {h} m: {v}");
 }
