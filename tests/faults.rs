@@ -25,6 +25,12 @@ fn standing_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, Strin
     run_with("realtime", &["--mode", "stand"], fault, duration, tag)
 }
 
+/// A lockstep standing run with `fault` (the simulated hardware's faults and slow stages: the
+/// same run every time); as [`standing_with`].
+fn lockstep_standing_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, String) {
+    run_with("lockstep", &["--mode", "stand"], fault, duration, tag)
+}
+
 /// A run in `clock` with `flags` (the operator mode) and `fault`, which comes at 4 s of sim
 /// time; returns the summary, its one fault and stderr.
 fn run_with(
@@ -405,13 +411,7 @@ fn a_frozen_imu_is_detected_by_the_estimator_and_the_robot_stays_safe() {
 #[test]
 fn corrupted_replies_are_rejected_and_counted_and_the_robot_stands_on() {
     let _one = one_stack();
-    let (v, f, stderr) = run_with(
-        "lockstep",
-        &["--mode", "stand"],
-        "can_corrupt:FL@4+1:0.3",
-        "7",
-        "fcc",
-    );
+    let (v, f, stderr) = lockstep_standing_with("can_corrupt:FL@4+1:0.3", "7", "fcc");
     assert_eq!(
         (f["target"].as_str(), f["counter"].as_str()),
         (Some("bus FL"), Some("rejected_frames")),
@@ -455,13 +455,7 @@ fn corrupted_replies_are_rejected_and_counted_and_the_robot_stands_on() {
 #[test]
 fn dropped_frames_make_a_leg_unhealthy_and_the_robot_survives() {
     let _one = one_stack();
-    let (v, f, stderr) = run_with(
-        "lockstep",
-        &["--mode", "stand"],
-        "can_drop:RR@4+1:0.6",
-        "7",
-        "fcd",
-    );
+    let (v, f, stderr) = lockstep_standing_with("can_drop:RR@4+1:0.6", "7", "fcd");
     assert_eq!(f["counter"].as_str(), Some("unhealthy_leg_ticks"), "{f}");
     // Five lost replies in a row (0.6^5 = 8 % per joint and tick) make a joint stale: the
     // first stale joint is at the injection tick + 4 (the 5th lost reply), measured 4 (dated
@@ -490,13 +484,7 @@ fn dropped_frames_make_a_leg_unhealthy_and_the_robot_survives() {
 #[test]
 fn a_motor_fault_bit_damps_the_robot_down_softly_within_a_tick_or_two() {
     let _one = one_stack();
-    let (v, f, stderr) = run_with(
-        "lockstep",
-        &["--mode", "stand"],
-        "motor_fault:FL_knee@4",
-        "7",
-        "fmf",
-    );
+    let (v, f, stderr) = lockstep_standing_with("motor_fault:FL_knee@4", "7", "fmf");
     assert_eq!(
         (f["target"].as_str(), f["counter"].as_str()),
         (Some("FL_knee"), Some("motor_fault_entries")),
@@ -541,13 +529,7 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
     // 2 ms of sleep inside every estimator step from 4 s for 1 s: the chain's compute (the
     // stages' step times) is over the 1.6 ms budget on exactly those 500 ticks. Lockstep: the
     // driver waits for the late command, so nothing else changes.
-    let (v, f, stderr) = run_with(
-        "lockstep",
-        &["--mode", "stand"],
-        "slow:estimator@4+1:2",
-        "6",
-        "fsl",
-    );
+    let (v, f, stderr) = lockstep_standing_with("slow:estimator@4+1:2", "6", "fsl");
     assert_eq!(
         (
             f["kind"].as_str(),
