@@ -99,3 +99,19 @@ fn bad_supervision_settings_are_refused_naming_the_key() {
     }
     assert!(load_edited("max_restarts = 5", "max_restarts = 5").is_ok());
 }
+
+#[test]
+fn the_robots_priorities_go_onto_the_simulated_robot_and_the_simulator_gets_the_top_one() {
+    let mut sim = Deployment::load(&root().join("orchestrator/config/sim.toml")).expect("sim");
+    let robot = Deployment::load(&root().join("orchestrator/config/robot.toml")).expect("robot");
+    assert!(sim.services.iter().all(|s| s.rt_priority.is_none()));
+    let set = sim.take_rt_priorities(&robot);
+    let of = |name: &str| set.iter().find(|(n, _)| n == name).expect(name).1;
+    for r in &robot.services {
+        assert_eq!(of(&r.name), r.rt_priority, "{}", r.name);
+    }
+    let top = robot.services.iter().filter_map(|s| s.rt_priority).max();
+    assert!(top.is_some(), "the robot deployment sets priorities");
+    assert_eq!(of("sim"), top);
+    assert_eq!(set.len(), sim.services.len());
+}

@@ -76,6 +76,11 @@ pub struct SimArgs {
     /// Deployment file to start from.
     #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/config/sim.toml"))]
     pub config: PathBuf,
+    /// Run every service under SCHED_FIFO with the `rt_priority` this deployment file gives it
+    /// (e.g. orchestrator/config/robot.toml; the simulator gets its highest one); needs the
+    /// right to (root or RLIMIT_RTPRIO). For measuring the robot's scheduling in realtime.
+    #[arg(long, value_name = "DEPLOYMENT.toml")]
+    pub rt_priorities: Option<PathBuf>,
     /// iceoryx2 prefix of the run (default: a fresh unique one).
     #[arg(long)]
     pub prefix: Option<String>,
@@ -153,6 +158,10 @@ pub fn deployment(a: &SimArgs) -> Result<Deployment> {
     d.operator.vy_m_s = a.vy;
     d.operator.wz_rad_s = a.wz;
     d.check_operator_limits()?;
+    if let Some(f) = &a.rt_priorities {
+        let other = Deployment::load(f).context("--rt-priorities")?;
+        d.take_rt_priorities(&other);
+    }
     Ok(d)
 }
 
