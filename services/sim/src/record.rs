@@ -289,7 +289,8 @@ impl Recorder {
             );
         }
         self.prev_contact = (t.trunk_contact, t.thigh_contact, t.shin_contact);
-        if let Some(st) = &mut self.stairs {
+        // Steps and the exit count only until the first fall (stairs_score.rs).
+        if let Some(st) = self.stairs.as_mut().filter(|_| !s.fell) {
             st.record(out.sim_time_s, t);
         }
         if out.sim_time_s >= s.metrics_after_s {

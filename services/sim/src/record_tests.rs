@@ -112,8 +112,9 @@ fn a_run_shorter_than_the_metrics_window_has_no_walking_figures() {
     assert!(j["mean_vx_m_s"].is_null() && j["distance_m"].is_null());
 }
 
-#[test]
-fn a_stairs_run_reports_its_world_and_verdict() {
+/// A run over two 0.1 m steps from x 0.8 (seed 4): 1 s standing, then walking to x 1.6 over
+/// 2 s with the feet 0.19 m around the trunk, the trunk down at 0.05 m on the ticks of `fall`.
+fn two_steps(fall: std::ops::Range<u64>) -> RunSummary {
     let terrain = sim::Terrain::Stairs {
         start_x_m: 0.8,
         rise_m: 0.1,
@@ -130,12 +131,12 @@ fn a_stairs_run_reports_its_world_and_verdict() {
         ..WorldReport::default()
     };
     let mut rec = recorder(4.0).with_world(world, Some(StairsScore::new(geom)));
-    // Stand at x 0 (1 s), then walk to x 1.6 over 2 s with the feet 0.19 m around the trunk.
     stand_then(
         &mut rec,
         |k| {
             let x = (k - 500) as f64 * 0.0016;
-            let mut o = tick(k, 0.0, 0.25, 0.0);
+            let height = if fall.contains(&k) { 0.05 } else { 0.25 };
+            let mut o = tick(k, 0.0, height, 0.0);
             o.truth.base_pos_world_m[0] = x;
             o.truth.foot_contact = [true; 4];
             for (leg, p) in o.truth.foot_pos_world_m.iter_mut().enumerate() {
@@ -145,7 +146,12 @@ fn a_stairs_run_reports_its_world_and_verdict() {
         },
         1001,
     );
-    let s = rec.finish().unwrap();
+    rec.finish().unwrap()
+}
+
+#[test]
+fn a_stairs_run_reports_its_world_and_verdict() {
+    let s = two_steps(0..0);
     assert_eq!((s.steps_up, s.steps_down), (Some(2), Some(0)));
     assert_eq!(s.reached_exit, Some(true));
     assert_eq!(s.success_from_truth, Some(true));
@@ -161,4 +167,14 @@ fn a_stairs_run_reports_its_world_and_verdict() {
     stand_then(&mut flat, |k| tick(k, 0.0, 0.25, 0.0), 10);
     let j = serde_json::to_value(flat.finish().unwrap()).unwrap();
     assert!(j["steps_up"].is_null() && j["success_from_truth"].is_null());
+}
+
+#[test]
+fn steps_crossed_after_a_fall_do_not_count() {
+    // Down for 0.1 s at x 0.16-0.24 (before the first riser), then up and over both steps.
+    let s = two_steps(600..650);
+    assert!(s.fell);
+    assert_eq!((s.steps_up, s.steps_down), (Some(0), Some(0)));
+    assert_eq!(s.reached_exit, Some(false));
+    assert_eq!(s.success_from_truth, Some(false));
 }

@@ -57,6 +57,8 @@ pub struct StairGeometry {
     pub down_tread_z_m: Vec<f64>,
     /// x of the last edge: beyond it lies the exit floor (the top landing without `down`).
     pub exit_edge_x_m: f64,
+    /// The flight spans |y| <= this (its boxes are centred on y = 0).
+    pub half_width_m: f64,
 }
 
 impl StairGeometry {
@@ -115,7 +117,7 @@ impl Terrain {
             landing_m,
             down,
             rise_jitter_m,
-            ..
+            width_m,
         } = *self
         else {
             return None;
@@ -161,6 +163,7 @@ impl Terrain {
             down_edge_x_m,
             down_tread_z_m,
             exit_edge_x_m,
+            half_width_m: width_m / 2.0,
         })
     }
 }

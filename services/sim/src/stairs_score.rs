@@ -9,7 +9,7 @@
 //!   by `fell`). `steps_up` / `steps_down` count the crossed edges of each flight.
 //! - The **exit** is reached when the trunk origin is [`EXIT_CLEAR_M`] past the last edge (about
 //!   the whole robot on the exit floor: the top landing without `--down`, the floor after the
-//!   descent with it).
+//!   descent with it), within the flight's width.
 //! - The **flight speed** is the trunk's mean forward (world +x) speed from the first tick any foot
 //!   stood beyond the first riser to the tick the exit was reached; null if it never was.
 
@@ -58,7 +58,10 @@ impl StairsScore {
             if !truth.foot_contact[leg] {
                 continue;
             }
-            let x = truth.foot_pos_world_m[leg][0];
+            let [x, y, _] = truth.foot_pos_world_m[leg];
+            if y.abs() > self.geom.half_width_m {
+                continue;
+            }
             for (edge, feet) in self.geom.up_edge_x_m.iter().zip(&mut self.up_feet) {
                 feet[leg] |= x > *edge;
             }
@@ -69,7 +72,8 @@ impl StairsScore {
                 self.flight_start = Some((t_s, trunk_x));
             }
         }
-        if self.exit.is_none() && trunk_x > self.geom.exit_edge_x_m + EXIT_CLEAR_M {
+        let on_flight = truth.base_pos_world_m[1].abs() <= self.geom.half_width_m;
+        if self.exit.is_none() && on_flight && trunk_x > self.geom.exit_edge_x_m + EXIT_CLEAR_M {
             self.exit = Some((t_s, trunk_x));
         }
     }

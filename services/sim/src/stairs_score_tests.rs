@@ -145,3 +145,28 @@ fn success_needs_every_condition() {
         assert!(!truth_success(f), "{f:?}");
     }
 }
+
+#[test]
+fn feet_and_a_trunk_beside_the_flight_count_nothing() {
+    let mut s = flight(true);
+    // Walking past the flight's side (|y| 0.9 m > 0.75 m): no step, no exit.
+    let beside = |trunk_x: f64| {
+        let mut g = standing(trunk_x);
+        g.base_pos_world_m[1] = 0.9;
+        for p in &mut g.foot_pos_world_m {
+            p[1] = 0.9;
+        }
+        g
+    };
+    for (k, x) in [0.5, 1.5, 2.5, 3.5, 4.5].iter().enumerate() {
+        s.record(k as f64, &beside(*x));
+    }
+    assert_eq!((s.steps_up(), s.steps_down()), (0, 0));
+    assert_eq!(s.reached_exit_at_s(), None);
+    // The same walk on the flight counts every step and the exit.
+    for (k, x) in [0.5, 1.5, 2.5, 3.5, 4.5].iter().enumerate() {
+        s.record(10.0 + k as f64, &standing(*x));
+    }
+    assert_eq!((s.steps_up(), s.steps_down()), (3, 3));
+    assert_eq!(s.reached_exit_at_s(), Some(14.0));
+}
