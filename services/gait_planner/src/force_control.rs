@@ -237,7 +237,8 @@ impl ForceController {
         {
             let next = (in_cycle / u64::from(seg_ticks)) as u32;
             let pending = Leg::ALL.map(|l| self.stairs.reach_pending(l));
-            let max = p.stairs.wait.max_segments[usize::from(gait_table.family == GaitFamily::Down)];
+            let max =
+                p.stairs.wait.max_segments[usize::from(gait_table.family == GaitFamily::Down)];
             if self.stairs.wait.repeat(gait_table, next, pending, max) {
                 self.gait_start_tick += u64::from(seg_ticks);
                 in_cycle = (in_cycle + cycle - u64::from(seg_ticks)) % cycle;

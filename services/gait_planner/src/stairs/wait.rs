@@ -103,7 +103,10 @@ mod tests {
         assert!(w.repeat(&up(), 12, late, 3));
         assert!(w.repeat(&up(), 12, late, 3));
         assert!(w.repeat(&up(), 12, late, 3));
-        assert!(!w.repeat(&up(), 12, late, 3), "at most max_segments in a row");
+        assert!(
+            !w.repeat(&up(), 12, late, 3),
+            "at most max_segments in a row"
+        );
         assert_eq!(w.total, 3);
         // The count restarts once the gait went on.
         assert!(w.repeat(&up(), 12, late, 3));
@@ -128,7 +131,13 @@ mod tests {
 
     #[test]
     fn the_limit_is_validated() {
-        assert!(WaitParams { max_segments: [3, 2] }.validate().is_ok());
+        assert!(
+            WaitParams {
+                max_segments: [3, 2]
+            }
+            .validate()
+            .is_ok()
+        );
         assert!(
             WaitParams {
                 max_segments: [11, 0]
