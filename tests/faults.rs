@@ -143,10 +143,9 @@ fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
         (1150..2000).contains(&detected),
         "detected after {detected} ticks: {f}"
     );
-    // The driver holds at once, then damps. Dated by the damp episode's start (faults4) this
-    // reads 18-22 ticks (2026-12-21: 18, 19, 19, 22 in four runs, 18-21 ticks after the first
-    // hold), not the 25 of damp_ticks: not explained yet (docs/FAULTS.md); the newest-entry
-    // dating before it read 27-28. The bound: damped after the hold and within ~damp_ticks.
+    // The driver holds at once, then damps: 18-22 ticks measured (2026-12-21, five runs), and
+    // for an unhealthy leg, not the stale command (docs/FAULTS.md: open); the newest-entry
+    // dating before faults4 read 27-28. The bound: after the hold, within ~damp_ticks.
     let safe = u(&f, "safe_after_ticks");
     assert!(safe <= 3, "driver safe after {safe} ticks: {f}");
     let damped = u(&f, "damped_after_ticks");
