@@ -84,26 +84,20 @@ impl Deployment {
             None => Ok(()),
         }
     }
-}
 
-impl Deployment {
-    /// Takes each service's `rt_priority` from `other` (matched by name; services `other` does
-    /// not name keep theirs), and gives the services `other` does not name the highest of its
-    /// priorities: on the simulated robot that is the simulator, which stands in for the motors
-    /// and the IMU, hardware no host load delays. `stairdog sim --rt-priorities robot.toml`
-    /// measures the robot's scheduling against the simulated robot. Returns what was set.
-    pub fn take_rt_priorities(&mut self, other: &Deployment) -> Vec<(String, Option<u8>)> {
+    /// Takes each service's `rt_priority` from the same-named service of `other`; a service
+    /// `other` does not name gets the highest of `other`'s priorities: on the simulated robot
+    /// that is the simulator, which stands in for the motors and the IMU, hardware no host
+    /// load delays. `stairdog sim --rt-priorities robot.toml` measures the robot's scheduling
+    /// against the simulated robot.
+    pub fn take_rt_priorities(&mut self, other: &Deployment) {
         let top = other.services.iter().filter_map(|s| s.rt_priority).max();
-        self.services
-            .iter_mut()
-            .map(|s| {
-                s.rt_priority = match other.services.iter().find(|o| o.name == s.name) {
-                    Some(o) => o.rt_priority,
-                    None => top,
-                };
-                (s.name.clone(), s.rt_priority)
-            })
-            .collect()
+        for s in &mut self.services {
+            s.rt_priority = match other.services.iter().find(|o| o.name == s.name) {
+                Some(o) => o.rt_priority,
+                None => top,
+            };
+        }
     }
 }
 

@@ -105,13 +105,21 @@ fn the_robots_priorities_go_onto_the_simulated_robot_and_the_simulator_gets_the_
     let mut sim = Deployment::load(&root().join("orchestrator/config/sim.toml")).expect("sim");
     let robot = Deployment::load(&root().join("orchestrator/config/robot.toml")).expect("robot");
     assert!(sim.services.iter().all(|s| s.rt_priority.is_none()));
-    let set = sim.take_rt_priorities(&robot);
-    let of = |name: &str| set.iter().find(|(n, _)| n == name).expect(name).1;
+    let names: Vec<String> = sim.services.iter().map(|s| s.name.clone()).collect();
+    sim.take_rt_priorities(&robot);
+    let of = |name: &str| {
+        sim.services
+            .iter()
+            .find(|s| s.name == name)
+            .expect(name)
+            .rt_priority
+    };
     for r in &robot.services {
         assert_eq!(of(&r.name), r.rt_priority, "{}", r.name);
     }
     let top = robot.services.iter().filter_map(|s| s.rt_priority).max();
     assert!(top.is_some(), "the robot deployment sets priorities");
     assert_eq!(of("sim"), top);
-    assert_eq!(set.len(), sim.services.len());
+    let after: Vec<&str> = sim.services.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(after, names, "no service added, dropped or reordered");
 }

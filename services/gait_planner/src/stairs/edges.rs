@@ -77,6 +77,8 @@ pub struct Edge {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StairEdges {
     edges: [Option<Edge>; MAX_EDGES],
+    /// The unit heading the edges' `s_m` are measured along.
+    heading_xy: [f64; 2],
     /// Where the footfalls end along the heading (heights are known between them).
     s_span_m: (f64, f64),
     pub run_m: Option<f64>,
@@ -104,6 +106,7 @@ impl StairEdges {
     pub fn none() -> Self {
         Self {
             edges: [None; MAX_EDGES],
+            heading_xy: [1.0, 0.0],
             s_span_m: (0.0, 0.0),
             run_m: None,
         }
@@ -119,7 +122,10 @@ impl StairEdges {
         level_gap_m: f64,
         foot_radius_m: f64,
     ) -> Self {
-        let mut out = Self::none();
+        let mut out = Self {
+            heading_xy,
+            ..Self::none()
+        };
         let h = Vector2::new(heading_xy[0], heading_xy[1]);
         // (s, z) of every footfall, sorted by height.
         let mut sz = [(0.0, 0.0); MAX_FALLS];
@@ -217,15 +223,19 @@ impl StairEdges {
         (n > 0 && (p.min_run_m..=p.max_run_m).contains(&run)).then_some(run)
     }
 
-    /// Going up, a landing at `s_m` (along the fit's heading) within `behind_m` before an edge
-    /// with its upper tread ahead, or less than `past_m` past it (on the nose), is moved
-    /// forward to `past_m` past the edge: the shift along the heading and the upper level's
+    /// Going up, a landing at `xy_m` (world) within `behind_m` before an edge with its upper
+    /// tread ahead, or less than `past_m` past it (on the nose), is moved forward along the
+    /// fit's heading to `past_m` past the edge: the moved landing's xy and the upper level's
     /// height. None where no edge is that near, or for edges met going down.
-    pub fn clear_up(&self, s_m: f64, behind_m: f64, past_m: f64) -> Option<(f64, f64)> {
+    pub fn clear_up(&self, xy_m: [f64; 2], behind_m: f64, past_m: f64) -> Option<([f64; 2], f64)> {
+        let h = self.heading_xy;
+        let s_m = h[0] * xy_m[0] + h[1] * xy_m[1];
         self.edges()
-            .filter(|e| e.upper_ahead && s_m >= e.s_m - behind_m && s_m < e.s_m + past_m)
-            .map(|e| (e.s_m + past_m - s_m, e.z_ahead_m))
-            .next()
+            .find(|e| e.upper_ahead && s_m >= e.s_m - behind_m && s_m < e.s_m + past_m)
+            .map(|e| {
+                let ds = e.s_m + past_m - s_m;
+                ([xy_m[0] + ds * h[0], xy_m[1] + ds * h[1]], e.z_ahead_m)
+            })
     }
 
     pub fn edges(&self) -> impl Iterator<Item = Edge> + '_ {

@@ -108,14 +108,16 @@ fn landings_near_a_riser_going_up_move_onto_the_upper_tread() {
     let e = StairEdges::fit(&p, &walk(0.1, 24, tread_z), [1.0, 0.0], GAP_M, RADIUS_M);
     let edge = e.edges().find(|e| e.measured).expect("an edge");
     // At the riser's foot (0.03 before) and on the nose (0.02 past): to 0.05 past the edge.
+    // Heading +x: s is x, and the landing moves along x only.
     for s in [edge.s_m - 0.03, edge.s_m + 0.02] {
-        let (ds, z) = e.clear_up(s, 0.04, 0.05).expect("moved");
-        assert!((s + ds - (edge.s_m + 0.05)).abs() < 1e-12 && ds > 0.0);
+        let ([x, y], z) = e.clear_up([s, 0.2], 0.04, 0.05).expect("moved");
+        assert!((x - (edge.s_m + 0.05)).abs() < 1e-12 && x > s);
+        assert_eq!(y, 0.2);
         assert_eq!(z, edge.z_ahead_m);
     }
     // Mid-tread, or with the band off: where it was.
-    assert_eq!(e.clear_up(edge.s_m + 0.12, 0.04, 0.05), None);
-    assert_eq!(e.clear_up(edge.s_m - 0.01, 0.0, 0.0), None);
+    assert_eq!(e.clear_up([edge.s_m + 0.12, 0.0], 0.04, 0.05), None);
+    assert_eq!(e.clear_up([edge.s_m - 0.01, 0.0], 0.0, 0.0), None);
     // Going down nothing moves (the nose is behind the edge there).
     let mut m = FootfallMemory::new();
     let mut x = 1.35;
@@ -126,6 +128,7 @@ fn landings_near_a_riser_going_up_move_onto_the_upper_tread() {
     }
     let down = StairEdges::fit(&p, &m, [-1.0, 0.0], GAP_M, RADIUS_M);
     for edge in down.edges() {
-        assert_eq!(down.clear_up(edge.s_m - 0.01, 0.04, 0.05), None);
+        // s along -x is -x.
+        assert_eq!(down.clear_up([-(edge.s_m - 0.01), 0.0], 0.04, 0.05), None);
     }
 }

@@ -325,8 +325,6 @@ pub(crate) struct StairsState {
     pub memory: FootfallMemory,
     pub decision: StairDecision,
     pub edges: StairEdges,
-    /// The heading the edges were fitted along.
-    edges_heading_xy: [f64; 2],
     pub wait: TouchdownWait,
     legs: [StairLeg; NUM_LEGS],
     last_body_xy_m: Option<[f64; 2]>,
@@ -338,7 +336,6 @@ impl StairsState {
             memory: FootfallMemory::new(),
             decision: StairDecision::new(),
             edges: StairEdges::none(),
-            edges_heading_xy: [1.0, 0.0],
             wait: TouchdownWait::default(),
             legs: [StairLeg::default(); NUM_LEGS],
             last_body_xy_m: None,
@@ -375,7 +372,6 @@ impl StairsState {
             p.step_event_m,
             foot_radius_m,
         );
-        self.edges_heading_xy = heading_xy;
     }
 
     /// A new swing begins: forget the last one's reflexes.
@@ -434,12 +430,10 @@ impl StairsState {
                 let mut expected_z = tread_z.unwrap_or(liftoff_world_m.z + rise);
                 // Not at a riser's foot nor on a nose the feet found: onto the upper tread.
                 let [behind, past] = p.up.riser_clear_m;
-                let h = self.edges_heading_xy;
-                let s = h[0] * landing.x + h[1] * landing.y;
-                if let Some((ds, z_up)) = self.edges.clear_up(s, behind, past) {
-                    landing.x += ds * h[0];
-                    landing.y += ds * h[1];
-                    landing.z = z_up;
+                if let Some(([x, y], z_up)) =
+                    self.edges.clear_up([landing.x, landing.y], behind, past)
+                {
+                    landing = Vector3::new(x, y, z_up);
                     expected_z = z_up;
                 }
                 SwingShape::T(TSwing {

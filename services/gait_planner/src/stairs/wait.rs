@@ -13,6 +13,10 @@
 //! (no swing is replayed: only stance phases step back by one segment), at most
 //! `max_segments` times in a row. Whole segments keep the MPC's 30 ms grid: requests stay on
 //! segment boundaries and the solution's contact schedule stays that of the running gait.
+//!
+//! Measured (docs/STAIRS.md): [3, 3] gave 7/20 at 0.12 m against 7/20 without, and the runs
+//! that fell fell at the same times with no wait triggered, so the premise above is not what
+//! fails those climbs; `planner.toml` ships `[0, 0]` (off).
 
 use serde::Deserialize;
 
