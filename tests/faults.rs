@@ -115,15 +115,18 @@ fn a_killed_estimator_is_noticed_at_once_the_driver_holds_and_it_is_restarted() 
 }
 
 #[test]
-fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
+fn a_stopped_planner_is_killed_when_the_chain_stalls_and_restarted() {
     let _one = one_stack();
-    let (v, f, stderr) = standing_with("stop:gait_planner@4+4", "12", "fsp");
+    let (v, f, stderr) = standing_with("stop:gait_planner@4+4", "10", "fsp");
     assert_eq!(
         (f["kind"].as_str(), f["target"].as_str()),
         (Some("stop"), Some("gait_planner"))
     );
+    // Seen in the data, not by the heartbeat timeout: its input moved on, its output did not.
     assert!(
-        stderr.contains("gait_planner (pid") && stderr.contains("stalled: no heartbeat for"),
+        stderr.contains("gait_planner (pid")
+            && stderr.contains("stalled: its input is at tick")
+            && !stderr.contains("no heartbeat for"),
         "{stderr}"
     );
     assert!(
@@ -136,11 +139,11 @@ fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
         Some(1),
         "{v}"
     );
-    // Heartbeat timeout 2.5 s (1250 ticks) after the last heartbeat (<= 100 ms before the
-    // stop), and before the fault's own SIGCONT at 4 s (2000 ticks).
+    // chain_stall_timeout_s = 0.1 (50 ticks) plus a 5 ms poll: 53-55 ticks measured
+    // (2026-12-22); issue 14's target is 250 ms (125 ticks). Never before the timeout.
     let detected = u(&f, "detected_after_ticks");
     assert!(
-        (1150..2000).contains(&detected),
+        (45..=125).contains(&detected),
         "detected after {detected} ticks: {f}"
     );
     // The driver holds at once, then damps: 18-22 ticks measured (2026-12-21, five runs), and
@@ -153,15 +156,55 @@ fn a_stopped_planner_is_killed_at_its_heartbeat_timeout_and_restarted() {
         damped > safe && (15..=30).contains(&damped),
         "damped after {damped} ticks: {f}"
     );
-    // Detection plus the new instance's start (measured 0.15-1.9 s: iceoryx2 waits up to its
-    // 1 s creation_timeout for connections; docs/ARCHITECTURE.md, known compromises).
+    // Detection plus the new instance's start: 0.26-0.32 s measured; iceoryx2 may wait up to
+    // its 1 s creation_timeout for connections (docs/ARCHITECTURE.md, known compromises).
     let back = f["recovered_after_ms"].as_f64().expect("recovered");
     assert!(
-        (2300.0..8000.0).contains(&back),
+        (100.0..2500.0).contains(&back),
         "planner back after {back} ms: {f}"
     );
     let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
     assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+    // Stood up again: damped, then the new planner's stand-up (recover = "stand").
+    let h = v["final_height_m"].as_f64().expect("final height");
+    assert!(h > 0.2, "not standing at the end: {h} m: {v}");
+}
+
+#[test]
+fn an_estimator_stopped_while_trotting_is_killed_and_the_robot_walks_on() {
+    let _one = one_stack();
+    let (v, f, stderr) = run_with(
+        "realtime",
+        &["--mode", "walk", "--vx", "0.3"],
+        "stop:estimator@4+2",
+        "10",
+        "fse",
+    );
+    assert!(
+        stderr.contains("estimator (pid") && stderr.contains("stalled: its input is at tick"),
+        "{stderr}"
+    );
+    assert_eq!(
+        v["restarts_by_service"]["estimator"].as_u64(),
+        Some(1),
+        "{v}"
+    );
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
+    // 53-54 ticks measured (2026-12-22); the target is 250 ms.
+    let detected = u(&f, "detected_after_ticks");
+    assert!(
+        (45..=125).contains(&detected),
+        "detected after {detected} ticks: {f}"
+    );
+    let safe = u(&f, "safe_after_ticks");
+    assert!(safe <= 3, "driver safe after {safe} ticks: {f}");
+    let back = f["recovered_after_ms"].as_f64().expect("recovered");
+    assert!(back < 2500.0, "estimator back after {back} ms: {f}");
+    // Damped for ~0.2 s mid-trot, then up and walking again: no fall, and it got somewhere
+    // (2.26 m in 10 s measured; the trot alone walks ~2.3 m).
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
+    let x = v["final_x_m"].as_f64().expect("final x");
+    assert!(x > 1.2, "walked only {x} m: {v}");
 }
 
 /// A deployment that gives the estimator up after one restart, written into a temp dir.

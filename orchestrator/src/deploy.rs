@@ -125,6 +125,20 @@ impl RestartPolicy {
 /// heartbeat never kills a healthy service.
 pub const MIN_HEARTBEAT_TIMEOUT_S: f64 = 3.0 / shm_types::topics::HEARTBEAT_HZ;
 
+/// Shortest accepted `chain_stall_timeout_s`: ten supervision polls of 5 ms, 25 ticks.
+pub const MIN_CHAIN_STALL_TIMEOUT_S: f64 = 0.05;
+
+/// Where a service sits in the per-tick chain: `Some(i)` if it turns chain topic `i - 1` into
+/// topic `i` (`supervisor::CHAIN_TOPICS`: sensor frame, contact state, body state, gait state).
+pub fn chain_position(id: ServiceId) -> Option<usize> {
+    match id {
+        ServiceId::ContactTerrain => Some(1),
+        ServiceId::Estimator => Some(2),
+        ServiceId::GaitPlanner => Some(3),
+        _ => None,
+    }
+}
+
 /// One process of the deployment.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -154,6 +168,12 @@ pub struct ServiceSpec {
     /// robot the driver and controllers get one; a refusal by the OS stops the service's start.
     #[serde(default)]
     pub rt_priority: Option<u8>,
+    /// A chain service (contact_terrain, estimator, gait_planner) whose input has a newer tick
+    /// than its output, with the output not moving, for longer than this (realtime runs only)
+    /// is stalled: SIGKILL, then the restart policy. Much sooner than the heartbeat timeout,
+    /// which must allow for heartbeats at 10 Hz and lockstep waits. Absent: off.
+    #[serde(default)]
+    pub chain_stall_timeout_s: Option<f64>,
 }
 
 impl ServiceSpec {
@@ -170,6 +190,11 @@ impl ServiceSpec {
             restart_window: Duration::from_secs_f64(self.restart_window_s),
             heartbeat_timeout: Duration::from_secs_f64(self.heartbeat_timeout_s),
             ready_timeout: Duration::from_secs_f64(run.ready_timeout_s),
+            // Wall time says nothing about a lockstep run's progress (the host's load sets it).
+            chain_stall_timeout: self
+                .chain_stall_timeout_s
+                .filter(|_| run.clock == ClockMode::Realtime)
+                .map(Duration::from_secs_f64),
             on_loss: self.on_loss,
         }
     }
@@ -190,6 +215,18 @@ impl ServiceSpec {
                 "service {name:?}: max_restarts = 0 with restart = {}: it would never restart (write restart = \"never\")",
                 self.restart.as_str()
             );
+        }
+        if let Some(t) = self.chain_stall_timeout_s {
+            if chain_position(self.id()).is_none() {
+                bail!(
+                    "service {name:?}: chain_stall_timeout_s is for the chain's services (contact_terrain, estimator, gait_planner)"
+                );
+            }
+            if !(t.is_finite() && (MIN_CHAIN_STALL_TIMEOUT_S..=60.0).contains(&t)) {
+                bail!(
+                    "service {name:?}: chain_stall_timeout_s = {t}: must be in [{MIN_CHAIN_STALL_TIMEOUT_S}, 60] s"
+                );
+            }
         }
         let hb = self.heartbeat_timeout_s;
         if !(hb.is_finite() && (MIN_HEARTBEAT_TIMEOUT_S..=600.0).contains(&hb)) {

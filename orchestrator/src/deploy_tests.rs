@@ -93,11 +93,47 @@ fn bad_supervision_settings_are_refused_naming_the_key() {
             "heartbeat_timeout_secs = 2.0     # silent",
             "unknown field `heartbeat_timeout_secs`",
         ),
+        (
+            // The first service is the MPC solver: not a chain stage.
+            "heartbeat_timeout_s = 2.0     # silent",
+            "chain_stall_timeout_s = 0.1\nheartbeat_timeout_s = 2.0     # silent",
+            "\"mpc_solver\": chain_stall_timeout_s is for the chain's services",
+        ),
+        (
+            "chain_stall_timeout_s = 0.1",
+            "chain_stall_timeout_s = 0.01",
+            "\"gait_planner\": chain_stall_timeout_s = 0.01: must be in [0.05, 60] s",
+        ),
     ] {
         let e = format!("{:#}", load_edited(from, to).expect_err(to));
         assert!(e.contains(expect), "{to}: {e}");
     }
     assert!(load_edited("max_restarts = 5", "max_restarts = 5").is_ok());
+}
+
+#[test]
+fn the_chain_stall_timeout_applies_to_realtime_runs_only() {
+    let mut d = Deployment::load(&root().join("orchestrator/config/sim.toml")).expect("sim");
+    let planner = d
+        .services
+        .iter()
+        .find(|s| s.name == "gait_planner")
+        .cloned();
+    let planner = planner.expect("planner");
+    d.run.clock = ClockMode::Realtime;
+    assert_eq!(
+        planner.policy(&d.run).chain_stall_timeout,
+        Some(Duration::from_millis(100))
+    );
+    d.run.clock = ClockMode::Lockstep;
+    assert_eq!(planner.policy(&d.run).chain_stall_timeout, None);
+    let mpc = d
+        .services
+        .iter()
+        .find(|s| s.name == "mpc_solver")
+        .expect("mpc");
+    d.run.clock = ClockMode::Realtime;
+    assert_eq!(mpc.policy(&d.run).chain_stall_timeout, None);
 }
 
 #[test]

@@ -593,7 +593,10 @@ impl FaultRun {
                 continue;
             };
             match report {
-                Report::Exited { .. } | Report::Stalled { .. } | Report::NotReady { .. } => {
+                Report::Exited { .. }
+                | Report::Stalled { .. }
+                | Report::ChainStalled { .. }
+                | Report::NotReady { .. } => {
                     if f.detected_tick.is_none() {
                         f.detected_tick = tick;
                     }

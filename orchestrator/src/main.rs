@@ -2,6 +2,7 @@
 
 mod benchmpc;
 mod benchstairs;
+mod chain_watch;
 mod deploy;
 mod fault_watch;
 mod faults;

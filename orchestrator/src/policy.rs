@@ -10,6 +10,11 @@
 //! - a running service silent for more than `heartbeat_timeout_s` (hung, SIGSTOPped) is killed
 //!   with SIGKILL; its exit then follows the restart policy; a started one that sends no first
 //!   heartbeat within the run's `ready_timeout_s` likewise;
+//! - a running chain service whose input has moved past its output, the output not moving, for
+//!   longer than `chain_stall_timeout_s` is killed the same way (a stall seen in the data within
+//!   ~0.1 s instead of the heartbeat's seconds), but only while the stack is settled: no service
+//!   lost and none back for less than `CHAIN_SETTLE` (a restart makes healthy peers wait for
+//!   their ports' connections; killing them then would cascade);
 //! - while a service is lost (from the noticed exit or stall to the first heartbeat of its new
 //!   instance), `on_loss = "safe_stop"` asks for a safe stop (SafetyCommand Damp to the driver);
 //!   `on_loss = "degrade"` does nothing more (the others cover the loss, e.g. the planner's
@@ -44,8 +49,15 @@ pub struct Policy {
     pub heartbeat_timeout: Duration,
     /// A started instance without a first heartbeat for longer is killed (SIGKILL).
     pub ready_timeout: Duration,
+    /// A running chain service behind its input for longer is killed (SIGKILL); `None`: off.
+    pub chain_stall_timeout: Option<Duration>,
     pub on_loss: OnLoss,
 }
+
+/// No chain-stall kill within this of a loss's end: a restarted peer's new ports make the
+/// others' connections wait (iceoryx2's creation timeout is 1 s); a real stall then is still
+/// caught by the heartbeat timeout.
+pub const CHAIN_SETTLE: Duration = Duration::from_secs(2);
 
 /// Something that happened to service `i`.
 #[derive(Debug, Clone, PartialEq)]
@@ -58,6 +70,9 @@ pub enum ServiceEvent {
     Exited { success: bool, how: String },
     /// A heartbeat of the current instance with its sequence number.
     Heartbeat { seq: u64 },
+    /// The newest tick of a chain service's input topic and of its output topic, as the
+    /// supervisor read them now.
+    ChainTicks { input_tick: u64, output_tick: u64 },
 }
 
 /// An input of the decision core.
@@ -109,6 +124,12 @@ pub enum Report {
     NotReady {
         waited: Duration,
     },
+    /// Its input at `input_tick`, its output stuck at `output_tick` for `behind`: killed.
+    ChainStalled {
+        input_tick: u64,
+        output_tick: u64,
+        behind: Duration,
+    },
     /// The restarted instance sent its first heartbeat, `down` after the loss was noticed.
     Recovered {
         down: Duration,
@@ -140,6 +161,15 @@ impl fmt::Display for Report {
                 f,
                 "stalled: no heartbeat for {:.2} s: SIGKILL",
                 silent.as_secs_f64()
+            ),
+            Report::ChainStalled {
+                input_tick,
+                output_tick,
+                behind,
+            } => write!(
+                f,
+                "stalled: its input is at tick {input_tick}, its output at tick {output_tick} for {:.0} ms: SIGKILL",
+                behind.as_secs_f64() * 1e3
             ),
             Report::NotReady { waited } => write!(
                 f,
@@ -180,6 +210,8 @@ struct ServiceState {
     restarts: VecDeque<Instant>,
     /// Since when the service is lost (noticed exit or stall), until its new first heartbeat.
     lost_since: Option<Instant>,
+    /// Since when its output has been behind its input, and the output tick then.
+    behind: Option<(Instant, u64)>,
 }
 
 /// The decision core for every service of a run.
@@ -187,6 +219,8 @@ struct ServiceState {
 pub struct Supervision {
     services: Vec<ServiceState>,
     safe_stop: bool,
+    /// The newest end of a loss (a restarted instance's first heartbeat).
+    last_recovery: Option<Instant>,
 }
 
 impl Supervision {
@@ -200,9 +234,11 @@ impl Supervision {
                     phase: Phase::Idle,
                     restarts: VecDeque::new(),
                     lost_since: None,
+                    behind: None,
                 })
                 .collect(),
             safe_stop: false,
+            last_recovery: None,
         }
     }
 
@@ -245,14 +281,65 @@ impl Supervision {
         out
     }
 
+    /// No service lost and none back for less than `CHAIN_SETTLE`.
+    fn settled(&self, now: Instant) -> bool {
+        self.services.iter().all(|s| s.lost_since.is_none())
+            && self
+                .last_recovery
+                .is_none_or(|t| now.saturating_duration_since(t) >= CHAIN_SETTLE)
+    }
+
     fn on_service(&mut self, now: Instant, i: usize, e: ServiceEvent, out: &mut Vec<Action>) {
+        let settled = self.settled(now);
         let s = &mut self.services[i];
         match e {
-            ServiceEvent::Started => s.phase = Phase::Starting { since: now },
+            ServiceEvent::Started => {
+                s.phase = Phase::Starting { since: now };
+                s.behind = None;
+            }
+            ServiceEvent::ChainTicks {
+                input_tick,
+                output_tick,
+            } => {
+                let (Some(timeout), Phase::Running { .. }) =
+                    (s.policy.chain_stall_timeout, s.phase)
+                else {
+                    s.behind = None;
+                    return;
+                };
+                if input_tick <= output_tick {
+                    s.behind = None;
+                    return;
+                }
+                // Behind and moving (a slow step) is not a stall: the clock starts again.
+                let since = match s.behind {
+                    Some((since, out_tick)) if out_tick == output_tick => since,
+                    _ => {
+                        s.behind = Some((now, output_tick));
+                        now
+                    }
+                };
+                let behind = now.saturating_duration_since(since);
+                if behind > timeout && settled {
+                    s.phase = Phase::Killing { since: now };
+                    s.behind = None;
+                    s.lost_since.get_or_insert(now);
+                    out.push(Action::Report(
+                        i,
+                        Report::ChainStalled {
+                            input_tick,
+                            output_tick,
+                            behind,
+                        },
+                    ));
+                    out.push(Action::Kill(i));
+                }
+            }
             ServiceEvent::Heartbeat { seq } => match s.phase {
                 Phase::Starting { .. } => {
                     s.phase = Phase::Running { last: now, seq };
                     if let Some(t) = s.lost_since.take() {
+                        self.last_recovery = Some(now);
                         out.push(Action::Report(
                             i,
                             Report::Recovered {

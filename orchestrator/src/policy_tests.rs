@@ -15,6 +15,7 @@ fn policy(restart: RestartPolicy, on_loss: OnLoss) -> Policy {
         restart_window: Duration::from_secs(10),
         heartbeat_timeout: Duration::from_millis(500),
         ready_timeout: Duration::from_secs(5),
+        chain_stall_timeout: None,
         on_loss,
     }
 }
@@ -303,4 +304,117 @@ fn events_of_unknown_services_and_late_exits_are_ignored() {
     // A second exit report for the same (already handled) instance changes nothing.
     assert!(s.on_event(t(101), exited(0, false)).is_empty());
     assert_eq!(s.phase(0), Phase::Idle);
+}
+
+fn chained(timeout_ms: u64) -> Policy {
+    Policy {
+        chain_stall_timeout: Some(Duration::from_millis(timeout_ms)),
+        // Long enough to stay out of the chain tests' way.
+        heartbeat_timeout: Duration::from_secs(100),
+        ..policy(RestartPolicy::OnFailure, OnLoss::SafeStop)
+    }
+}
+
+fn chain(i: usize, input_tick: u64, output_tick: u64) -> Event {
+    svc(
+        i,
+        ServiceEvent::ChainTicks {
+            input_tick,
+            output_tick,
+        },
+    )
+}
+
+#[test]
+fn a_chain_service_stuck_behind_its_input_is_killed_after_its_chain_stall_timeout() {
+    let mut s = running(vec![chained(100)]);
+    // In step: input and output at the same tick, then the output one tick behind and moving.
+    assert!(s.on_event(t(20), chain(0, 10, 10)).is_empty());
+    for k in 0..30 {
+        assert!(
+            s.on_event(t(25 + 5 * k), chain(0, 12 + k, 11 + k))
+                .is_empty()
+        );
+    }
+    // Stuck at 50 from t = 300 ms while the input moves on.
+    for k in 0..=20 {
+        assert!(s.on_event(t(300 + 5 * k), chain(0, 51 + k, 50)).is_empty());
+    }
+    let a = kinds(&s.on_event(t(401), chain(0, 72, 50)));
+    assert_eq!(
+        a,
+        [
+            "report 0: stalled: its input is at tick 72, its output at tick 50 for 101 ms: SIGKILL",
+            "kill 0",
+            "safe_stop 0"
+        ]
+    );
+    // Once: no second kill while waiting for the exit.
+    assert!(s.on_event(t(450), chain(0, 80, 50)).is_empty());
+    let a = kinds(&s.on_event(t(460), exited(0, false)));
+    assert_eq!(a.last().map(String::as_str), Some("restart 0"), "{a:?}");
+}
+
+#[test]
+fn a_chain_service_is_not_killed_when_its_input_stops_too_or_without_a_timeout() {
+    // The upstream stalled: output == input, however long.
+    let mut s = running(vec![chained(100)]);
+    for k in 0..100 {
+        assert!(s.on_event(t(20 + 5 * k), chain(0, 50, 50)).is_empty());
+    }
+    // Behind but moving every 50 ms (a slow step): the clock restarts each time.
+    for k in 0..20 {
+        assert!(
+            s.on_event(t(600 + 50 * k), chain(0, 200, 100 + k))
+                .is_empty()
+        );
+    }
+    // No chain_stall_timeout (a lockstep run, or the deployment leaves it out): never.
+    let mut s = running(vec![policy(RestartPolicy::OnFailure, OnLoss::SafeStop)]);
+    for k in 0..100 {
+        assert!(s.on_event(t(20 + 5 * k), chain(0, 100 + k, 50)).is_empty());
+    }
+}
+
+#[test]
+fn no_chain_stall_kill_while_a_service_is_lost_or_within_the_settle_time_of_its_return() {
+    let mut s = running(vec![chained(100), chained(100)]);
+    // Service 1 exits and is restarted; meanwhile service 0 waits behind its input.
+    s.on_event(t(100), exited(1, false));
+    s.on_event(t(101), svc(1, ServiceEvent::Started));
+    for k in 0..60 {
+        assert!(s.on_event(t(110 + 5 * k), chain(0, 60 + k, 50)).is_empty());
+    }
+    // Back at 500 ms: still no kill until CHAIN_SETTLE after it.
+    let a = kinds(&s.on_event(t(500), hb(1, 1)));
+    assert!(a[0].starts_with("report 1: back"), "{a:?}");
+    let settle = CHAIN_SETTLE.as_millis() as u64;
+    for k in 0..(settle / 10) {
+        assert!(
+            s.on_event(t(500 + 10 * k), chain(0, 200 + k, 50))
+                .is_empty()
+        );
+    }
+    let a = kinds(&s.on_event(t(500 + settle), chain(0, 999, 50)));
+    assert_eq!(a.get(1).map(String::as_str), Some("kill 0"), "{a:?}");
+}
+
+#[test]
+fn a_restarted_chain_service_starts_its_stall_clock_afresh() {
+    let mut s = running(vec![chained(100)]);
+    // Behind for 90 ms, then restarted (e.g. killed by the heartbeat timeout).
+    for k in 0..10 {
+        assert!(s.on_event(t(20 + 10 * k), chain(0, 60 + k, 50)).is_empty());
+    }
+    // Behind while starting: not judged (no heartbeat yet).
+    s.on_event(t(111), exited(0, false));
+    s.on_event(t(112), svc(0, ServiceEvent::Started));
+    assert!(s.on_event(t(200), chain(0, 80, 50)).is_empty());
+    s.on_event(t(300), hb(0, 1));
+    // Settled again CHAIN_SETTLE after the return; the clock starts at the first behind reading.
+    let back = 300 + CHAIN_SETTLE.as_millis() as u64;
+    assert!(s.on_event(t(back), chain(0, 90, 50)).is_empty());
+    assert!(s.on_event(t(back + 100), chain(0, 140, 50)).is_empty());
+    let a = kinds(&s.on_event(t(back + 101), chain(0, 141, 50)));
+    assert_eq!(a.get(1).map(String::as_str), Some("kill 0"), "{a:?}");
 }

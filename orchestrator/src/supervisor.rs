@@ -1,7 +1,8 @@
 //! Starts the processes of a deployment in dependency order, forwards their output with a name
 //! prefix, watches exits and heartbeats, restarts per policy, and stops everything cleanly.
 
-use crate::deploy::{Deployment, ServiceSpec, find_binary};
+use crate::chain_watch::ChainWatch;
+use crate::deploy::{Deployment, ServiceSpec, chain_position, find_binary};
 use crate::faults::{FaultRun, FaultSpec, Inject};
 use crate::notify::Notifier;
 use crate::policy::{Action, Event, ServiceEvent, Supervision};
@@ -76,6 +77,8 @@ pub struct Supervisor {
     faults: Option<FaultRun>,
     /// systemd notifications (`stairdog up`).
     notifier: Option<Notifier>,
+    /// The chain topics' newest ticks, when a service has a `chain_stall_timeout_s`.
+    chain: Option<ChainWatch>,
 }
 
 /// How often the supervision loop looks at the processes: an exit is noticed within this.
@@ -110,6 +113,12 @@ impl Supervisor {
                 .map(|s| s.policy(&deployment.run))
                 .collect(),
         );
+        let chain = deployment
+            .services
+            .iter()
+            .any(|s| s.policy(&deployment.run).chain_stall_timeout.is_some())
+            .then(|| ChainWatch::new(&node))
+            .transpose()?;
         let mut services = Vec::new();
         for spec in &deployment.services {
             let id = spec.id();
@@ -143,6 +152,7 @@ impl Supervisor {
             last_safety: None,
             faults: None,
             notifier: None,
+            chain,
         })
     }
 
@@ -444,6 +454,28 @@ impl Supervisor {
         }
     }
 
+    /// Tells the decision core where each chain service's input and output stand.
+    fn poll_chain(&mut self) {
+        let Some(chain) = &mut self.chain else {
+            return;
+        };
+        let ticks = chain.poll();
+        for i in 0..self.services.len() {
+            let Some(at) = chain_position(self.services[i].id) else {
+                continue;
+            };
+            if let (Some(input_tick), Some(output_tick)) = (ticks[at - 1], ticks[at]) {
+                self.feed(Event::Service(
+                    i,
+                    ServiceEvent::ChainTicks {
+                        input_tick,
+                        output_tick,
+                    },
+                ));
+            }
+        }
+    }
+
     fn poll_heartbeats_any_pid(&mut self) {
         for m in &mut self.services {
             if let sd_runtime::Received::New(hb) = m.heartbeat.receive() {
@@ -460,6 +492,7 @@ impl Supervisor {
                 return SuperviseEnd::Interrupted;
             }
             self.poll_heartbeats();
+            self.poll_chain();
             self.poll_faults();
             for i in 0..self.services.len() {
                 if let Some(status) = self.try_reap(i) {
