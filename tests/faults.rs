@@ -146,17 +146,21 @@ fn a_stopped_planner_is_killed_when_the_chain_stalls_and_restarted() {
         (45..=125).contains(&detected),
         "detected after {detected} ticks: {f}"
     );
-    // The driver holds at once, then damps: 18-22 ticks measured (2026-12-21, five runs), and
-    // for an unhealthy leg, not the stale command (docs/FAULTS.md: open); the newest-entry
-    // dating before faults4 read 27-28. The bound: after the hold, within ~damp_ticks.
+    // The driver holds at once, then damps for the stale command after damp_ticks (25): 26
+    // measured. Until 2026-12-22 it damped at 18-22 for "unhealthy" legs: its command wait
+    // overshot to ~12 ms a tick (Listener::timed_wait), the motors got frames only every 5-6
+    // ticks and their replies went stale (docs/FAULTS.md).
     let safe = u(&f, "safe_after_ticks");
     assert!(safe <= 3, "driver safe after {safe} ticks: {f}");
     let damped = u(&f, "damped_after_ticks");
     assert!(
-        damped > safe && (15..=30).contains(&damped),
+        damped > safe && (24..=32).contains(&damped),
         "damped after {damped} ticks: {f}"
     );
-    // Detection plus the new instance's start: 0.26-0.32 s measured; iceoryx2 may wait up to
+    let causes = &v["safety_stops_by_cause"];
+    assert_eq!(causes["damp_unhealthy_leg"].as_u64(), Some(0), "{v}");
+    assert!(causes["damp_stale_command"].as_u64() >= Some(1), "{v}");
+    // Detection plus the new instance's start: 0.18-0.32 s measured; iceoryx2 may wait up to
     // its 1 s creation_timeout for connections (docs/ARCHITECTURE.md, known compromises).
     let back = f["recovered_after_ms"].as_f64().expect("recovered");
     assert!(

@@ -135,6 +135,9 @@ pub mod planner {
     pub const EDGES_KNOWN: usize = 13;
     /// Stair gait: segments repeated waiting for a late foot before a lift-off.
     pub const TOUCHDOWN_WAITS: usize = 14;
+    /// Fresh stand-ups because the driver had damped the robot longer than a glitch (its hold
+    /// ran out while the chain was stalled, or a safe stop).
+    pub const DRIVER_DAMPED_RESTARTS: usize = 15;
 }
 
 /// mpc_solver.
@@ -316,6 +319,11 @@ const PLANNER: &[CounterDef] = &[
     c(planner::STAIR_FAMILY, "stair_family", Gauge),
     c(planner::EDGES_KNOWN, "edges_known", Gauge),
     c(planner::TOUCHDOWN_WAITS, "touchdown_waits", Cumulative),
+    c(
+        planner::DRIVER_DAMPED_RESTARTS,
+        "driver_damped_restarts",
+        Cumulative,
+    ),
 ];
 const MPC: &[CounterDef] = &[
     c(mpc::SOLVES, "solves", Cumulative),

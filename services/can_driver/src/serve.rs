@@ -15,8 +15,10 @@ use crate::{
     BusFrames, CanFrame, DriverCore, JointMode, JointTarget, JointTargets, NUM_JOINTS,
     SafetyRequest,
 };
+use iceoryx2::prelude::SynchronousMultiplexing;
 use sd_runtime::clock::{Ticker, now_ns};
 use sd_runtime::episode::EpisodeStart;
+use sd_runtime::wait::{self, FileDescriptorSet};
 use sd_runtime::{ClockMode, Flavour, LatestSubscriber, PortError, Shell, ShellError};
 use shm_types::counters::driver as counter;
 use shm_types::*;
@@ -46,6 +48,8 @@ pub enum DriverServeError {
     },
     #[error("motors did not confirm they are enabled after {attempts} start-up attempts: {joints}")]
     MotorsNotEnabled { attempts: u32, joints: String },
+    #[error("waiting for commands: {0}")]
+    CommandWait(String),
 }
 
 /// Where ticks come from.
@@ -63,7 +67,10 @@ pub fn serve<S: Flavour + 'static>(
     kind: BusKind,
     interfaces: &[String; crate::NUM_LEGS],
     clock: ClockMode,
-) -> Result<(), DriverServeError> {
+) -> Result<(), DriverServeError>
+where
+    sd_runtime::Listener<S>: SynchronousMultiplexing,
+{
     let (mut buses, mut source): (Vec<Box<dyn CanBus>>, TickSource<S>) = match kind {
         BusKind::Sim => {
             let link = Rc::new(RefCell::new(SimLink::<S>::new(
@@ -97,6 +104,16 @@ pub fn serve<S: Flavour + 'static>(
     let mut sensor_pub = shell.publisher(&topics::SENSOR_FRAME)?;
     let rx_doorbell = shell.trigger(&topics::SIM_CAN_RX)?;
     let cmd_doorbell = shell.trigger(&topics::JOINT_COMMAND)?;
+    // The command is waited for with select to the exact deadline, not `Listener::timed_wait`:
+    // that one is a socket timeout in jiffies (NOTES.md: 1 ms -> 5.8 ms) and made every tick
+    // without a command last ~12 ms, so a stalled chain left the motors without frames for 5-6
+    // ticks at a time: their replies went stale, the legs "unhealthy", and the driver damped
+    // ~20 ticks into the stall instead of holding (docs/FAULTS.md). The WaitSet is no better
+    // here: its epoll rounds timeouts up to whole ms.
+    let cmd_fds = FileDescriptorSet::new();
+    let _cmd_fd = cmd_fds
+        .add(&cmd_doorbell)
+        .map_err(|e| DriverServeError::CommandWait(format!("{e:?}")))?;
     let lockstep = clock == ClockMode::Lockstep;
 
     let mut replies = [[CanFrame::default(); RX_CAPACITY]; NUM_BUSES];
@@ -192,7 +209,7 @@ pub fn serve<S: Flavour + 'static>(
             if now >= deadline || shell.shutdown_requested() {
                 break;
             }
-            let _ = cmd_doorbell.timed_wait(|_| {}, deadline - now);
+            wait::until(&cmd_fds, &cmd_doorbell, deadline);
         }
         let t_cmd = now_ns();
         if !got_current && core.motors_running() {

@@ -20,6 +20,9 @@ pub struct JointStateInput {
     pub valid: bool,
     pub q_rad: [f64; NUM_JOINTS],
     pub dq_rad_s: [f64; NUM_JOINTS],
+    /// The driver damped (or released) some joint on its own this tick instead of following
+    /// or holding the planner's command (its hold ran out, a safe stop, a faulted motor).
+    pub driver_damping: bool,
 }
 
 /// Estimated body state (estimator output).
@@ -359,6 +362,8 @@ pub struct PlannerCounters {
     pub edges_known: u64,
     /// Stair gait: segments the gait repeated waiting for a late foot (stairs/wait.rs).
     pub touchdown_waits: u64,
+    /// Fresh stand-ups because the driver had damped the robot for longer than a glitch.
+    pub driver_damped_restarts: u64,
 }
 
 /// Everything one tick produces.

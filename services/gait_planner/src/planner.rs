@@ -13,6 +13,11 @@
 //! - Invalid joints or command (or body in force control): damping around the last safe target,
 //!   `CommandStatus::Degraded`. A glitch of at most `degraded.resume_within_ticks` resumes the
 //!   previous mode; a longer one restarts from passive (and so with a fresh stand-up).
+//! - The driver damping the robot on its own (its hold of a missing command ran out, a safe
+//!   stop) for longer than `degraded.resume_within_ticks`: the robot has sagged or sat down, so
+//!   the planner restarts from passive too, with a fresh stand-up from the measured pose. This
+//!   also covers a planner that saw nothing of the damping: its trigger (BodyState) stopped with
+//!   a stalled estimator, and its first input after the gap shows the driver damping.
 
 use nalgebra::Vector3;
 use robot::{Leg, NUM_JOINTS, NUM_LEGS, RobotParams, joint_torque_from_foot_force};
@@ -69,6 +74,8 @@ pub struct GaitPlanner {
     force: ForceController,
     /// First tick of the current run of invalid inputs.
     degraded_since_tick: Option<u64>,
+    /// The newest tick whose sensor frame showed the driver following or holding commands.
+    driver_following_tick: Option<u64>,
     last_safe_q_des_rad: [f64; NUM_JOINTS],
     output: PlannerOutput,
 }
@@ -107,6 +114,7 @@ impl GaitPlanner {
             mode: Mode::Passive,
             force: ForceController::idle(),
             degraded_since_tick: None,
+            driver_following_tick: None,
             last_safe_q_des_rad: stand_pose,
             output: PlannerOutput::default(),
         })
@@ -152,10 +160,20 @@ impl GaitPlanner {
             self.degrade(tick);
             return &self.output;
         }
+        let resume_within = u64::from(self.params.degraded.resume_within_ticks);
         if let Some(since) = self.degraded_since_tick.take()
-            && tick.saturating_sub(since) > u64::from(self.params.degraded.resume_within_ticks)
+            && tick.saturating_sub(since) > resume_within
         {
             self.mode = Mode::Passive;
+        }
+        if !input.joints.driver_damping {
+            self.driver_following_tick = Some(tick);
+        } else if let Some(since) = self.driver_following_tick
+            && tick.saturating_sub(since) > resume_within
+            && !matches!(self.mode, Mode::Passive)
+        {
+            self.mode = Mode::Passive;
+            self.output.counters.driver_damped_restarts += 1;
         }
         self.update_mode(tick, &cmd, body.as_ref(), &legs, &input.joints.q_rad);
         self.output.command.status = CommandStatus::Valid;

@@ -137,6 +137,7 @@ pub fn serve<S: Flavour>(
         stats.counters[counter::STAIR_SET_CHANGES] = c.stair_set_changes;
         stats.counters[counter::EDGES_KNOWN] = c.edges_known;
         stats.counters[counter::TOUCHDOWN_WAITS] = c.touchdown_waits;
+        stats.counters[counter::DRIVER_DAMPED_RESTARTS] = c.driver_damped_restarts;
         stats.counters[counter::STAIR_FAMILY] = u64::from(out.gait.family as u8);
         // GaitState before JointCommand: contact_terrain reads GaitState(k) at tick k+1, and the
         // driver's SensorFrame(k+1) is only produced after JointCommand(k).
@@ -183,6 +184,10 @@ fn joint_input(s: &SensorFrameV1) -> JointStateInput {
         valid: s.joint_valid.iter().all(|&v| v == 1),
         q_rad: s.q_rad,
         dq_rad_s: s.dq_rad_s,
+        driver_damping: matches!(
+            DriverStatus::try_from(s.driver_status),
+            Ok(DriverStatus::Damping | DriverStatus::Passive)
+        ),
     }
 }
 

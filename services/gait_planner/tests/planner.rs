@@ -49,6 +49,7 @@ fn input(tick: u64, q: [f64; 12], mode: OperatorMode) -> PlannerInput {
             valid: true,
             q_rad: q,
             dq_rad_s: [0.0; 12],
+            driver_damping: false,
         },
         body: body(0.25),
         contact: ContactInput {
@@ -633,4 +634,48 @@ fn an_early_touchdown_holds_the_foot_where_it_landed_until_its_stance() {
         "held {held_ticks} ticks"
     );
     assert!(support_in_requests >= 1);
+}
+
+#[test]
+fn a_robot_the_driver_damped_stands_up_afresh_instead_of_resuming_force_control() {
+    let (mut g, q, tick) = into_force_control(OperatorMode::Walk, params());
+    let within = u64::from(g.params().degraded.resume_within_ticks);
+    let damped = |t: u64| {
+        let mut i = input(t, q, OperatorMode::Walk);
+        i.joints.driver_damping = true;
+        i
+    };
+    // A damp of a tick or a few (a corrupt fault bit, a missed command): force control goes on.
+    for t in tick..tick + within {
+        assert_eq!(g.step(&damped(t)).command.mode, ControlMode::ForceControl);
+    }
+    let t = tick + within;
+    assert_eq!(
+        g.step(&input(t, q, OperatorMode::Walk)).command.mode,
+        ControlMode::ForceControl
+    );
+    assert_eq!(g.step(&damped(t + 1)).counters.driver_damped_restarts, 0);
+    // Damped for longer than a glitch, seen tick by tick (a safe stop): a fresh stand-up.
+    let mut t = t + 2;
+    while t <= tick + 2 * within {
+        assert_eq!(g.step(&damped(t)).command.mode, ControlMode::ForceControl);
+        t += 1;
+    }
+    let out = *g.step(&damped(t));
+    assert_eq!(out.command.mode, ControlMode::StandingUp, "tick {t}");
+    assert_eq!(out.counters.driver_damped_restarts, 1);
+
+    // Seen only after a gap (the planner's trigger stopped with a stalled estimator): the
+    // first input after it shows the driver damping, and that is enough.
+    let (mut g, q, tick) = into_force_control(OperatorMode::Walk, params());
+    let mut late = input(tick + 60, q, OperatorMode::Walk);
+    late.joints.driver_damping = true;
+    let out = *g.step(&late);
+    assert_eq!(out.command.mode, ControlMode::StandingUp);
+    assert_eq!(out.counters.driver_damped_restarts, 1);
+    // A gap the driver held through (not damping) resumes at once.
+    let (mut g, q, tick) = into_force_control(OperatorMode::Walk, params());
+    let out = *g.step(&input(tick + 20, q, OperatorMode::Walk));
+    assert_eq!(out.command.mode, ControlMode::ForceControl);
+    assert_eq!(out.counters.driver_damped_restarts, 0);
 }

@@ -32,6 +32,7 @@ mod record_port;
 mod shell;
 pub mod slow;
 mod stats;
+pub mod wait;
 
 pub use config::{ConfigLoadError, Validated, load_config, parse_config};
 pub use domain::{
