@@ -117,7 +117,13 @@ fn a_killed_estimator_is_noticed_at_once_the_driver_holds_and_it_is_restarted() 
 #[test]
 fn a_stopped_planner_is_killed_when_the_chain_stalls_and_restarted() {
     let _one = one_stack();
-    let (v, f, stderr) = standing_with("stop:gait_planner@4+4", "10", "fsp");
+    let (v, f, stderr) = run_with(
+        "realtime",
+        &["--mode", "stand", "--stage-deadlines"],
+        "stop:gait_planner@4+4",
+        "10",
+        "fsp",
+    );
     assert_eq!(
         (f["kind"].as_str(), f["target"].as_str()),
         (Some("stop"), Some("gait_planner"))
@@ -172,6 +178,10 @@ fn a_stopped_planner_is_killed_when_the_chain_stalls_and_restarted() {
     // Stood up again: damped, then the new planner's stand-up (recover = "stand").
     let h = v["final_height_m"].as_f64().expect("final height");
     assert!(h > 0.2, "not standing at the end: {h} m: {v}");
+    // The headers blame the planner for the stall's ticks (its commands never came): at least
+    // the ~50 ticks until the kill. A host hiccup may add a few late ticks elsewhere.
+    let planner = &v["deadline"]["misses_by_stage"]["gait_planner"];
+    assert!(planner["missing"].as_u64() >= Some(45), "{}", v["deadline"]);
 }
 
 #[test]

@@ -105,6 +105,11 @@ pub struct SimArgs {
     /// Write every CAN frame of the run, both directions, to this file in candump's log format.
     #[arg(long, value_name = "FILE")]
     pub candump: Option<PathBuf>,
+    /// Realtime: add `deadline` to the summary, which stage made each late tick (late, missing)
+    /// and the worst ticks, from the message headers. Off by default: the observer wakes twice a
+    /// tick on the orchestrator's side and, on a 2-core host, costs the stack deadline misses.
+    #[arg(long)]
+    pub stage_deadlines: bool,
 }
 
 /// Parses `stairdog sim` flags, so that fields added to SimArgs later keep their defaults.
@@ -266,10 +271,36 @@ pub fn run_with(
             return Err(e);
         }
     }
+    // Realtime: which stage made each late tick, for the summary (the profile's header
+    // observer; a profile run has its own, and lockstep has no wall-clock deadline).
+    let deadline_watch = (a.stage_deadlines && a.clock == ClockMode::Realtime && hook.is_none())
+        .then(|| {
+            let stop = Arc::new(AtomicBool::new(false));
+            let cfg = crate::profile::observer::ObserverConfig {
+                prefix: sup.prefix.clone(),
+                warmup_ticks: 0,
+                timeline_ticks: 0,
+                pids: Vec::new(),
+                live: None,
+            };
+            let thread = crate::profile::observer::spawn::<sd_runtime::Ipc>(cfg, stop.clone());
+            (thread, stop)
+        });
     let end = sup.supervise(Some(ServiceId::Sim));
     if let Some(h) = hook {
         h.ended();
     }
+    let deadline = deadline_watch.map(|(thread, stop)| {
+        stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        match thread.join() {
+            Ok(Ok(o)) => crate::profile::report::deadline_json(&o.deadline),
+            Ok(Err(e)) => {
+                eprintln!("stairdog sim: the deadline observer failed: {e:#}");
+                Value::Null
+            }
+            Err(_) => Value::Null,
+        }
+    });
     sup.stop_all();
     let recorded = recorder.map(crate::record::Recorder::finish).transpose();
     let wall = t0.elapsed().as_secs_f64();
@@ -339,6 +370,9 @@ pub fn run_with(
     );
     if let Some(f) = faults {
         j.insert("faults".into(), f);
+    }
+    if let Some(d) = deadline {
+        j.insert("deadline".into(), d);
     }
     j.insert("counters".into(), named_counters);
     if let Some(r) = recorded {
@@ -559,6 +593,19 @@ pub fn print_readable(j: &Value) {
         count("safety_stops"),
         count("safety_holds")
     );
+    if let Some(stages) = j["deadline"]["misses_by_stage"].as_object() {
+        let parts: Vec<String> = stages
+            .iter()
+            .map(|(name, m)| {
+                format!(
+                    "{name} {} late / {} missing",
+                    m["late"].as_u64().unwrap_or(0),
+                    m["missing"].as_u64().unwrap_or(0)
+                )
+            })
+            .collect();
+        println!("  late ticks by stage (headers): {}", parts.join(", "));
+    }
     println!(
         "  MPC solves {} (fallback ticks {}); frames rejected {}; bad commands to motors {}; restarts {}",
         count("mpc_solves"),

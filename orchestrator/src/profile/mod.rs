@@ -9,7 +9,7 @@ pub mod observer;
 mod plot;
 mod probe;
 mod procstat;
-mod report;
+pub(crate) mod report;
 #[cfg(feature = "single-process")]
 mod single;
 mod ticks;

@@ -45,7 +45,7 @@ fn cause_name(c: Option<Cause>) -> Value {
     }
 }
 
-fn deadline_json(d: &DeadlineStats) -> Value {
+pub(crate) fn deadline_json(d: &DeadlineStats) -> Value {
     let by_stage: Map<String, Value> = d
         .misses_by_stage()
         .map(|(name, late, missing, unobserved)| {
