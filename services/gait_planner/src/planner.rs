@@ -76,6 +76,9 @@ pub struct GaitPlanner {
     degraded_since_tick: Option<u64>,
     /// The newest tick whose sensor frame showed the driver following or holding commands.
     driver_following_tick: Option<u64>,
+    /// Restarted for a driver damp that still goes on: the stand-up starts again every tick
+    /// (from the measured pose) until the driver follows again, and is counted once.
+    damped_restart: bool,
     last_safe_q_des_rad: [f64; NUM_JOINTS],
     output: PlannerOutput,
 }
@@ -115,6 +118,7 @@ impl GaitPlanner {
             force: ForceController::idle(),
             degraded_since_tick: None,
             driver_following_tick: None,
+            damped_restart: false,
             last_safe_q_des_rad: stand_pose,
             output: PlannerOutput::default(),
         })
@@ -168,12 +172,16 @@ impl GaitPlanner {
         }
         if !input.joints.driver_damping {
             self.driver_following_tick = Some(tick);
+            self.damped_restart = false;
         } else if let Some(since) = self.driver_following_tick
             && tick.saturating_sub(since) > resume_within
             && !matches!(self.mode, Mode::Passive)
         {
             self.mode = Mode::Passive;
-            self.output.counters.driver_damped_restarts += 1;
+            if !self.damped_restart {
+                self.output.counters.driver_damped_restarts += 1;
+            }
+            self.damped_restart = true;
         }
         self.update_mode(tick, &cmd, body.as_ref(), &legs, &input.joints.q_rad);
         self.output.command.status = CommandStatus::Valid;

@@ -664,6 +664,19 @@ fn a_robot_the_driver_damped_stands_up_afresh_instead_of_resuming_force_control(
     let out = *g.step(&damped(t));
     assert_eq!(out.command.mode, ControlMode::StandingUp, "tick {t}");
     assert_eq!(out.counters.driver_damped_restarts, 1);
+    // While the damp goes on the stand-up starts again from the measured pose every tick (it
+    // must not run its profile against joints that do not follow), counted once.
+    for t in t + 1..t + 50 {
+        let out = *g.step(&damped(t));
+        assert_eq!(out.command.mode, ControlMode::StandingUp);
+        assert_eq!(out.counters.driver_damped_restarts, 1);
+        for (j, target) in out.command.joints.iter().enumerate() {
+            assert!(
+                (target.q_des_rad - q[j]).abs() < 1e-9,
+                "joint {j} at tick {t}"
+            );
+        }
+    }
 
     // Seen only after a gap (the planner's trigger stopped with a stalled estimator): the
     // first input after it shows the driver damping, and that is enough.
