@@ -1,6 +1,7 @@
 //! Process-level tests of `stairdog bench-mpc`. `--live` drives the MPC solver process over
 //! shared memory at 100 Hz with the benchmark's closed loop. Timing is asserted only with wide
-//! margins (shared, noisy machine): at most 1 % of the requests behind, and a median round trip
+//! margins (shared, noisy machine): at most 1 % of the requests behind that had half a period to
+//! be answered, and a median round trip
 //! under half the period (a solve takes ~1 ms). Also asserted: every request is accounted for,
 //! every answer is usable and echoes the tick of the request it answers, the loop stays upright,
 //! and no shm file is left.
@@ -40,10 +41,21 @@ fn live_solver_process_answers_the_requests_it_gets() {
     // Consistency of the report (true by construction).
     assert_eq!(n("requests"), 300);
     assert_eq!(n("answered") + n("behind"), 300, "{v}");
-    // What can fail: the solver keeps up (at most 1 % behind) ...
+    // What can fail: the solver keeps up: at most 1 % of the requests behind that had at least
+    // half the period to be answered. A request the loop itself sent late (its wake-up was
+    // late: `behind_budget_us` below half the period) measures the host, not the solver: a run
+    // beside a two-job lockstep benchmark had 10 behind, 9 of them with budgets of 0-35 us
+    // (wake_late p99 30 ms). A solver stalling 12 ms on every 20th request gives 15 with full
+    // budgets.
+    let budgets = v["behind_budget_us"].as_array().unwrap();
+    assert_eq!(budgets.len() as u64, n("behind"), "{v}");
+    let solver_behind = budgets
+        .iter()
+        .filter(|b| b.as_f64().unwrap() >= period_us / 2.0)
+        .count();
     assert!(
-        n("behind") <= 3,
-        "more than 1 % of 300 requests behind: {v}"
+        solver_behind <= 3,
+        "more than 1 % of 300 requests behind with half a period to answer: {v}"
     );
     // ... in well under the period. Not `p50 < period`: a round trip is only recorded for an
     // answer taken before the next boundary, so that would (almost) hold by construction.
@@ -64,8 +76,6 @@ fn live_solver_process_answers_the_requests_it_gets() {
     assert!(v["wake_late"]["max_us"].as_f64().unwrap() >= 0.0, "{v}");
     let late = v["late_answers_solve_us"].as_array().unwrap();
     assert_eq!(late.len() as u64, n("stale_answers"), "{v}");
-    let budgets = v["behind_budget_us"].as_array().unwrap();
-    assert_eq!(budgets.len() as u64, n("behind"), "{v}");
     assert!(
         budgets.iter().all(|b| b.as_f64().unwrap() <= period_us),
         "{v}"
