@@ -17,7 +17,7 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Options of `stairdog bench-mpc`.
 #[derive(Args, Debug)]
@@ -162,6 +162,10 @@ fn live(
     let mut requests = LatestPublisher::<MpcRequestV1>::new(&node, &topics::MPC_REQUEST)?;
     let mut solutions = LatestSubscriber::<MpcSolutionV1>::new(&node, &topics::MPC_SOLUTION)?;
     let bell = doorbell(&node, &topics::MPC_SOLUTION)?;
+    let bell_fds = sd_runtime::wait::FileDescriptorSet::new();
+    let _bell_fd = bell_fds
+        .add(&bell)
+        .map_err(|e| anyhow::anyhow!("waiting for solutions: {e:?}"))?;
     let bin = find_binary("mpc_solver")?;
     let mut cmd = Command::new(&bin);
     if let Some(p) = a.rt_priority {
@@ -236,9 +240,10 @@ fn live(
         requests.publish(req)?;
         let seq = requests.seq();
         let mut answered = false;
+        let until = Instant::now() + Duration::from_nanos(deadline.saturating_sub(now_ns()));
         while now_ns() < deadline {
-            let left = Duration::from_nanos(deadline.saturating_sub(now_ns()));
-            let _ = bell.timed_wait(|_| {}, left);
+            // To the boundary exactly (`Listener::timed_wait` overshoots by up to a jiffy).
+            sd_runtime::wait::until(&bell_fds, &bell, until);
             match solutions.receive() {
                 Received::New(s) if s.request_seq == seq => {
                     if s.header.tick != req.header.tick {
