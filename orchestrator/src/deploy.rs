@@ -129,7 +129,8 @@ pub const MIN_HEARTBEAT_TIMEOUT_S: f64 = 3.0 / shm_types::topics::HEARTBEAT_HZ;
 pub const MIN_CHAIN_STALL_TIMEOUT_S: f64 = 0.05;
 
 /// Where a service sits in the per-tick chain: `Some(i)` if it turns chain topic `i - 1` into
-/// topic `i` (`supervisor::CHAIN_TOPICS`: sensor frame, contact state, body state, gait state).
+/// topic `i` (the order of `chain_watch::ChainWatch::poll`: sensor frame, contact state, body
+/// state, gait state).
 pub fn chain_position(id: ServiceId) -> Option<usize> {
     match id {
         ServiceId::ContactTerrain => Some(1),

@@ -106,19 +106,17 @@ impl Supervisor {
         let node = open_node(&prefix, "orchestrator")?;
         let operator = LatestPublisher::new(&node, &topics::OPERATOR_COMMAND)?;
         let safety = LatestPublisher::new(&node, &topics::SAFETY_COMMAND)?;
-        let policy = Supervision::new(
-            deployment
-                .services
-                .iter()
-                .map(|s| s.policy(&deployment.run))
-                .collect(),
-        );
-        let chain = deployment
+        let policies: Vec<_> = deployment
             .services
             .iter()
-            .any(|s| s.policy(&deployment.run).chain_stall_timeout.is_some())
+            .map(|s| s.policy(&deployment.run))
+            .collect();
+        let chain = policies
+            .iter()
+            .any(|p| p.chain_stall_timeout.is_some())
             .then(|| ChainWatch::new(&node))
             .transpose()?;
+        let policy = Supervision::new(policies);
         let mut services = Vec::new();
         for spec in &deployment.services {
             let id = spec.id();
