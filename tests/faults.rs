@@ -630,3 +630,131 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
     let h = v["final_height_above_ground_m"].as_f64().expect("height");
     assert!((0.22..0.28).contains(&h), "final height {h} m: {v}");
 }
+
+/// `orchestrator/config/sim.toml` with `recover = "stay_down"` for the estimator.
+fn stay_down_deployment(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(stairdog::repo_root().join("orchestrator/config/sim.toml"))
+        .unwrap()
+        .replace("../../", &format!("{}/", stairdog::repo_root().display()));
+    let at = text.find("name = \"estimator\"").unwrap();
+    let (head, tail) = text.split_at(at);
+    assert!(
+        tail.contains("recover = \"stand\""),
+        "sim.toml names its recover"
+    );
+    let tail = tail.replacen("recover = \"stand\"", "recover = \"stay_down\"", 1);
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("stay_down.toml");
+    std::fs::write(&path, format!("{head}{tail}")).unwrap();
+    path
+}
+
+/// (t_s, height above the ground) of every tick of a run's truth.csv.
+fn heights(truth_csv: &std::path::Path) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(truth_csv).unwrap();
+    let mut lines = text.lines();
+    let cols: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap();
+    let (t, h) = (col("t_s"), col("height_above_ground_m"));
+    lines
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            (v[t].parse().unwrap(), v[h].parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn a_stay_down_service_keeps_the_robot_down_after_its_return_until_an_operator_command() {
+    let _one = one_stack();
+    let prefix = unique_prefix("fsd");
+    let dir = std::env::temp_dir().join(&prefix);
+    let deployment = stay_down_deployment(&dir);
+    let out = dir.join("run");
+    let args: Vec<String> = [
+        "--config",
+        deployment.to_str().unwrap(),
+        "--clock",
+        "realtime",
+        "--mode",
+        "stand",
+        "--duration",
+        "15",
+        "--fault",
+        "kill:estimator@4",
+        "--prefix",
+        &prefix,
+        "--out",
+        out.to_str().unwrap(),
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let sim = std::thread::spawn(move || {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        sim_json(&a)
+    });
+    // The run registers itself before its services start; the stack stands by ~2 s of sim
+    // time, the kill comes at 4 s and the damped robot lies on the ground ~3 s later. The
+    // command goes ~10 s after the registration (sim time ~8-9 s).
+    let runs = std::env::var_os("STAIRDOG_RUN_DIR")
+        .map_or_else(|| "/tmp/stairdog/runs".into(), std::path::PathBuf::from);
+    let registered = std::time::Instant::now();
+    while !runs.join(format!("{prefix}.txt")).exists() {
+        assert!(
+            registered.elapsed().as_secs() < 30,
+            "the run never registered"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(10));
+    let cmd = std::process::Command::new(stairdog::target_bin("stairdog").unwrap())
+        .args(["command", "--prefix", &prefix, "--mode", "stand"])
+        .output()
+        .unwrap();
+    let (v, stderr) = sim.join().unwrap();
+    assert!(
+        cmd.status.success(),
+        "stairdog command: {}",
+        String::from_utf8_lossy(&cmd.stderr)
+    );
+    assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
+    let f = &v["faults"][0];
+    assert_eq!(f["held_down"].as_bool(), Some(true), "{v}\n{stderr}");
+    assert!(
+        f["recovered_after_ms"].as_f64().is_some(),
+        "the estimator came back: {f}"
+    );
+    assert!(stderr.contains("recover = \"stay_down\""), "{stderr}");
+    assert!(
+        stderr.contains("the safe stop held for it is released"),
+        "{stderr}"
+    );
+    let h = heights(&out.join("truth.csv"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let at = |t: f64| {
+        h.iter()
+            .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
+            .unwrap()
+            .1
+    };
+    assert!(at(3.9) > 0.2, "stood before the kill: {}", at(3.9));
+    // With recover = "stand" the robot stands again within ~2 s of the estimator's return;
+    // held down it lies on the ground 2.5-3.5 s after the kill.
+    let down = h
+        .iter()
+        .filter(|(t, _)| (6.5..=7.5).contains(t))
+        .map(|(_, z)| *z)
+        .fold(0.0, f64::max);
+    assert!(
+        down < 0.10,
+        "stayed down: highest trunk {down} m at 6.5-7.5 s"
+    );
+    // The damping let it down softly.
+    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
+    assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
+    // The operator's command stood it up again.
+    let end = h.last().unwrap().1;
+    assert!(end > 0.2, "standing at the end: {end} m\n{stderr}");
+    assert_eq!(v["bad_commands_to_motors"].as_u64(), Some(0), "{v}");
+}

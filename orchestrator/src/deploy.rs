@@ -2,7 +2,7 @@
 //! operator command. Strict: unknown keys, unknown services, missing files are errors naming the
 //! file and the key.
 
-use crate::policy::{OnLoss, Policy};
+use crate::policy::{OnLoss, Policy, Recover};
 use anyhow::{Context, Result, bail};
 use sd_runtime::ClockMode;
 use serde::Deserialize;
@@ -52,35 +52,29 @@ pub struct OperatorSection {
 }
 
 impl Deployment {
+    /// The planner config this deployment starts (`None`: no planner in it).
+    pub fn planner_config(&self) -> Option<PathBuf> {
+        let planner = self.services.iter().find(|s| s.name == "gait_planner")?;
+        Some(
+            planner
+                .config
+                .as_ref()
+                .map_or_else(gait_planner::PlannerParams::default_config_path, |c| {
+                    self.resolve(c)
+                }),
+        )
+    }
+
     /// Refuses an operator command outside the robot's range, with the limits: the planner's own
     /// `[command_limits]`, from the planner config this deployment starts (the same check the
     /// planner applies to every command it receives).
     pub fn check_operator_limits(&self) -> Result<()> {
-        let Some(planner) = self.services.iter().find(|s| s.name == "gait_planner") else {
+        let Some(path) = self.planner_config() else {
             return Ok(());
         };
-        let path = planner
-            .config
-            .as_ref()
-            .map_or_else(gait_planner::PlannerParams::default_config_path, |c| {
-                self.resolve(c)
-            });
-        let params = gait_planner::PlannerParams::load(&path)
-            .with_context(|| format!("loading the planner limits from {}", path.display()))?;
-        let o = &self.operator;
-        let c = gait_planner::OperatorCommand {
-            vx_body_m_s: o.vx_m_s,
-            vy_body_m_s: o.vy_m_s,
-            yaw_rate_rad_s: o.wz_rad_s,
-            body_height_m: o.body_height_m,
-            step_height_m: o.step_height_m,
-            ..gait_planner::OperatorCommand::default()
-        };
-        match params.command_limits.violation(&c) {
-            Some(v) => bail!(
-                "operator command refused: {v} ([command_limits] of {})",
-                path.display()
-            ),
+        let limits = crate::operator::Limits::load(path)?;
+        match limits.refusal(&crate::operator::from_deployment(self)) {
+            Some(why) => bail!("operator command refused: {why}"),
             None => Ok(()),
         }
     }
@@ -159,6 +153,11 @@ pub struct ServiceSpec {
     /// While the service is lost: `degrade` (nothing more) or `safe_stop` (the orchestrator
     /// orders the driver to damp until the service is back).
     pub on_loss: OnLoss,
+    /// With `on_loss = "safe_stop"`: once the service is back, `stand` (the default) releases
+    /// the safe stop and the robot stands up again on its own; `stay_down` keeps it damped
+    /// until an operator command (`stairdog command`).
+    #[serde(default)]
+    pub recover: Recover,
     /// Services that must be ready before this one starts.
     #[serde(default)]
     pub depends_on: Vec<String>,
@@ -197,6 +196,7 @@ impl ServiceSpec {
                 .filter(|_| run.clock == ClockMode::Realtime)
                 .map(Duration::from_secs_f64),
             on_loss: self.on_loss,
+            recover: self.recover,
         }
     }
 
@@ -215,6 +215,11 @@ impl ServiceSpec {
             bail!(
                 "service {name:?}: max_restarts = 0 with restart = {}: it would never restart (write restart = \"never\")",
                 self.restart.as_str()
+            );
+        }
+        if self.recover == Recover::StayDown && self.on_loss != OnLoss::SafeStop {
+            bail!(
+                "service {name:?}: recover = \"stay_down\" needs on_loss = \"safe_stop\" (a loss that does not damp the robot leaves nothing to stay down from)"
             );
         }
         if let Some(t) = self.chain_stall_timeout_s {

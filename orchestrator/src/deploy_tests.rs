@@ -43,6 +43,14 @@ fn every_shipped_deployment_loads_with_a_policy_for_each_service() {
             if let Some(e) = expect {
                 assert_eq!(p.on_loss, e, "{}: {}", f.display(), s.name);
             }
+            // On the robot a damped robot waits for the operator; the simulated one stands up
+            // again on its own (the fault tables measure that).
+            if p.on_loss == OnLoss::SafeStop && f.ends_with("orchestrator/config/robot.toml") {
+                assert_eq!(p.recover, Recover::StayDown, "{}", s.name);
+            }
+            if p.on_loss == OnLoss::SafeStop && f.ends_with("orchestrator/config/sim.toml") {
+                assert_eq!(p.recover, Recover::Stand, "{}", s.name);
+            }
         }
         d.check_operator_limits()
             .unwrap_or_else(|e| panic!("{}: {e:#}", f.display()));
@@ -103,6 +111,17 @@ fn bad_supervision_settings_are_refused_naming_the_key() {
             "chain_stall_timeout_s = 0.1",
             "chain_stall_timeout_s = 0.01",
             "\"gait_planner\": chain_stall_timeout_s = 0.01: must be in [0.05, 60] s",
+        ),
+        (
+            // The MPC solver's loss does not damp the robot.
+            "on_loss = \"degrade\"           # its loss",
+            "recover = \"stay_down\"\non_loss = \"degrade\"           # its loss",
+            "\"mpc_solver\": recover = \"stay_down\" needs on_loss = \"safe_stop\"",
+        ),
+        (
+            "recover = \"stand\"",
+            "recover = \"sit\"",
+            "unknown variant `sit`, expected `stand` or `stay_down`",
         ),
     ] {
         let e = format!("{:#}", load_edited(from, to).expect_err(to));

@@ -361,6 +361,8 @@ struct Fault {
     held_tick: Option<u64>,
     damped_tick: Option<u64>,
     recovered_ms: Option<f64>,
+    /// Its loss held the robot down (`recover = "stay_down"`) until an operator command.
+    held_down: bool,
     /// The counter that tells the fault was noticed (`crate::fault_watch`; None for process
     /// faults), its value at the injection, and the count since.
     watch: Option<Watch>,
@@ -412,6 +414,7 @@ impl FaultRun {
                     held_tick: None,
                     damped_tick: None,
                     recovered_ms: None,
+                    held_down: false,
                     watch: watch(spec),
                     watch_base: None,
                     counted: None,
@@ -607,6 +610,8 @@ impl FaultRun {
                         f.window_end_tick = tick;
                     }
                 }
+                Report::HeldDown => f.held_down = true,
+                Report::Released => {}
             }
         }
     }
@@ -666,6 +671,7 @@ fn fault_json(f: &Fault) -> Value {
         "rejections": match f.spec { FaultSpec::Nan { .. } => f.counted, _ => None },
         "counter": f.watch.map(|w| w.name),
         "counted": f.counted,
+        "held_down": f.held_down,
     })
 }
 

@@ -3,10 +3,12 @@
 mod benchmpc;
 mod benchstairs;
 mod chain_watch;
+mod command;
 mod deploy;
 mod fault_watch;
 mod faults;
 mod notify;
+mod operator;
 mod poison;
 mod policy;
 mod profile;
@@ -64,6 +66,11 @@ enum Cmd {
         #[arg(long, default_value_t = 1000)]
         interval_ms: u64,
     },
+    /// Send a new operator command to a live run (mode, speeds, heights, gait; what is not
+    /// given stays as it is). It is done when the supervisor publishes it; commands outside the
+    /// robot's range are refused with the limits. Also stands up a robot held down after a
+    /// loss (`recover = "stay_down"`).
+    Command(command::CommandArgs),
     /// Run the whole stack against the MuJoCo robot for a while and print a summary.
     /// Exit code 0 when the run completed, whatever the robot did.
     Sim(Box<simcmd::SimArgs>),
@@ -137,6 +144,7 @@ fn real_main() -> Result<()> {
             once,
             interval_ms,
         } => status::run(prefix, once, Duration::from_millis(interval_ms), &shutdown),
+        Cmd::Command(a) => command::run(&a),
         Cmd::BenchMpc(a) => benchmpc::run(&a, &shutdown),
         Cmd::BenchStairs(a) => benchstairs::run(&a, shutdown),
         Cmd::ValidateEstimation(a) => validate::run(&a, shutdown),

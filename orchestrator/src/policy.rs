@@ -21,7 +21,9 @@
 //!   static force distribution for a lost MPC solver).
 //!
 //! The safe stop is one run-wide request: it is asked for when the first reason appears and
-//! released when the last one is gone (a given-up service never goes).
+//! released when the last one is gone (a given-up service never goes). A lost `safe_stop`
+//! service with `recover = "stay_down"` is a reason until an operator command arrives
+//! (`Event::OperatorCommand`), not only until it is back: the robot stays down.
 
 use crate::deploy::RestartPolicy;
 use serde::Deserialize;
@@ -39,6 +41,19 @@ pub enum OnLoss {
     SafeStop,
 }
 
+/// What follows a loss of the service that damped the robot (a safe stop), once it is back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Recover {
+    /// The safe stop is released when the service is back; the planner, seeing that the
+    /// driver damped, stands the robot up again on its own.
+    #[default]
+    Stand,
+    /// The safe stop stays on after the service is back: the robot stays down until an
+    /// operator command arrives (`stairdog command`).
+    StayDown,
+}
+
 /// One service's supervision settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Policy {
@@ -52,6 +67,8 @@ pub struct Policy {
     /// A running chain service behind its input for longer is killed (SIGKILL); `None`: off.
     pub chain_stall_timeout: Option<Duration>,
     pub on_loss: OnLoss,
+    /// After a loss that damped the robot (`on_loss = "safe_stop"`).
+    pub recover: Recover,
 }
 
 /// No chain-stall kill within this of a loss's end: a restarted peer's new ports make the
@@ -81,6 +98,9 @@ pub enum Event {
     Service(usize, ServiceEvent),
     /// Time passed (checks the heartbeat and start-up timeouts).
     Tick,
+    /// The operator sent a command (`stairdog command`): a safe stop held for a
+    /// `recover = "stay_down"` service is released.
+    OperatorCommand,
 }
 
 /// What the shell must do.
@@ -134,6 +154,11 @@ pub enum Report {
     Recovered {
         down: Duration,
     },
+    /// Its loss damped the robot and its policy is `recover = "stay_down"`: the safe stop
+    /// stays on until an operator command.
+    HeldDown,
+    /// An operator command released the safe stop held for it.
+    Released,
 }
 
 impl fmt::Display for Report {
@@ -181,6 +206,13 @@ impl fmt::Display for Report {
                 "back: first heartbeat of the new instance {:.0} ms after the loss",
                 down.as_secs_f64() * 1e3
             ),
+            Report::HeldDown => write!(
+                f,
+                "its loss damped the robot; recover = \"stay_down\": the robot stays down until an operator command (stairdog command --mode stand)"
+            ),
+            Report::Released => {
+                write!(f, "operator command: the safe stop held for it is released")
+            }
         }
     }
 }
@@ -221,6 +253,11 @@ pub struct Supervision {
     safe_stop: bool,
     /// The newest end of a loss (a restarted instance's first heartbeat).
     last_recovery: Option<Instant>,
+    /// The `recover = "stay_down"` service whose loss damped the robot: the safe stop stays
+    /// on for it until an operator command.
+    held_down: Option<usize>,
+    /// The newest operator command: a loss noticed before it is not held again.
+    commanded_at: Option<Instant>,
 }
 
 impl Supervision {
@@ -239,6 +276,8 @@ impl Supervision {
                 .collect(),
             safe_stop: false,
             last_recovery: None,
+            held_down: None,
+            commanded_at: None,
         }
     }
 
@@ -251,6 +290,13 @@ impl Supervision {
     /// True while a safe stop is requested.
     pub fn safe_stop_active(&self) -> bool {
         self.safe_stop
+    }
+
+    /// The service the safe stop is held for (`recover = "stay_down"`), until an operator
+    /// command.
+    #[cfg(test)]
+    pub fn held_down(&self) -> Option<usize> {
+        self.held_down
     }
 
     /// True while no service has been given up (the systemd watchdog is fed only then).
@@ -276,7 +322,14 @@ impl Supervision {
             }
             Event::Service(i, e) if i < self.services.len() => self.on_service(now, i, e, &mut out),
             Event::Service(..) => {}
+            Event::OperatorCommand => {
+                self.commanded_at = Some(now);
+                if let Some(i) = self.held_down.take() {
+                    out.push(Action::Report(i, Report::Released));
+                }
+            }
         }
+        self.update_held_down(&mut out);
         self.update_safe_stop(&mut out);
         out
     }
@@ -445,11 +498,34 @@ impl Supervision {
         }
     }
 
-    fn update_safe_stop(&mut self, out: &mut Vec<Action>) {
-        let cause = self.services.iter().position(|s| {
-            s.phase == Phase::GaveUp
-                || (s.lost_since.is_some() && s.policy.on_loss == OnLoss::SafeStop)
+    /// A lost `safe_stop` service whose policy is `recover = "stay_down"` holds the safe stop
+    /// (the first one; an operator command releases it, also while that loss goes on: the
+    /// robot then stands up once the service is back).
+    fn update_held_down(&mut self, out: &mut Vec<Action>) {
+        if self.held_down.is_some() {
+            return;
+        }
+        let commanded_at = self.commanded_at;
+        self.held_down = self.services.iter().position(|s| {
+            s.lost_since
+                .is_some_and(|t| commanded_at.is_none_or(|c| t > c))
+                && s.policy.on_loss == OnLoss::SafeStop
+                && s.policy.recover == Recover::StayDown
         });
+        if let Some(i) = self.held_down {
+            out.push(Action::Report(i, Report::HeldDown));
+        }
+    }
+
+    fn update_safe_stop(&mut self, out: &mut Vec<Action>) {
+        let cause = self
+            .services
+            .iter()
+            .position(|s| {
+                s.phase == Phase::GaveUp
+                    || (s.lost_since.is_some() && s.policy.on_loss == OnLoss::SafeStop)
+            })
+            .or(self.held_down);
         match (self.safe_stop, cause) {
             (false, Some(cause)) => {
                 self.safe_stop = true;

@@ -17,6 +17,7 @@ fn policy(restart: RestartPolicy, on_loss: OnLoss) -> Policy {
         ready_timeout: Duration::from_secs(5),
         chain_stall_timeout: None,
         on_loss,
+        recover: Recover::Stand,
     }
 }
 
@@ -417,4 +418,69 @@ fn a_restarted_chain_service_starts_its_stall_clock_afresh() {
     assert!(s.on_event(t(back + 100), chain(0, 140, 50)).is_empty());
     let a = kinds(&s.on_event(t(back + 101), chain(0, 141, 50)));
     assert_eq!(a.get(1).map(String::as_str), Some("kill 0"), "{a:?}");
+}
+
+fn staying_down() -> Policy {
+    Policy {
+        recover: Recover::StayDown,
+        ..policy(RestartPolicy::OnFailure, OnLoss::SafeStop)
+    }
+}
+
+#[test]
+fn a_stay_down_service_keeps_the_safe_stop_after_its_return_until_an_operator_command() {
+    let mut s = running(vec![staying_down()]);
+    let a = kinds(&s.on_event(t(1000), exited(0, false)));
+    assert_eq!(a.len(), 4, "{a:?}");
+    assert_eq!(a[1], "safe_stop 0", "{a:?}");
+    assert_eq!(a[2], "restart 0", "{a:?}");
+    assert!(
+        a[3].contains("stays down until an operator command"),
+        "{a:?}"
+    );
+    s.on_event(t(1001), svc(0, ServiceEvent::Started));
+    let back = kinds(&s.on_event(t(1050), hb(0, 1)));
+    assert_eq!(back.len(), 1, "back, but no release: {back:?}");
+    assert!(back[0].contains("back"), "{back:?}");
+    assert!(s.safe_stop_active());
+    assert_eq!(s.held_down(), Some(0));
+    // Time passing changes nothing.
+    assert!(s.on_event(t(60_000), hb(0, 2)).is_empty());
+    assert!(s.safe_stop_active());
+    let a = kinds(&s.on_event(t(60_001), Event::OperatorCommand));
+    assert_eq!(a.len(), 2, "{a:?}");
+    assert!(a[0].contains("released"), "{a:?}");
+    assert_eq!(a[1], "release");
+    assert!(!s.safe_stop_active());
+    assert_eq!(s.held_down(), None);
+}
+
+#[test]
+fn an_operator_command_while_the_stay_down_service_is_still_lost_lets_it_stand_once_back() {
+    let mut s = running(vec![staying_down()]);
+    s.on_event(t(1000), exited(0, false));
+    let a = kinds(&s.on_event(t(1010), Event::OperatorCommand));
+    assert_eq!(a.len(), 1, "{a:?}");
+    assert!(a[0].contains("released"), "{a:?}");
+    // The loss itself still damps, and is not held again.
+    assert!(s.safe_stop_active());
+    assert_eq!(s.held_down(), None);
+    s.on_event(t(1011), svc(0, ServiceEvent::Started));
+    let back = kinds(&s.on_event(t(1050), hb(0, 1)));
+    assert_eq!(back.last().map(String::as_str), Some("release"), "{back:?}");
+    // A later loss is held again.
+    let again = kinds(&s.on_event(t(5000), exited(0, false)));
+    assert!(again.iter().any(|a| a.contains("stays down")), "{again:?}");
+    assert_eq!(s.held_down(), Some(0));
+}
+
+#[test]
+fn a_stand_service_releases_the_safe_stop_when_it_is_back_and_commands_change_nothing() {
+    let mut s = running(vec![policy(RestartPolicy::OnFailure, OnLoss::SafeStop)]);
+    s.on_event(t(1000), exited(0, false));
+    s.on_event(t(1001), svc(0, ServiceEvent::Started));
+    let a = kinds(&s.on_event(t(1050), hb(0, 1)));
+    assert_eq!(a.last().map(String::as_str), Some("release"), "{a:?}");
+    assert!(s.on_event(t(1060), Event::OperatorCommand).is_empty());
+    assert_eq!(s.held_down(), None);
 }

@@ -18,26 +18,36 @@ pub struct RunFile {
     pub prefix: String,
     pub orchestrator_pid: i32,
     pub services: Vec<String>,
+    /// The planner config of the run (`stairdog command` checks commands against its limits).
+    pub planner_config: Option<PathBuf>,
 }
 
 impl RunFile {
     /// Registers a run of this process.
-    pub fn write(prefix: &str, services: &[String]) -> Result<RunFile> {
+    pub fn write(
+        prefix: &str,
+        services: &[String],
+        planner_config: Option<PathBuf>,
+    ) -> Result<RunFile> {
         let dir = runs_dir();
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
         let path = dir.join(format!("{prefix}.txt"));
         let pid = std::process::id() as i32;
-        let text = format!(
+        let mut text = format!(
             "prefix={prefix}\npid={pid}\nservices={}\n",
             services.join(",")
         );
+        if let Some(p) = &planner_config {
+            text.push_str(&format!("planner_config={}\n", p.display()));
+        }
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
         Ok(RunFile {
             path,
             prefix: prefix.into(),
             orchestrator_pid: pid,
             services: services.to_vec(),
+            planner_config,
         })
     }
 
@@ -77,6 +87,7 @@ impl RunFile {
                     prefix,
                     orchestrator_pid: pid,
                     services,
+                    planner_config: field("planner_config").map(PathBuf::from),
                 });
             } else {
                 let _ = std::fs::remove_file(&path);

@@ -5,6 +5,7 @@ use crate::chain_watch::ChainWatch;
 use crate::deploy::{Deployment, ServiceSpec, chain_position, find_binary};
 use crate::faults::{FaultRun, FaultSpec, Inject};
 use crate::notify::Notifier;
+use crate::operator::{OperatorDesk, Request};
 use crate::policy::{Action, Event, ServiceEvent, Supervision};
 use crate::runfile::RunFile;
 use anyhow::{Context, Result, bail};
@@ -15,8 +16,8 @@ use sd_runtime::{
     remove_domain_files,
 };
 use shm_types::{
-    HEARTBEAT_COUNTERS, HeartbeatV2, OperatorCommandV1, SafetyAction, SafetyCommandV1, ServiceId,
-    Zeroed, counters, topics,
+    HEARTBEAT_COUNTERS, HeartbeatV2, SafetyAction, SafetyCommandV1, ServiceId, Zeroed, counters,
+    topics,
 };
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::ExitStatusExt;
@@ -61,12 +62,12 @@ pub struct Supervisor {
     /// Kept alive for the ports below (they belong to this node).
     _node: iceoryx2::node::Node<Ipc>,
     pub services: Vec<Managed>,
-    operator: LatestPublisher<OperatorCommandV1>,
+    /// The operator command: published at 10 Hz, replaced by `stairdog command`.
+    operator: OperatorDesk,
     safety: LatestPublisher<SafetyCommandV1>,
     shutdown: Arc<AtomicBool>,
     runfile: Option<RunFile>,
     quiet: bool,
-    last_operator: Option<Instant>,
     /// The decision core (restarts, kills, safe stop); this file only carries out its actions.
     policy: Supervision,
     /// Actions decided but not yet carried out.
@@ -83,9 +84,9 @@ pub struct Supervisor {
 
 /// How often the supervision loop looks at the processes: an exit is noticed within this.
 const POLL: Duration = Duration::from_millis(5);
-/// Re-publishing period of the operator command and an active safe stop (a late subscriber,
-/// e.g. a restarted driver, gets the latest sample only when the publisher sends again).
-const REFRESH: Duration = Duration::from_millis(100);
+/// Re-publishing period of an active safe stop (a late subscriber, e.g. a restarted driver,
+/// gets the latest sample only when the publisher sends again), as the operator command's.
+const REFRESH: Duration = crate::operator::REFRESH;
 
 /// A fresh, short, unique iceoryx2 prefix for one run.
 pub fn new_prefix() -> String {
@@ -104,7 +105,7 @@ impl Supervisor {
         // Clean leftovers of a crashed run with the same prefix first.
         cleanup_domain(&prefix)?;
         let node = open_node(&prefix, "orchestrator")?;
-        let operator = LatestPublisher::new(&node, &topics::OPERATOR_COMMAND)?;
+        let operator = OperatorDesk::new(&node, &deployment)?;
         let safety = LatestPublisher::new(&node, &topics::SAFETY_COMMAND)?;
         let policies: Vec<_> = deployment
             .services
@@ -144,7 +145,6 @@ impl Supervisor {
             shutdown,
             runfile: None,
             quiet,
-            last_operator: None,
             policy,
             pending: Vec::new(),
             last_safety: None,
@@ -226,12 +226,11 @@ impl Supervisor {
     fn publish_poison(&mut self, topic: crate::poison::PoisonTopic, tick: u64) {
         match topic {
             crate::poison::PoisonTopic::OperatorCommand => {
-                let good = operator_command(&self.deployment);
+                let good = self.operator.current();
+                // The good command follows at the next refresh, not at once.
                 let _ = self
                     .operator
-                    .publish(crate::poison::PoisonTopic::poison_operator(good));
-                // The good command follows at the next refresh, not at once.
-                self.last_operator = Some(Instant::now());
+                    .publish_message(crate::poison::PoisonTopic::poison_operator(good));
             }
             // The chain topics' ports belong to the fault run.
             _ => {
@@ -242,24 +241,34 @@ impl Supervisor {
         }
     }
 
-    /// Re-publishes the operator command at 10 Hz: iceoryx2 hands a late subscriber the history
-    /// sample only when the publisher next sends, so a one-shot command could go unseen.
+    /// Re-publishes the operator command at 10 Hz (and the safe stop while active).
     fn refresh_operator(&mut self) {
-        if self.last_operator.is_none_or(|t| t.elapsed() >= REFRESH) {
-            let _ = self.publish_operator();
-        }
+        self.operator.refresh();
         if self.policy.safe_stop_active() && self.last_safety.is_none_or(|t| t.elapsed() >= REFRESH)
         {
             self.publish_safety(SafetyAction::Damp);
         }
     }
 
-    /// Publishes the operator command of the deployment.
+    /// Publishes the operator command in force.
     pub fn publish_operator(&mut self) -> Result<()> {
-        self.last_operator = Some(Instant::now());
-        let c = operator_command(&self.deployment);
-        self.operator.publish(c)?;
-        Ok(())
+        self.operator.publish()
+    }
+
+    /// Adopts a command of `stairdog command` (within the robot's range); an adopted one also
+    /// releases a safe stop held for a `recover = "stay_down"` service.
+    fn poll_operator_requests(&mut self) {
+        match self.operator.poll_request() {
+            Request::Nothing => {}
+            Request::Adopted(c) => {
+                eprintln!(
+                    "[stairdog] operator command: {}",
+                    crate::operator::describe(&c)
+                );
+                self.feed(Event::OperatorCommand);
+            }
+            Request::Refused(why) => eprintln!("[stairdog] operator command refused: {why}"),
+        }
     }
 
     /// Orders the driver into a safe state now (or releases it: `SafetyAction::None`).
@@ -367,6 +376,10 @@ impl Supervisor {
                 .iter()
                 .map(|m| m.spec.name.clone())
                 .collect::<Vec<_>>(),
+            // Absolute: `stairdog command` may run from anywhere.
+            self.deployment
+                .planner_config()
+                .map(|p| p.canonicalize().unwrap_or(p)),
         )?);
         for i in 0..self.services.len() {
             if let Err(e) = self.spawn(i).and_then(|()| {
@@ -492,6 +505,7 @@ impl Supervisor {
             self.poll_heartbeats();
             self.poll_chain();
             self.poll_faults();
+            self.poll_operator_requests();
             for i in 0..self.services.len() {
                 if let Some(status) = self.try_reap(i) {
                     let name = self.services[i].spec.name.clone();
@@ -680,19 +694,6 @@ impl Supervisor {
 }
 
 /// The operator command of a deployment (published at 10 Hz while it runs).
-pub fn operator_command(d: &Deployment) -> OperatorCommandV1 {
-    let o = &d.operator;
-    let mut c = OperatorCommandV1::zeroed();
-    c.mode = d.operator_mode().as_u8();
-    c.vx_m_s = o.vx_m_s;
-    c.vy_m_s = o.vy_m_s;
-    c.wz_rad_s = o.wz_rad_s;
-    c.body_height_m = o.body_height_m;
-    c.step_height_m = o.step_height_m;
-    c.walk_gait = d.walk_gait().unwrap_or(shm_types::GaitId::Trot).as_u8();
-    c
-}
-
 /// "exited with code N" / "killed by signal SIGX".
 pub fn describe(status: ExitStatus) -> String {
     if let Some(code) = status.code() {

@@ -16,7 +16,8 @@
 //! | `stairdog/joint_command` | JointCommandV1 | gait_planner -> can_driver | 500 Hz |
 //! | `stairdog/mpc_request` | MpcRequestV1 | gait_planner -> mpc_solver | 500/M Hz |
 //! | `stairdog/mpc_solution` | MpcSolutionV1 | mpc_solver -> gait_planner | 500/M Hz |
-//! | `stairdog/operator_command` | OperatorCommandV1 | orchestrator -> gait_planner | on change |
+//! | `stairdog/operator_command` | OperatorCommandV1 | orchestrator -> gait_planner | on change, 10 Hz |
+//! | `stairdog/operator_request` | OperatorCommandV1 | `stairdog command` -> orchestrator (adopted as the operator command) | on demand |
 //! | `stairdog/safety_command` | SafetyCommandV1 | orchestrator -> can_driver | on change, 10 Hz |
 //! | `stairdog/heartbeat/<service>` | HeartbeatV2 | each service -> orchestrator | 10 Hz |
 //! | `stairdog/sim/can_tx` | CanFrameBatchV1 | can_driver -> sim | 500 Hz |
@@ -95,6 +96,15 @@ pub const OPERATOR_COMMAND: Topic<OperatorCommandV1> = Topic::new(
     &[GaitPlanner],
     0.0,
 );
+/// A new operator command from `stairdog command` (a short-lived process of the orchestrator's
+/// binary); the supervisor validates it and, if it is within the robot's range, publishes it on
+/// [`OPERATOR_COMMAND`] from then on.
+pub const OPERATOR_REQUEST: Topic<OperatorCommandV1> = Topic::new(
+    "stairdog/operator_request",
+    Orchestrator,
+    &[Orchestrator],
+    0.0,
+);
 pub const SAFETY_COMMAND: Topic<SafetyCommandV1> =
     Topic::new("stairdog/safety_command", Orchestrator, &[CanDriver], 10.0);
 pub const SIM_CAN_TX: Topic<CanFrameBatchV1> =
@@ -133,6 +143,7 @@ pub const ALL_DATA_TOPICS: &[&str] = &[
     MPC_REQUEST.name,
     MPC_SOLUTION.name,
     OPERATOR_COMMAND.name,
+    OPERATOR_REQUEST.name,
     SAFETY_COMMAND.name,
     SIM_CAN_TX.name,
     SIM_CAN_RX.name,

@@ -175,7 +175,7 @@ pub fn run(
         // The operator command until the simulator's last tick.
         let mut operator: LatestPublisher<OperatorCommandV1, Local> =
             LatestPublisher::new(&node, &topics::OPERATOR_COMMAND)?;
-        let command = crate::supervisor::operator_command(d);
+        let command = crate::operator::from_deployment(d);
         let sim_thread = threads.len() - 1;
         while !threads[sim_thread].1.is_finished() {
             operator.publish(command)?;

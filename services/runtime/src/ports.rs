@@ -146,6 +146,13 @@ impl<T: Debug + ZeroCopySend + Copy + HasHeader + 'static, S: Service> LatestPub
         Ok(())
     }
 
+    /// Numbers the next message `seq + 1`. A short-lived publisher (a command-line tool) starts
+    /// after a number its predecessors never used (e.g. the wall clock's ns): a subscriber takes
+    /// a sample with the number it saw last for a repeat of that one.
+    pub fn continue_after(&mut self, seq: u64) {
+        self.seq = seq;
+    }
+
     /// Messages published so far.
     pub fn seq(&self) -> u64 {
         self.seq
