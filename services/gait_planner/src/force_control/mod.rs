@@ -19,6 +19,11 @@ use crate::leg_model::{LegMassModel, friction_compensation_nm, jacobian_rate_tim
 use crate::params::PlannerParams;
 use crate::stairs::{ReachNow, StairsState, heading};
 use crate::swing::SwingTrajectory;
+use mpc::mpc_lever_arms;
+use servo::{servo_foot, swing_gains};
+
+mod mpc;
+mod servo;
 
 /// Slack on the solver's own bounds (0 <= f_z <= f_max) before a solution is called absurd:
 /// interior-point answers sit a hair outside their constraints.
@@ -744,135 +749,5 @@ impl ForceController {
             return self.stairs.sample(leg, &plan, ph.phase);
         }
         sample
-    }
-
-    /// Accept a new solution if it is sane and answers a request of this session.
-    fn ingest_solution(
-        &mut self,
-        ctx: &Ctx<'_>,
-        s: &MpcSolutionInput,
-        tick: u64,
-        counters: &mut PlannerCounters,
-    ) {
-        if !s.valid {
-            return;
-        }
-        let key = (s.request_tick, s.status);
-        if self.last_seen_solution == Some(key) {
-            return;
-        }
-        self.last_seen_solution = Some(key);
-        let seg_ticks = u64::from(ctx.params.timing.mpc_period_ticks);
-        let f_max = ctx.params.mpc.max_normal_force_n + MPC_FORCE_BOUND_SLACK_N;
-        let ok = s.status == MpcSolveStatus::Ok
-            && (1..=MPC_SOLUTION_STEPS).contains(&s.num_steps)
-            && s.request_tick >= self.start_tick
-            && s.request_tick <= tick
-            && (s.request_tick - self.start_tick).is_multiple_of(seg_ticks)
-            && self
-                .solution
-                .is_none_or(|old| s.request_tick >= old.request_tick)
-            && s.forces_world_n[..s.num_steps].iter().flatten().all(|f| {
-                f.iter().all(|v| v.is_finite()) && f[2] >= -MPC_FORCE_BOUND_SLACK_N && f[2] <= f_max
-            });
-        if !ok {
-            counters.mpc_solutions_rejected += 1;
-            return;
-        }
-        counters.mpc_solutions_accepted += 1;
-        self.solution = Some(StoredSolution {
-            request_tick: s.request_tick,
-            num_steps: s.num_steps,
-            forces_world_n: s.forces_world_n.map(|step| step.map(Vector3::from)),
-        });
-    }
-
-    /// Forces of the stored solution for the step `tick` falls in, `None` when stale/missing.
-    fn fresh_forces(&self, ctx: &Ctx<'_>, tick: u64) -> Option<[Vector3<f64>; NUM_LEGS]> {
-        let s = self.solution.as_ref()?;
-        let age = tick.checked_sub(s.request_tick)?;
-        if age > u64::from(ctx.params.timing.mpc_stale_after_ticks) {
-            return None;
-        }
-        let step =
-            ((age / u64::from(ctx.params.timing.mpc_period_ticks)) as usize).min(s.num_steps - 1);
-        Some(s.forces_world_n[step])
-    }
-}
-
-/// Foot positions relative to the CoM for the MPC, which holds each one over its horizon.
-/// A stance foot: over the first step, whose forces are the ones applied (the CoM moves
-/// `v dt` over it meanwhile). A swing foot: at its foothold, from where the CoM will be in the
-/// middle of the stance part inside the horizon; its present position (behind the hip just
-/// after lift-off) is where it will never push from. With the swing feet's present positions
-/// the MPC mispredicted every later stance torque: the trotting trunk pitched 5 deg nose-down
-/// at 0.5 m/s and the MPC's pitch correction pushed the robot 8 % too fast (MuJoCo sim).
-/// A foot latched on an early touchdown stays where it is.
-fn mpc_lever_arms(
-    phases: &[LegPhase; NUM_LEGS],
-    legs: &[LegRuntime; NUM_LEGS],
-    feet_world_m: &[Vector3<f64>; NUM_LEGS],
-    com_world_m: &Vector3<f64>,
-    v_com_world_m_s: &Vector3<f64>,
-    step_s: f64,
-    horizon_s: f64,
-) -> [Vector3<f64>; NUM_LEGS] {
-    std::array::from_fn(|i| {
-        let ph = &phases[i];
-        if ph.stance || legs[i].latched {
-            feet_world_m[i] - (com_world_m + 0.5 * step_s * v_com_world_m_s)
-        } else {
-            let t_touchdown_s = ph.remaining_s.min(horizon_s);
-            let t_liftoff_s = (ph.remaining_s + ph.stance_s).min(horizon_s);
-            let t_mid_s = 0.5 * (t_touchdown_s + t_liftoff_s);
-            legs[i].foothold_world_m - (com_world_m + t_mid_s * v_com_world_m_s)
-        }
-    })
-}
-
-fn swing_gains(p: &PlannerParams) -> ServoGains {
-    ServoGains {
-        kp_cartesian_n_m: p.swing.kp_cartesian_n_m,
-        kd_cartesian_n_s_m: p.swing.kd_cartesian_n_s_m,
-        joint_kp_nm_rad: p.swing.joint_kp_nm_rad,
-        joint_kd_nm_s_rad: p.swing.joint_kd_nm_s_rad,
-    }
-}
-
-/// Cartesian PD of the foot toward a world-frame target (J^T of the force) plus a joint PD to
-/// the IK of the same target; `tau_extra_nm` is added (e.g. a support force).
-#[allow(clippy::too_many_arguments)]
-fn servo_foot(
-    ctx: &Ctx<'_>,
-    leg: Leg,
-    lk: &LegKinematics,
-    body: &BodyKinematics,
-    p_des_world_m: &Vector3<f64>,
-    v_des_world_m_s: &Vector3<f64>,
-    gains: &ServoGains,
-    tau_extra_nm: Vector3<f64>,
-    counters: &mut PlannerCounters,
-) -> LegTargets {
-    let rot_t = body.rot_body_to_world.transpose();
-    let p_des_body = rot_t * (p_des_world_m - body.p_world_m);
-    let v_des_rel =
-        rot_t * (v_des_world_m_s - body.v_world_m_s) - body.omega_body_rad_s.cross(&p_des_body);
-    let p_des_hip = p_des_body - ctx.hips_body_m[leg.index()];
-    let force = diag(&gains.kp_cartesian_n_m) * (p_des_hip - lk.p_hip_m)
-        + diag(&gains.kd_cartesian_n_s_m) * (v_des_rel - lk.v_rel_body_m_s);
-    let tau = lk.jacobian.transpose() * force + tau_extra_nm;
-    let (q_des, kp) = match inverse_kinematics(&ctx.robot.geometry, leg, &p_des_hip) {
-        Ok(q) => (q, gains.joint_kp_nm_rad),
-        Err(_) => {
-            counters.ik_failures += 1;
-            (lk.q_rad, [0.0; 3])
-        }
-    };
-    LegTargets {
-        q_des_rad: q_des,
-        dq_des_rad_s: joint_velocity_for(&lk.jacobian, &v_des_rel),
-        kp_nm_rad: kp,
-        kd_nm_s_rad: gains.joint_kd_nm_s_rad,
-        tau_nm: tau,
     }
 }
