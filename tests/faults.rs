@@ -222,17 +222,34 @@ fn an_estimator_stopped_while_trotting_is_killed_and_the_robot_walks_on() {
 }
 
 /// A deployment that gives the estimator up after one restart, written into a temp dir.
-fn one_restart_deployment(dir: &std::path::Path) -> std::path::PathBuf {
+/// `orchestrator/config/sim.toml` (paths made absolute) with `from` replaced by `to` once in
+/// the estimator's `[[service]]` table, written to `dir/name`.
+fn estimator_edited_deployment(
+    dir: &std::path::Path,
+    name: &str,
+    from: &str,
+    to: &str,
+) -> std::path::PathBuf {
     let text = std::fs::read_to_string(stairdog::repo_root().join("orchestrator/config/sim.toml"))
         .unwrap()
         .replace("../../", &format!("{}/", stairdog::repo_root().display()));
     let at = text.find("name = \"estimator\"").unwrap();
     let (head, tail) = text.split_at(at);
-    let tail = tail.replacen("max_restarts = 5", "max_restarts = 1", 1);
+    assert!(tail.contains(from), "sim.toml's estimator has {from:?}");
+    let tail = tail.replacen(from, to, 1);
     std::fs::create_dir_all(dir).unwrap();
-    let path = dir.join("one_restart.toml");
+    let path = dir.join(name);
     std::fs::write(&path, format!("{head}{tail}")).unwrap();
     path
+}
+
+fn one_restart_deployment(dir: &std::path::Path) -> std::path::PathBuf {
+    estimator_edited_deployment(
+        dir,
+        "one_restart.toml",
+        "max_restarts = 5",
+        "max_restarts = 1",
+    )
 }
 
 #[test]
@@ -633,20 +650,12 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
 
 /// `orchestrator/config/sim.toml` with `recover = "stay_down"` for the estimator.
 fn stay_down_deployment(dir: &std::path::Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(stairdog::repo_root().join("orchestrator/config/sim.toml"))
-        .unwrap()
-        .replace("../../", &format!("{}/", stairdog::repo_root().display()));
-    let at = text.find("name = \"estimator\"").unwrap();
-    let (head, tail) = text.split_at(at);
-    assert!(
-        tail.contains("recover = \"stand\""),
-        "sim.toml names its recover"
-    );
-    let tail = tail.replacen("recover = \"stand\"", "recover = \"stay_down\"", 1);
-    std::fs::create_dir_all(dir).unwrap();
-    let path = dir.join("stay_down.toml");
-    std::fs::write(&path, format!("{head}{tail}")).unwrap();
-    path
+    estimator_edited_deployment(
+        dir,
+        "stay_down.toml",
+        "recover = \"stand\"",
+        "recover = \"stay_down\"",
+    )
 }
 
 /// (t_s, height above the ground) of every tick of a run's truth.csv.
