@@ -716,16 +716,36 @@ fn a_stay_down_service_keeps_the_robot_down_after_its_return_until_an_operator_c
         );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
-    std::thread::sleep(std::time::Duration::from_secs(10));
+    std::thread::sleep(std::time::Duration::from_secs(8));
+    let status = std::process::Command::new(stairdog::target_bin("stairdog").unwrap())
+        .args(["status", "--once", "--prefix", &prefix])
+        .output()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(10).saturating_sub(registered.elapsed()));
     let cmd = std::process::Command::new(stairdog::target_bin("stairdog").unwrap())
         .args(["command", "--prefix", &prefix, "--mode", "stand"])
         .output()
         .unwrap();
+    let after = std::process::Command::new(stairdog::target_bin("stairdog").unwrap())
+        .args(["status", "--once", "--prefix", &prefix])
+        .output()
+        .unwrap();
     let (v, stderr) = sim.join().unwrap();
+    let after = String::from_utf8_lossy(&after.stdout);
+    assert!(
+        after.contains(&format!("run {prefix}")) && !after.contains("held down"),
+        "stairdog status after the command:\n{after}"
+    );
     assert!(
         cmd.status.success(),
         "stairdog command: {}",
         String::from_utf8_lossy(&cmd.stderr)
+    );
+    let shown = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        shown.contains("robot held down after estimator's loss"),
+        "stairdog status before the command:\n{shown}{}",
+        String::from_utf8_lossy(&status.stderr)
     );
     assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
     let f = &v["faults"][0];

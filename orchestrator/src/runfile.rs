@@ -20,6 +20,9 @@ pub struct RunFile {
     pub services: Vec<String>,
     /// The planner config of the run (`stairdog command` checks commands against its limits).
     pub planner_config: Option<PathBuf>,
+    /// The service whose loss holds the robot down (`recover = "stay_down"`) until an
+    /// operator command; `stairdog status` shows it.
+    pub held_down: Option<String>,
 }
 
 impl RunFile {
@@ -34,21 +37,42 @@ impl RunFile {
             .with_context(|| format!("cannot create {}", dir.display()))?;
         let path = dir.join(format!("{prefix}.txt"));
         let pid = std::process::id() as i32;
-        let mut text = format!(
-            "prefix={prefix}\npid={pid}\nservices={}\n",
-            services.join(",")
-        );
-        if let Some(p) = &planner_config {
-            text.push_str(&format!("planner_config={}\n", p.display()));
-        }
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(RunFile {
+        let run = RunFile {
             path,
             prefix: prefix.into(),
             orchestrator_pid: pid,
             services: services.to_vec(),
             planner_config,
-        })
+            held_down: None,
+        };
+        run.save()?;
+        Ok(run)
+    }
+
+    fn save(&self) -> Result<()> {
+        let mut text = format!(
+            "prefix={}\npid={}\nservices={}\n",
+            self.prefix,
+            self.orchestrator_pid,
+            self.services.join(",")
+        );
+        if let Some(p) = &self.planner_config {
+            text.push_str(&format!("planner_config={}\n", p.display()));
+        }
+        if let Some(s) = &self.held_down {
+            text.push_str(&format!("held_down={s}\n"));
+        }
+        // Written whole and renamed: a reader never sees half a file.
+        let tmp = self.path.with_extension("tmp");
+        std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
+        std::fs::rename(&tmp, &self.path)
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+
+    /// Records which service holds the robot down (`None`: released).
+    pub fn set_held_down(&mut self, service: Option<&str>) -> Result<()> {
+        self.held_down = service.map(str::to_string);
+        self.save()
     }
 
     /// Removes the registration.
@@ -64,6 +88,10 @@ impl RunFile {
         let mut runs = Vec::new();
         for e in dir.flatten() {
             let path = e.path();
+            // `<prefix>.tmp` is a run file being rewritten.
+            if path.extension().is_none_or(|x| x != "txt") {
+                continue;
+            }
             let Ok(text) = std::fs::read_to_string(&path) else {
                 continue;
             };
@@ -88,6 +116,7 @@ impl RunFile {
                     orchestrator_pid: pid,
                     services,
                     planner_config: field("planner_config").map(PathBuf::from),
+                    held_down: field("held_down"),
                 });
             } else {
                 let _ = std::fs::remove_file(&path);

@@ -6,7 +6,7 @@ use crate::deploy::{Deployment, ServiceSpec, chain_position, find_binary};
 use crate::faults::{FaultRun, FaultSpec, Inject};
 use crate::notify::Notifier;
 use crate::operator::{OperatorDesk, Request};
-use crate::policy::{Action, Event, ServiceEvent, Supervision};
+use crate::policy::{Action, Event, Report, ServiceEvent, Supervision};
 use crate::runfile::RunFile;
 use anyhow::{Context, Result, bail};
 use nix::sys::signal::{Signal, kill};
@@ -580,6 +580,17 @@ impl Supervisor {
             Action::Report(i, report) => {
                 if let Some(f) = &mut self.faults {
                     f.on_report(self.services[i].id, &report);
+                }
+                // `stairdog status` shows a robot held down, from the run file.
+                let held = match report {
+                    Report::HeldDown => Some(Some(self.services[i].spec.name.clone())),
+                    Report::Released => Some(None),
+                    _ => None,
+                };
+                if let (Some(held), Some(run)) = (held, &mut self.runfile)
+                    && let Err(e) = run.set_held_down(held.as_deref())
+                {
+                    eprintln!("[stairdog] {e:#}");
                 }
                 // Always printed, quiet or not: the operator must see every loss.
                 let m = &self.services[i];
