@@ -3,11 +3,11 @@
 //! sent to the supervisor on `stairdog/operator_request` and counts as done only when the
 //! supervisor publishes it on `stairdog/operator_command` (it checks the limits again).
 
-use crate::operator::{Limits, describe, gait_name, same_command};
+use crate::operator::{Limits, describe, same_command, walk_gait_named};
 use crate::runfile::RunFile;
 use anyhow::{Context, Result, bail};
 use sd_runtime::{LatestPublisher, LatestSubscriber, Received, clock::now_ns, open_node};
-use shm_types::{GaitId, OperatorCommandV1, OperatorMode, Validate, topics};
+use shm_types::{OperatorCommandV1, OperatorMode, Validate, topics};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
@@ -51,9 +51,7 @@ fn edited(a: &CommandArgs, mut c: OperatorCommandV1) -> Result<OperatorCommandV1
             .as_u8();
     }
     if let Some(g) = &a.gait {
-        c.walk_gait = [GaitId::Trot, GaitId::SlowTrot]
-            .into_iter()
-            .find(|id| gait_name(*id) == g)
+        c.walk_gait = walk_gait_named(g)
             .with_context(|| format!("--gait {g:?}: must be trot or slow_trot"))?
             .as_u8();
     }
@@ -158,7 +156,7 @@ pub fn run(a: &CommandArgs) -> Result<()> {
 mod tests {
     use super::*;
     use clap::Parser;
-    use shm_types::Zeroed;
+    use shm_types::{GaitId, Zeroed};
 
     #[derive(Parser)]
     struct Cli {

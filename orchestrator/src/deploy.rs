@@ -352,11 +352,7 @@ impl Deployment {
 
     /// The walking gait as the wire enum.
     pub fn walk_gait(&self) -> Option<shm_types::GaitId> {
-        match self.operator.gait.as_str() {
-            "trot" => Some(shm_types::GaitId::Trot),
-            "slow_trot" => Some(shm_types::GaitId::SlowTrot),
-            _ => None,
-        }
+        crate::operator::walk_gait_named(&self.operator.gait)
     }
 
     /// The operator mode as the wire enum.

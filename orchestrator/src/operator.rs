@@ -26,14 +26,8 @@ pub struct Limits {
 impl Limits {
     /// Why `c` is refused (the first value outside the range), or `None`.
     pub fn refusal(&self, c: &OperatorCommandV1) -> Option<String> {
-        let cmd = gait_planner::OperatorCommand {
-            vx_body_m_s: c.vx_m_s,
-            vy_body_m_s: c.vy_m_s,
-            yaw_rate_rad_s: c.wz_rad_s,
-            body_height_m: c.body_height_m,
-            step_height_m: c.step_height_m,
-            ..gait_planner::OperatorCommand::default()
-        };
+        // The planner's own reading of the wire command, so both judge the same values.
+        let cmd = gait_planner::serve::operator_input(c);
         self.limits.violation(&cmd).map(|v| {
             format!(
                 "{v} ([command_limits] of {})",
@@ -95,13 +89,24 @@ pub fn same_command(a: &OperatorCommandV1, b: &OperatorCommandV1) -> bool {
         ]
 }
 
+/// The walking gaits an operator may choose, with their names in configuration files and on
+/// the command line.
+const WALK_GAITS: [(GaitId, &str); 2] = [(GaitId::Trot, "trot"), (GaitId::SlowTrot, "slow_trot")];
+
 /// The gait's name in configuration files and on the command line.
 pub fn gait_name(g: GaitId) -> &'static str {
-    match g {
-        GaitId::Trot => "trot",
-        GaitId::SlowTrot => "slow_trot",
-        other => other.as_str(),
-    }
+    WALK_GAITS
+        .iter()
+        .find(|(id, _)| *id == g)
+        .map_or_else(|| g.as_str(), |(_, name)| name)
+}
+
+/// The walking gait named `name` (`trot`, `slow_trot`), `None` for anything else.
+pub fn walk_gait_named(name: &str) -> Option<GaitId> {
+    WALK_GAITS
+        .iter()
+        .find(|(_, n)| *n == name)
+        .map(|(id, _)| *id)
 }
 
 /// What a poll of the request topic found.

@@ -80,6 +80,32 @@ impl RunFile {
         let _ = std::fs::remove_file(&self.path);
     }
 
+    /// The run file at `path` as written (`None`: unreadable or not a run file).
+    fn read(path: PathBuf) -> Option<RunFile> {
+        let text = std::fs::read_to_string(&path).ok()?;
+        let field = |k: &str| {
+            text.lines()
+                .find_map(|l| l.strip_prefix(&format!("{k}=")))
+                .map(str::to_string)
+        };
+        Some(RunFile {
+            prefix: field("prefix")?,
+            orchestrator_pid: field("pid")?.parse::<i32>().ok()?,
+            services: field("services")
+                .map(|s| s.split(',').map(str::to_string).collect())
+                .unwrap_or_default(),
+            planner_config: field("planner_config").map(PathBuf::from),
+            held_down: field("held_down"),
+            path,
+        })
+    }
+
+    /// This run's file as it is now (the supervisor rewrites it when it holds the robot down);
+    /// `None` once the run has ended.
+    pub fn reload(&self) -> Option<RunFile> {
+        RunFile::read(self.path.clone())
+    }
+
     /// Live runs (whose orchestrator is alive); stale files are removed.
     pub fn list_live() -> Vec<RunFile> {
         let Ok(dir) = std::fs::read_dir(runs_dir()) else {
@@ -92,32 +118,13 @@ impl RunFile {
             if path.extension().is_none_or(|x| x != "txt") {
                 continue;
             }
-            let Ok(text) = std::fs::read_to_string(&path) else {
+            let Some(run) = RunFile::read(path.clone()) else {
                 continue;
             };
-            let field = |k: &str| {
-                text.lines()
-                    .find_map(|l| l.strip_prefix(&format!("{k}=")))
-                    .map(str::to_string)
-            };
-            let (Some(prefix), Some(pid)) = (
-                field("prefix"),
-                field("pid").and_then(|p| p.parse::<i32>().ok()),
-            ) else {
-                continue;
-            };
-            let services = field("services")
-                .map(|s| s.split(',').map(str::to_string).collect())
-                .unwrap_or_default();
-            if nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), None).is_ok() {
-                runs.push(RunFile {
-                    path,
-                    prefix,
-                    orchestrator_pid: pid,
-                    services,
-                    planner_config: field("planner_config").map(PathBuf::from),
-                    held_down: field("held_down"),
-                });
+            if nix::sys::signal::kill(nix::unistd::Pid::from_raw(run.orchestrator_pid), None)
+                .is_ok()
+            {
+                runs.push(run);
             } else {
                 let _ = std::fs::remove_file(&path);
             }

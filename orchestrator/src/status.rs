@@ -127,10 +127,7 @@ fn print_table(
         run.prefix, run.orchestrator_pid
     );
     // Read again: the supervisor rewrites the run file when it holds the robot down.
-    let held = RunFile::list_live()
-        .into_iter()
-        .find(|r| r.prefix == run.prefix)
-        .and_then(|r| r.held_down);
+    let held = run.reload().and_then(|r| r.held_down);
     if let Some(service) = held {
         println!(
             "robot held down after {service}'s loss (recover = \"stay_down\"): `stairdog command --mode stand` stands it up"

@@ -235,7 +235,9 @@ fn terrain_input(t: &TerrainEstimateV1) -> TerrainInput {
     }
 }
 
-fn operator_input(o: &OperatorCommandV1) -> OperatorCommand {
+/// The planner's reading of a wire operator command (an unknown mode is passive, an unknown
+/// gait the trot); the orchestrator checks commands against the limits through it too.
+pub fn operator_input(o: &OperatorCommandV1) -> OperatorCommand {
     use crate::OperatorMode as M;
     let mode = match shm_types::OperatorMode::try_from(o.mode) {
         Ok(shm_types::OperatorMode::Stand) => M::Stand,
