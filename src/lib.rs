@@ -1,6 +1,8 @@
 //! Helpers for the process-level tests in `tests/`: locate the built binaries, make unique run
 //! prefixes, start `stairdog` runs and make sure nothing outlives a test.
 
+pub mod faults;
+
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};

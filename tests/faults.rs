@@ -1,78 +1,14 @@
-//! Process-level fault injection (`stairdog sim --fault`): a killed estimator and a SIGSTOPped
-//! planner while standing, in realtime (in lockstep a dead chain makes the sim wait 500 ms per
-//! tick, so sim time crawls and nothing is learnt about the robot). Asserted: the supervisor's
-//! detection (ticks), the driver's hold/damping (ticks), the restart and the robot's outcome.
+//! Process-level fault injection (`stairdog sim --fault`) of the stack's processes: killed,
+//! SIGSTOPped and slow services, in realtime where the fault is a timing one (in lockstep a
+//! dead chain makes the sim wait 500 ms per tick, so sim time crawls and nothing is learnt
+//! about the robot). Asserted: the supervisor's detection (ticks), the driver's hold/damping
+//! (ticks), the restart and the robot's outcome. The simulated hardware's faults and poisoned
+//! messages are in tests/faults_hardware.rs.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
+use stairdog::faults::{lockstep_standing_with, one_stack, run_with, standing_with, u};
 use stairdog::{pids_with_arg, sim_json, unique_prefix};
-
-/// One stack at a time (see tests/sim.rs): a realtime run must not share the two cores with
-/// another stack.
-static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_stack() -> std::sync::MutexGuard<'static, ()> {
-    ONE_STACK.lock().unwrap_or_else(|e| e.into_inner())
-}
-
-fn u(f: &Value, k: &str) -> u64 {
-    f[k].as_u64()
-        .unwrap_or_else(|| panic!("{k} missing or null in {f}"))
-}
-
-/// A realtime standing run with `fault`; returns the summary, its one fault and stderr.
-fn standing_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, String) {
-    run_with("realtime", &["--mode", "stand"], fault, duration, tag)
-}
-
-/// A lockstep standing run with `fault` (the simulated hardware's faults and slow stages: the
-/// same run every time); as [`standing_with`].
-fn lockstep_standing_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, String) {
-    run_with("lockstep", &["--mode", "stand"], fault, duration, tag)
-}
-
-/// A run in `clock` with `flags` (the operator mode) and `fault`, which comes at 4 s of sim
-/// time; returns the summary, its one fault and stderr.
-fn run_with(
-    clock: &str,
-    flags: &[&str],
-    fault: &str,
-    duration: &str,
-    tag: &str,
-) -> (Value, Value, String) {
-    let prefix = unique_prefix(tag);
-    let dir = std::env::temp_dir().join(&prefix);
-    let mut args = vec![
-        "--clock",
-        clock,
-        "--duration",
-        duration,
-        "--fault",
-        fault,
-        "--prefix",
-        &prefix,
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    args.extend_from_slice(flags);
-    let (v, stderr) = sim_json(&args);
-    let _ = std::fs::remove_dir_all(&dir);
-    assert!(pids_with_arg(&prefix).is_empty(), "processes left behind");
-    let faults = v["faults"].as_array().expect("faults array").clone();
-    assert_eq!(faults.len(), 1, "{v}");
-    let f = faults[0].clone();
-    // It stood before the fault (stands in ~1.1 s; the fault comes at 4 s of sim time).
-    assert!(
-        v["stand_time_s"].as_f64().is_some_and(|t| t < 4.0),
-        "{v}\n{stderr}"
-    );
-    let at = f["injected_at_s"].as_f64().expect("injected");
-    assert!((4.0..4.05).contains(&at), "injected at {at} s: {f}");
-    // Whatever the fault, no non-finite or out-of-envelope value reached a simulated motor
-    // (a count from the sim's motors, null if the sim reported none).
-    assert_eq!(v["bad_commands_to_motors"].as_u64(), Some(0), "{v}");
-    (v, f, stderr)
-}
 
 #[test]
 fn a_killed_estimator_is_noticed_at_once_the_driver_holds_and_it_is_restarted() {
@@ -367,236 +303,137 @@ fn systemd_gets_ready_then_watchdog_pings_only_while_supervision_is_healthy() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-#[test]
-fn a_killed_mpc_solver_degrades_without_a_safe_stop() {
-    let _one = one_stack();
-    let (v, f, stderr) = standing_with("kill:mpc_solver@4", "8", "fkm");
-    // on_loss = "degrade": the planner's static force distribution carries the robot.
+/// A realtime trot at 0.3 m/s with `fault` (the MPC's faults: standing uses no MPC, so only a
+/// trot shows the planner's fallback); as [`standing_with`].
+fn trotting_with(fault: &str, duration: &str, tag: &str) -> (Value, Value, String) {
+    run_with(
+        "realtime",
+        &["--mode", "walk", "--vx", "0.3"],
+        fault,
+        duration,
+        tag,
+    )
+}
+
+/// What every MPC fault must leave: no safe stop of its own (the planner's static force
+/// distribution carries the robot, `on_loss = "degrade"`), the trot went on, and the MPC's
+/// answers were used again afterwards.
+fn trotted_on_without_the_mpc(v: &Value, stderr: &str) {
     assert!(!stderr.contains("safe stop"), "{stderr}");
-    assert!(u(&f, "detected_after_ticks") <= 15, "{f}");
-    assert!(
-        f["recovered_after_ms"]
-            .as_f64()
-            .is_some_and(|ms| ms < 3000.0),
-        "{f}"
-    );
-    // No damping while it was gone (a realtime hold of a tick or two may happen anyway).
-    assert_eq!(f["damped_after_ticks"], Value::Null, "{f}");
-    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
+    // A 10 s trot at 0.3 m/s walks 2.30-2.33 m, with or without these faults (measured
+    // 2026-12-22); a robot that stopped or fell short would not reach 2.0 m.
+    let x = v["final_x_m"].as_f64().expect("final x");
+    assert!(x > 2.0, "walked only {x} m: {v}");
+    // The MPC answered again after the fault: without a fault ~248 answers are taken in this
+    // run (~90 of them before 4 s); measured 201 after a 2 s hang, 249 slowed.
+    let g = &v["counters"]["gait_planner"];
+    assert!(u(g, "mpc_accepted") >= 150, "{g}");
 }
 
 #[test]
-fn a_poisoned_operator_command_is_rejected_and_counted_and_the_robot_stands_on() {
+fn a_killed_mpc_solver_degrades_to_the_static_forces_and_the_robot_trots_on() {
     let _one = one_stack();
-    let (v, f, stderr) = standing_with("nan:operator_command@4", "7", "fnan");
-    assert_eq!(
-        (f["kind"].as_str(), f["target"].as_str()),
-        (Some("nan"), Some("operator_command"))
-    );
+    let (v, f, stderr) = trotting_with("kill:mpc_solver@4", "10", "fkm");
+    assert!(u(&f, "detected_after_ticks") <= 15, "{f}");
+    // Back within 200 ms is issue 14's target; measured 22-44 ms on an idle host and up to
+    // 434 ms beside a disk-writing loop (docs/FAULTS.md), so a loaded CI host gets 1 s.
+    let back = f["recovered_after_ms"].as_f64().expect("recovered");
+    assert!(back < 1000.0, "MPC back after {back} ms: {f}");
+    assert_eq!(v["restarts"].as_u64(), Some(1), "{v}\n{stderr}");
+    trotted_on_without_the_mpc(&v, &stderr);
+}
+
+#[test]
+fn a_hung_mpc_solver_is_killed_on_its_heartbeat_timeout_and_the_robot_trots_on() {
+    let _one = one_stack();
+    // SIGSTOP for 3 s: the MPC is not a chain stage (its answers may come late by design), so
+    // its heartbeat timeout, 2 s, finds it.
+    let (v, f, stderr) = trotting_with("stop:mpc_solver@4+3", "10", "fhm");
     assert!(
-        stderr.contains("fault: a poisoned operator_command published"),
+        stderr.contains("mpc_solver (pid") && stderr.contains("stalled: no heartbeat for"),
         "{stderr}"
     );
-    // Exactly the one poisoned message is refused (the good ones re-published every 100 ms
-    // are taken); the planner's heartbeat (10 Hz) tells within ~50 ticks.
-    assert_eq!(f["rejections"].as_u64(), Some(1), "{f}");
-    let detected = u(&f, "detected_after_ticks");
-    assert!(detected <= 75, "detected after {detected} ticks: {f}");
-    assert_eq!(v["rejected_operator_commands"].as_u64(), Some(1), "{v}");
-    // Nothing else happened: no restart, no damping until the refusal was seen, no fall.
-    // (Not `safety_stops == 0`: on a loaded host realtime jitter alone makes the driver hold
-    // and damp now and then, measured 1 + 1 entries with 118 missed commands in 3500 ticks.)
-    assert_eq!(v["restarts"].as_u64(), Some(0), "{v}");
-    assert_eq!(f["damped_after_ticks"], Value::Null, "{f}");
-    assert_eq!(v["fell"], Value::Bool(false), "{v}");
-    // The refused message changed nothing: the robot is still standing at its height.
-    let h = v["final_height_above_ground_m"].as_f64().expect("height");
-    assert!((0.22..0.28).contains(&h), "final height {h} m: {v}");
-}
-
-// Faults of the simulated hardware, injected by the simulator itself to the tick: lockstep,
-// so each run is the same run (detection figures are exact, not load-dependent).
-
-/// The figures every hardware fault must show: the sim injected it at its tick, the counter
-/// that must notice it did, and nothing bad reached a motor.
-fn counted(f: &Value) -> u64 {
-    u(f, "counted")
-}
-
-#[test]
-fn a_frozen_imu_is_detected_by_the_estimator_and_the_robot_stays_safe() {
-    let _one = one_stack();
-    let (v, f, stderr) = run_with(
-        "lockstep",
-        &["--mode", "walk", "--vx", "0.2"],
-        "imu_freeze@4+1",
-        "8",
-        "fif",
-    );
-    assert_eq!(
-        (
-            f["kind"].as_str(),
-            f["target"].as_str(),
-            f["counter"].as_str()
-        ),
-        (Some("imu_freeze"), Some("imu"), Some("imu_frozen_entries")),
-        "{f}"
-    );
-    // One frozen episode. The sample of the injection tick (2000) is the first repeat; the
-    // estimator judges it frozen at the 5th (imu_frozen_after_ticks): tick 2004. Measured 4
-    // in every lockstep run (the entry is dated by the estimator's own gauge).
-    assert_eq!(counted(&f), 1, "{f}\n{stderr}");
+    // 2 s after its last heartbeat (10 Hz): 950-1000 ticks after the stop; measured 963.
     let detected = u(&f, "detected_after_ticks");
     assert!(
-        (4..=5).contains(&detected),
+        (900..=1150).contains(&detected),
         "detected after {detected} ticks: {f}"
     );
-    // The estimator takes the IMU back at the first new sample: the window's end, 1 s (500
-    // ticks) after the injection; measured 1000.0 ms (one tick of slack).
-    let back = f["recovered_after_ms"].as_f64().expect("thawed");
-    assert!(
-        (1000.0..=1002.0).contains(&back),
-        "IMU usable again after {back} ms: {f}"
-    );
-    // Every frozen tick is an invalid-IMU tick and an invalid BodyState: ticks 2004..2499,
-    // 496 (measured 496; before the fix the heartbeat counter was the consecutive count and
-    // read 0 after the thaw). The planner refuses the same ticks' input (measured 497: the
-    // frozen ticks plus one more; a margin of 4 either way).
-    let c = &v["counters"];
-    let frozen_ticks = c["estimator"]["invalid_imu_ticks"].as_u64().unwrap();
-    assert_eq!(frozen_ticks, 496, "{c}");
     assert_eq!(
-        c["estimator"]["invalid_output_ticks"].as_u64(),
-        Some(frozen_ticks),
-        "{c}"
+        v["restarts_by_service"]["mpc_solver"].as_u64(),
+        Some(1),
+        "{v}"
     );
-    let refused = c["gait_planner"]["invalid_input_ticks"].as_u64().unwrap();
-    assert!((492..=500).contains(&refused), "{c}");
-    // Without attitude the walking planner degrades to damping: the robot sits down (the sim
-    // calls it a fall, measured at 4.56 s), softly (measured 0.49 m/s), and walks on after
-    // the thaw at its height (measured 0.259 m at the end).
-    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
-    assert!(impact < 0.8, "hard landing at {impact} m/s: {v}");
-    let h = v["final_height_above_ground_m"].as_f64().expect("height");
-    assert!((0.22..0.28).contains(&h), "not up again: {h} m: {v}");
-    // It never needed the driver's safety layer: the planner's damping did it.
-    assert_eq!(v["safety_stops"].as_u64(), Some(0), "{v}");
+    // The new instance's first heartbeat, from the stop: measured 1950 ms (the kill at ~1926).
+    let back = f["recovered_after_ms"].as_f64().expect("recovered");
+    let killed_ms = detected as f64 * 2.0;
+    assert!(
+        back > killed_ms && back - killed_ms < 1000.0,
+        "MPC back {back} ms after the stop, killed at {killed_ms} ms: {f}"
+    );
+    // The planner used its fallback for the hang: measured 958 ticks (13 in a run without
+    // faults, at the start of the trot).
+    let g = &v["counters"]["gait_planner"];
+    let fallback = u(g, "mpc_fallback_ticks");
+    assert!(
+        fallback + 100 >= detected && fallback <= detected + 600,
+        "{fallback} fallback ticks for a {detected}-tick hang: {g}"
+    );
+    trotted_on_without_the_mpc(&v, &stderr);
 }
 
 #[test]
-fn corrupted_replies_are_rejected_and_counted_and_the_robot_stands_on() {
+fn a_slow_mpc_solver_is_covered_by_the_fallback_and_not_restarted() {
     let _one = one_stack();
-    let (v, f, stderr) = lockstep_standing_with("can_corrupt:FL@4+1:0.3", "7", "fcc");
+    // 40 ms of sleep in every solve for 2 s: each answer misses its 15-tick (30 ms) budget,
+    // the planner uses the static forces meanwhile, and the MPC keeps its heartbeat.
+    let (v, f, stderr) = trotting_with("slow:mpc_solver@4+2:40", "10", "fsm");
     assert_eq!(
-        (f["target"].as_str(), f["counter"].as_str()),
-        (Some("bus FL"), Some("rejected_frames")),
+        (f["kind"].as_str(), f["counter"].as_str()),
+        (Some("slow"), Some("mpc_fallback_ticks")),
         "{f}"
     );
-    // 3 replies x 500 ticks x 0.3 = ~450 corrupted (measured 456), of which the wrong ids
-    // and lengths (two kinds of three) are rejectable: ~300 expected, measured 210 (a flipped
-    // id bit can land on another valid motor id of the bus and then decodes, wrongly; the
-    // same run gives the same figures every time). Bounds: 150-300.
-    let rejected = counted(&f);
-    assert!(
-        (150..=300).contains(&rejected),
-        "{rejected} rejected: {f}\n{stderr}"
-    );
-    let corrupted = v["frames_corrupted"].as_u64().expect("sim count");
-    assert!(
-        corrupted >= rejected && (350..=550).contains(&corrupted),
-        "{corrupted} corrupted, {rejected} rejected"
-    );
-    // The first corrupted reply comes in the injection tick and is rejected in it: dated by
-    // the driver's episode gauge, measured 0 (was 70-213, the next 10 Hz heartbeat's sim tick,
-    // different every run). A tick of slack.
-    assert!(u(&f, "detected_after_ticks") <= 1, "{f}");
-    // A flipped data bit can set a reply's fault bits: the driver damps every joint for the
-    // tick(s) the bit is set (measured 23 motor-fault entries, the first 18 ticks in), and the
-    // robot stands on (measured trunk down speed 0.0005 m/s, final 0.238 m).
-    let c = &v["counters"]["can_driver"];
-    let damped = u(&f, "damped_after_ticks");
-    assert!(damped <= 100, "{f}");
-    assert!(c["motor_fault_entries"].as_u64().unwrap() > 0, "{c}");
-    assert_eq!(
-        v["restarts"].as_u64(),
-        Some(0),
-        "the driver did not crash: {stderr}"
-    );
-    assert_eq!(v["fell"], Value::Bool(false), "{v}");
-    let h = v["final_height_above_ground_m"].as_f64().expect("height");
-    assert!((0.22..0.28).contains(&h), "final height {h} m: {v}");
+    // Fallback on most of the window's 1000 ticks: measured 826 (and 13 outside faults).
+    let counted = u(&f, "counted");
+    assert!((600..=1100).contains(&counted), "{f}");
+    // Dated by the planner's 10 Hz heartbeat: measured 52 ticks.
+    assert!(u(&f, "detected_after_ticks") <= 150, "{f}");
+    assert_eq!(v["restarts"].as_u64(), Some(0), "{v}\n{stderr}");
+    trotted_on_without_the_mpc(&v, &stderr);
 }
 
 #[test]
-fn dropped_frames_make_a_leg_unhealthy_and_the_robot_survives() {
+fn a_killed_driver_is_restarted_and_the_robot_stands_up_afresh() {
     let _one = one_stack();
-    let (v, f, stderr) = lockstep_standing_with("can_drop:RR@4+1:0.6", "7", "fcd");
-    assert_eq!(f["counter"].as_str(), Some("unhealthy_leg_ticks"), "{f}");
-    // Five lost replies in a row (0.6^5 = 8 % per joint and tick) make a joint stale: the
-    // first stale joint is at the injection tick + 4 (the 5th lost reply), measured 4 (dated
-    // by the driver's episode gauge; was 49-249, the next heartbeat's sim tick). The leg is
-    // then unhealthy on most ticks of the window (measured 385 of 500; bounds 300-500).
-    let detected = u(&f, "detected_after_ticks");
-    assert!((4..=10).contains(&detected), "{f}\n{stderr}");
-    let unhealthy = counted(&f);
-    assert!((300..=500).contains(&unhealthy), "{f}");
-    // Frames lost both ways: 3 requests + 3 replies x 500 ticks x 0.6 = 1800 at most (a
-    // request lost means no reply to lose): measured 1259.
-    let dropped = v["frames_dropped"].as_u64().unwrap();
-    assert!((1000..=1500).contains(&dropped), "{v}");
-    // The driver damps the unhealthy leg (measured 33 entries, the first with the detection).
-    let damped = u(&f, "damped_after_ticks");
-    assert!(damped <= detected + 1, "{f}");
-    assert_eq!(v["restarts"].as_u64(), Some(0), "{stderr}");
-    // The robot sags on the damped leg (the sim calls it a fall, measured at 4.65 s), softly
-    // (measured 0.42 m/s), and stands up again after the window (measured 0.238 m).
-    let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
-    assert!(impact < 0.8, "hard landing at {impact} m/s: {v}");
-    let h = v["final_height_above_ground_m"].as_f64().expect("height");
-    assert!((0.22..0.28).contains(&h), "not up again: {h} m: {v}");
-}
-
-#[test]
-fn a_motor_fault_bit_damps_the_robot_down_softly_within_a_tick_or_two() {
-    let _one = one_stack();
-    let (v, f, stderr) = lockstep_standing_with("motor_fault:FL_knee@4", "7", "fmf");
-    assert_eq!(
-        (f["target"].as_str(), f["counter"].as_str()),
-        (Some("FL_knee"), Some("motor_fault_entries")),
-        "{f}"
+    // The shipped sim deployment restarts the driver; the motors' own 10 ms command timeout
+    // damps them while it is gone (tests/sim.rs shows the damped robot lying down softly
+    // when the driver is not restarted).
+    let (v, f, stderr) = standing_with("kill:can_driver@4", "9", "fkd");
+    assert!(
+        stderr.contains("can_driver (pid") && stderr.contains("restart 1 of at most"),
+        "{stderr}"
     );
-    assert_eq!(counted(&f), 1, "one fault episode: {f}\n{stderr}");
-    // The reply of the tick after the fault carries the bit; the driver damps in that tick.
-    let detected = u(&f, "detected_after_ticks");
-    assert!(detected <= 2, "detected after {detected} ticks: {f}");
-    let damped = u(&f, "damped_after_ticks");
-    assert!(damped <= detected + 1, "damped after {damped} ticks: {f}");
-    let c = &v["counters"]["can_driver"];
-    assert_eq!(c["motor_fault_entries"].as_u64(), Some(1), "{c}");
-    // It lies down damped: softly, and stays down (the fault lasts).
+    assert!(u(&f, "detected_after_ticks") <= 5, "{f}");
+    assert_eq!(
+        v["restarts_by_service"]["can_driver"].as_u64(),
+        Some(1),
+        "{v}"
+    );
+    // Measured 28-63 ms (2026-12-22, idle host); issue 14 sets no target for the driver.
+    let back = f["recovered_after_ms"].as_f64().expect("recovered");
+    assert!(back < 1000.0, "driver back after {back} ms: {f}");
+    // The new driver starts damped and the planner, seeing it, goes passive and stands up
+    // afresh (never straight back to stiff stance gains): measured 1 or 2 (a realtime
+    // unhealthy-leg damping can add one).
+    let g = &v["counters"]["gait_planner"];
+    assert!(u(g, "driver_damped_restarts") >= 1, "{g}");
+    // Down softly if at all (measured 0.0005-0.77 m/s), and standing at the end (0.238 m).
     let impact = v["max_trunk_down_speed_low_m_s"].as_f64().unwrap_or(0.0);
     assert!(impact < 1.0, "hard landing at {impact} m/s: {v}");
-    let h = v["final_height_above_ground_m"].as_f64().expect("height");
-    assert!(h < 0.2, "still standing at {h} m on a limp knee: {v}");
-}
-
-#[test]
-fn poisoned_chain_messages_are_refused_by_their_consumers() {
-    let _one = one_stack();
-    for (fault, tag) in [("nan:joint_command@4", "fnj"), ("nan:body_state@4", "fnb")] {
-        let (v, f, stderr) = standing_with(fault, "7", tag);
-        assert!(stderr.contains("fault: a poisoned"), "{fault}: {stderr}");
-        assert_eq!(f["counter"].as_str(), Some("rejected_inputs"), "{f}");
-        // At least the poison (a realtime run may refuse nothing else; a stale or restarted
-        // port nothing either: no restart happened).
-        let n = u(&f, "rejections");
-        assert!((1..=3).contains(&n), "{fault}: {n} rejections: {f}");
-        assert!(u(&f, "detected_after_ticks") <= 75, "{fault}: {f}");
-        assert_eq!(v["restarts"].as_u64(), Some(0), "{fault}: {v}");
-        assert_eq!(f["damped_after_ticks"], Value::Null, "{fault}: {f}");
-        assert_eq!(v["fell"], Value::Bool(false), "{fault}: {v}");
-    }
+    assert_eq!(v["fell"], Value::Bool(false), "{v}");
+    let h = v["final_height_m"].as_f64().expect("final height");
+    assert!(h > 0.2, "not standing at the end: {h} m: {v}");
 }
 
 #[test]
@@ -623,7 +460,7 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
     // times even in lockstep, so a step preempted on a loaded host (load ~12 here) can go
     // over the budget outside the window too: a margin of 3 ticks after it (the count runs
     // from the injection to the run's end).
-    let counted = counted(&f);
+    let counted = u(&f, "counted");
     assert!((500..=503).contains(&counted), "{f}\n{stderr}");
     // Nothing outside it beyond such a preempted tick: before the injection the chain was
     // over budget on at most 3 ticks (measured 0 and 1; the chain's compute is ~0.2-0.6 ms).

@@ -44,13 +44,14 @@ fn probe_as_nobody(bin: &std::path::Path, prefix: &str, topic: &str) -> Output {
 /// Every file of the run in /dev/shm and iceoryx2's folders, with its mode.
 fn files_with_modes(prefix: &str) -> Vec<(String, u32)> {
     let mut v = Vec::new();
+    let root = sd_runtime::iceoryx2_root_dir();
     for dir in [
-        "/dev/shm",
-        "/tmp/iceoryx2",
-        "/tmp/iceoryx2/services",
-        "/tmp/iceoryx2/nodes",
+        "/dev/shm".to_string(),
+        root.to_string(),
+        format!("{root}/services"),
+        format!("{root}/nodes"),
     ] {
-        let Ok(entries) = std::fs::read_dir(dir) else {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
         };
         for e in entries.flatten() {

@@ -126,3 +126,53 @@ fn services_stop_by_themselves_when_the_orchestrator_is_killed() {
     let _ = sd_runtime::cleanup_domain(&prefix);
     let _ = sd_runtime::remove_domain_files(&prefix);
 }
+
+#[test]
+fn a_crashed_runs_stale_shared_memory_is_cleaned_by_the_next_run_with_its_prefix() {
+    let prefix = unique_prefix("crash");
+    let mut run = Run::up("orchestrator/config/sim.toml", &prefix).expect("start");
+    wait_all_running(&prefix, Duration::from_secs(60));
+    // A crash of the whole stack at once (power cut, OOM killer, kill -9 of the group): no
+    // process gets to remove its ports, nodes or segments.
+    let pids: Vec<String> = pids_with_arg(&prefix).iter().map(u32::to_string).collect();
+    assert_eq!(pids.len(), 7, "orchestrator + 6 services: {pids:?}");
+    let killed = std::process::Command::new("kill")
+        .arg("-9")
+        .args(&pids)
+        .status()
+        .expect("kill");
+    assert!(killed.success(), "kill -9 {pids:?}");
+    assert!(run.wait_exit(Duration::from_secs(5)).is_some(), "not dead");
+    let t0 = Instant::now();
+    while !pids_with_arg(&prefix).is_empty() && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(pids_with_arg(&prefix).is_empty(), "survivors of SIGKILL");
+    let stale = shm_files(&prefix);
+    assert!(!stale.is_empty(), "the crash left nothing to clean");
+
+    // The next run with the same prefix finds the dead nodes, says so, removes what they
+    // left, starts every service and leaves nothing behind after a clean stop.
+    // (Before `stairdog status` is asked: creating any iceoryx2 node of the domain, as status
+    // does, also removes dead nodes, silently: iceoryx2's cleanup_dead_nodes_on_creation.)
+    let mut again = Run::up("orchestrator/config/sim.toml", &prefix).expect("restart");
+    let said = "removed the stale iceoryx2 resources of 7 dead process(es)";
+    let t0 = Instant::now();
+    while !again.log().contains(said) && t0.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        again.log().contains(said) && !again.log().contains("could not be removed"),
+        "{}",
+        again.log()
+    );
+    wait_all_running(&prefix, Duration::from_secs(60));
+    again.signal(15);
+    let st = again.wait_exit(Duration::from_secs(10)).expect("no exit");
+    assert!(st.success(), "exit status {st:?}\n{}", again.log());
+    assert!(
+        shm_files(&prefix).is_empty(),
+        "left after the clean stop: {:?} (stale before: {stale:?})",
+        shm_files(&prefix)
+    );
+}

@@ -102,8 +102,20 @@ impl Supervisor {
         shutdown: Arc<AtomicBool>,
         quiet: bool,
     ) -> Result<Self> {
-        // Clean leftovers of a crashed run with the same prefix first.
-        cleanup_domain(&prefix)?;
+        // Clean leftovers of a crashed run with the same prefix first, and say so: whoever
+        // restarts a crashed stack should know it had crashed.
+        let (cleaned, failed) = cleanup_domain(&prefix)?;
+        if cleaned + failed > 0 {
+            eprintln!(
+                "[stairdog] removed the stale iceoryx2 resources of {cleaned} dead process(es) \
+                 of an earlier run with prefix {prefix}{}",
+                if failed > 0 {
+                    format!("; {failed} could not be removed")
+                } else {
+                    String::new()
+                }
+            );
+        }
         let node = open_node(&prefix, "orchestrator")?;
         let operator = OperatorDesk::new(&node, &deployment)?;
         let safety = LatestPublisher::new(&node, &topics::SAFETY_COMMAND)?;

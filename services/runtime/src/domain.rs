@@ -6,7 +6,7 @@ use crate::Ipc;
 use iceoryx2::config::Config;
 use iceoryx2::node::{Node, NodeBuilder, NodeState};
 use iceoryx2::prelude::{
-    CallbackProgression, FileName, NodeName, SemanticString, SignalHandlingMode,
+    CallbackProgression, FileName, NodeName, Path, SemanticString, SignalHandlingMode,
 };
 use thiserror::Error;
 
@@ -61,6 +61,11 @@ pub fn domain_config(prefix: &str) -> Result<Config, DomainError> {
             prefix: prefix.into(),
             reason: "not a valid file name",
         })?;
+    let root = Path::new(IOX2_ROOT_DIR.as_bytes()).map_err(|_| DomainError::BadPrefix {
+        prefix: prefix.into(),
+        reason: "iceoryx2 root path",
+    })?;
+    config.global.set_root_path(&root);
     Ok(config)
 }
 
@@ -157,9 +162,18 @@ pub fn remove_domain_files(prefix: &str) -> Result<usize, DomainError> {
     Ok(removed)
 }
 
-fn iceoryx2_root_dir() -> &'static str {
-    "/tmp/iceoryx2"
+/// iceoryx2's folder (without the trailing `/`), for leak checks and cleanup.
+pub fn iceoryx2_root_dir() -> &'static str {
+    IOX2_ROOT_DIR.trim_end_matches('/')
 }
+
+/// iceoryx2's folder of node and service descriptions and event sockets, on tmpfs. iceoryx2's
+/// default, `/tmp/iceoryx2/`, is on disk on most systems (on this machine too), and a node or a
+/// port creation fsyncs ~20 small files there: with the disk busy (a build beside the stack, a
+/// log flush on the robot) a restarted service took 0.37-0.57 s to come back instead of ~30 ms
+/// (docs/FAULTS.md, 2026-12-22). `/dev/shm` is tmpfs wherever POSIX shared memory works, and the
+/// shared-memory segments live there anyway.
+pub const IOX2_ROOT_DIR: &str = "/dev/shm/iceoryx2/";
 
 /// Shared-memory files of a domain in `/dev/shm` (for leak checks after a run).
 pub fn shm_files_of_prefix(prefix: &str) -> Vec<String> {

@@ -36,8 +36,8 @@ pub mod wait;
 
 pub use config::{ConfigLoadError, Validated, load_config, parse_config};
 pub use domain::{
-    DomainError, cleanup_domain, domain_config, open_node, open_node_as, remove_domain_files,
-    shm_files_of_prefix, validate_prefix,
+    DomainError, IOX2_ROOT_DIR, cleanup_domain, domain_config, iceoryx2_root_dir, open_node,
+    open_node_as, remove_domain_files, shm_files_of_prefix, validate_prefix,
 };
 pub use ports::{
     HasHeader, LatestPublisher, LatestSubscriber, PortError, RECORDER_BUFFER, Received, doorbell,
