@@ -108,21 +108,27 @@ fn services_stop_by_themselves_when_the_orchestrator_is_killed() {
     let prefix = unique_prefix("o");
     let mut run = Run::up("orchestrator/config/sim.toml", &prefix).expect("start");
     wait_all_running(&prefix, Duration::from_secs(60));
+    let t0 = Instant::now();
     run.signal(9);
     assert!(
         run.wait_exit(Duration::from_secs(5)).is_some(),
         "orchestrator did not die"
     );
-    // Each service notices it was re-parented at its next heartbeat (10 Hz) and exits cleanly.
-    let t0 = Instant::now();
+    // Each service notices it was re-parented at its next heartbeat (10 Hz) and exits cleanly
+    // (the driver after its damping frames). Issue 14's target is 1 s; measured 96-138 ms
+    // (2026-12-22, five runs). A loaded host gets 3 s here: the figure is measured, not
+    // asserted tightly.
     while !pids_with_arg(&prefix).is_empty() && t0.elapsed() < Duration::from_secs(10) {
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(10));
     }
+    let took = t0.elapsed();
     assert!(
         pids_with_arg(&prefix).is_empty(),
         "orphans left: {:?}",
         pids_with_arg(&prefix)
     );
+    eprintln!("every service gone {} ms after the orchestrator's SIGKILL", took.as_millis());
+    assert!(took < Duration::from_secs(3), "services outlived it by {took:?}");
     let _ = sd_runtime::cleanup_domain(&prefix);
     let _ = sd_runtime::remove_domain_files(&prefix);
 }
