@@ -127,8 +127,14 @@ fn services_stop_by_themselves_when_the_orchestrator_is_killed() {
         "orphans left: {:?}",
         pids_with_arg(&prefix)
     );
-    eprintln!("every service gone {} ms after the orchestrator's SIGKILL", took.as_millis());
-    assert!(took < Duration::from_secs(3), "services outlived it by {took:?}");
+    eprintln!(
+        "every service gone {} ms after the orchestrator's SIGKILL",
+        took.as_millis()
+    );
+    assert!(
+        took < Duration::from_secs(3),
+        "services outlived it by {took:?}"
+    );
     let _ = sd_runtime::cleanup_domain(&prefix);
     let _ = sd_runtime::remove_domain_files(&prefix);
 }

@@ -6,7 +6,7 @@ use nix::sys::mman::{MlockAllFlags, mlockall};
 use thiserror::Error;
 use thread_priority::ThreadPriority;
 use thread_priority::unix::{
-    RealtimeThreadSchedulePolicy, ScheduleParams, ThreadSchedulePolicy,
+    NormalThreadSchedulePolicy, RealtimeThreadSchedulePolicy, ScheduleParams, ThreadSchedulePolicy,
     set_thread_priority_and_policy, thread_native_id,
 };
 
@@ -47,6 +47,21 @@ pub fn make_current_thread_realtime(priority: u8) -> Result<(), RealtimeSetupErr
     )
     .map_err(|e| RealtimeSetupError::Priority {
         priority,
+        detail: format!("{e:?}"),
+    })
+}
+
+/// Run the calling thread under the normal scheduler (SCHED_OTHER): for a helper thread of a
+/// real-time process (it inherits SCHED_FIFO from its creator) that must never preempt the
+/// loops, e.g. a log writer. Lowering a priority needs no privilege.
+pub fn make_current_thread_normal() -> Result<(), RealtimeSetupError> {
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::from_posix(ScheduleParams { sched_priority: 0 }),
+        ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Other),
+    )
+    .map_err(|e| RealtimeSetupError::Priority {
+        priority: 0,
         detail: format!("{e:?}"),
     })
 }

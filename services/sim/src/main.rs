@@ -4,6 +4,7 @@
 
 mod csv_rows;
 mod record;
+mod row_log;
 
 use anyhow::{Context, Result};
 use can_driver::DriverConfig;
@@ -276,9 +277,9 @@ fn run() -> Result<()> {
     let served = serve(&mut shell, &mut core, opts, &mut records);
     let ProcessRecords { mut recorder, tap } = records;
     recorder.set_lockstep_timeouts(shell.stats.counters[counter::LOCKSTEP_TIMEOUTS]);
-    let summary = recorder.finish().context("flushing the truth log")?;
+    let mut summary = recorder.finish().context("writing the truth log")?;
     if let Some(tap) = tap {
-        tap.rec.finish().context("flushing the estimates log")?;
+        summary.log_waits += tap.rec.finish().context("writing the estimates log")?;
     }
     shell.stats.state = ServiceState::Stopping;
     shell.heartbeat_if_due(true);

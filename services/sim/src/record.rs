@@ -2,6 +2,7 @@
 //! orchestrator prints. Ground truth only; nothing here feeds back into control.
 
 use crate::csv_rows::{EstimateRow, TruthRow};
+use crate::row_log::RowLog;
 use serde::Serialize;
 use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1};
 use sim::stairs_score::{StairsScore, TruthVerdictInput, truth_success};
@@ -87,6 +88,9 @@ pub struct RunSummary {
     /// Stairs only: success as far as ground truth tells (every step, exit, no fall, no trunk
     /// contact, tilt <= 0.6 rad); `stairdog sim` adds the driver's safety stops for `success`.
     pub success_from_truth: Option<bool>,
+    /// Rows for which the loop waited for a log writer thread (truth.csv, estimates.csv: its
+    /// channel full, the disk more than 16 s behind); 0 in a healthy run.
+    pub log_waits: u64,
 }
 
 /// The drawn world of a run, reported so a result can be traced to its geometry.
@@ -112,7 +116,7 @@ pub struct WorldReport {
 /// Accumulates the summary and writes the truth log.
 pub struct Recorder {
     s: RunSummary,
-    log: Option<csv::Writer<std::fs::File>>,
+    log: Option<RowLog<TruthRow>>,
     stand_candidate_s: Option<f64>,
     force_window: std::collections::VecDeque<f64>,
     walk_samples: u64,
@@ -140,7 +144,7 @@ impl Recorder {
         log_path: Option<&std::path::Path>,
     ) -> csv::Result<Recorder> {
         // The header (the row struct's field names) comes with the first row.
-        let log = log_path.map(crate::csv_rows::writer).transpose()?;
+        let log = log_path.map(RowLog::create).transpose()?;
         Ok(Recorder {
             s: RunSummary {
                 scenario: scenario.into(),
@@ -187,6 +191,7 @@ impl Recorder {
                 reached_exit_at_s: None,
                 mean_speed_flight_m_s: None,
                 success_from_truth: None,
+                log_waits: 0,
             },
             log,
             stand_candidate_s: None,
@@ -326,7 +331,7 @@ impl Recorder {
             }
         }
         if let Some(w) = &mut self.log {
-            w.serialize(TruthRow::new(out))?;
+            w.push(TruthRow::new(out))?;
         }
         Ok(())
     }
@@ -336,10 +341,10 @@ impl Recorder {
         self.s.lockstep_timeouts = n;
     }
 
-    /// Flushes the log and returns the summary.
-    pub fn finish(mut self) -> std::io::Result<RunSummary> {
-        if let Some(w) = &mut self.log {
-            w.flush()?;
+    /// Writes the rest of the log and returns the summary.
+    pub fn finish(mut self) -> csv::Result<RunSummary> {
+        if let Some(w) = self.log.take() {
+            self.s.log_waits = w.finish()?;
         }
         self.judge_stairs();
         Ok(self.s)
@@ -377,20 +382,20 @@ pub struct TickEstimates {
 /// Writes `estimates.csv`: one row per tick with what the estimators published for that tick,
 /// to be joined with `truth.csv` on `tick` by `stairdog validate-estimation`. Observation only.
 pub struct EstimateRecorder {
-    w: csv::Writer<std::fs::File>,
+    w: RowLog<EstimateRow>,
 }
 
 impl EstimateRecorder {
     /// Creates the file; the header (the row struct's field names) comes with the first row.
     pub fn new(path: &std::path::Path) -> csv::Result<EstimateRecorder> {
         Ok(EstimateRecorder {
-            w: crate::csv_rows::writer(path)?,
+            w: RowLog::create(path)?,
         })
     }
 
     /// Appends the row of `tick`; missing messages are written as zeros with their `_ok` flag 0.
     pub fn record(&mut self, tick: u64, e: &TickEstimates) -> csv::Result<()> {
-        self.w.serialize(EstimateRow::new(
+        self.w.push(EstimateRow::new(
             tick,
             e.body.as_ref(),
             e.contact.as_ref(),
@@ -399,9 +404,9 @@ impl EstimateRecorder {
         ))
     }
 
-    /// Flushes the file.
-    pub fn finish(mut self) -> std::io::Result<()> {
-        self.w.flush()
+    /// Writes the rest of the file; returns the loop's waits for the writer.
+    pub fn finish(self) -> csv::Result<u64> {
+        self.w.finish()
     }
 }
 
