@@ -475,15 +475,15 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
     );
     // The window's ticks, each once: measured 500 in three runs. The step times are wall
     // times even in lockstep, so a step preempted on a loaded host (load ~12 here) can go
-    // over the budget outside the window too: a margin of 3 ticks after it (the count runs
-    // from the injection to the run's end).
+    // over the budget outside the window too: a margin of 10 ticks after it (the count runs
+    // from the injection to the run's end; a clean-clone CI run counted 504, 2026-12-22).
     let counted = u(&f, "counted");
-    assert!((500..=503).contains(&counted), "{f}\n{stderr}");
-    // Nothing outside it beyond such a preempted tick: before the injection the chain was
-    // over budget on at most 3 ticks (measured 0 and 1; the chain's compute is ~0.2-0.6 ms).
+    assert!((500..=510).contains(&counted), "{f}\n{stderr}");
+    // Nothing outside it beyond such preempted ticks: before the injection the chain was
+    // over budget on at most a few ticks (measured 0 and 1; the chain's compute is ~0.2-0.6 ms).
     let c = &v["counters"]["can_driver"];
     let total = c["chain_over_budget_ticks"].as_u64().unwrap();
-    assert!(total - counted <= 3, "{total} over budget in all: {c}");
+    assert!(total - counted <= 10, "{total} over budget in all: {c}");
     assert!(
         c["chain_compute_max_us"].as_u64().unwrap() >= 2000,
         "the sleep is in the chain's compute: {c}"
