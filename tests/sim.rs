@@ -4,20 +4,16 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on broken setup
 
 use serde_json::Value;
+use stairdog::faults::one_stack;
 use stairdog::{
     pids_with_arg, repo_root, sim_json, target_bin, unique_prefix, wait_all_running, wait_sim_time,
 };
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-/// One stack at a time: each test here runs the whole stack, and the realtime one must not share
-/// the two cores with a lockstep run going as fast as it can (the test harness runs tests in
-/// parallel threads).
-static ONE_STACK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_stack() -> std::sync::MutexGuard<'static, ()> {
-    ONE_STACK.lock().unwrap_or_else(|e| e.into_inner())
-}
+// One stack at a time (`one_stack`): each test here runs the whole stack, and the realtime one
+// must not share the two cores with a lockstep run going as fast as it can (the test harness
+// runs tests in parallel threads).
 
 fn f(v: &Value, k: &str) -> f64 {
     v[k].as_f64()
