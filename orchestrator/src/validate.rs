@@ -20,9 +20,10 @@
 //!
 //! What is scored, over the trot window of every scenario, and why:
 //! - velocity and relative-height errors per tick (RMS);
-//! - touchdowns as events, per leg: a true touchdown is a load rise after a swing, an estimated
-//!   one a rising edge of the contact flag; they are matched one-to-one, nearest first, within
-//!   [`MATCH_WINDOW_TICKS`]. The latency percentiles are of the *absolute* latency, so a flag
+//! - touchdowns as events, per leg: a true touchdown is a load rise after the foot was in the air
+//!   (touching nothing) for [`MIN_SWING_TICKS`], not a light foot's load dipping and coming
+//!   back; an estimated one a rising edge of the contact flag; they are matched one-to-one,
+//!   nearest first, within [`MATCH_WINDOW_TICKS`]. The latency percentiles are of the *absolute* latency, so a flag
 //!   raised before the foot lands cannot offset late ones; early and late matches are reported
 //!   apart. Event precision (matched / estimated touchdowns) and recall (matched / true
 //!   touchdowns) catch spurious and missed touchdowns, which per-tick precision/recall hardly
@@ -59,7 +60,8 @@ pub const LOADED_N: f64 = 10.0;
 pub const PHYSICAL_CONTACT_N: f64 = 1.0;
 /// Trotting ticks skipped after the trot begins (the stand -> trot transition), s.
 pub const TROT_SETTLE_S: f64 = 0.5;
-/// A truth touchdown needs at least this many unloaded ticks before it (filters impact bounce).
+/// A truth touchdown needs at least this many ticks in the air before it, touching nothing
+/// (filters impact bounce and a light stance foot's load dipping below [`LOADED_N`]).
 pub const MIN_SWING_TICKS: usize = 10;
 /// An estimated touchdown is matched to a true one within this many ticks either side.
 pub const MATCH_WINDOW_TICKS: usize = 40;
@@ -365,6 +367,7 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], foot_radius_m: f64) -> RunS
     // it); a tick without a ContactState has every flag low.
     let mut fz: [Vec<f64>; 4] = Default::default();
     let mut loaded: [Vec<bool>; 4] = Default::default();
+    let mut touching: [Vec<bool>; 4] = Default::default();
     let mut flag: [Vec<bool>; 4] = Default::default();
     let mut early: [Vec<bool>; 4] = Default::default();
     for (t, e) in &joined {
@@ -372,6 +375,7 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], foot_radius_m: f64) -> RunS
         for leg in 0..4 {
             fz[leg].push(t.fz_n[leg]);
             loaded[leg].push(t.fz_n[leg] > LOADED_N);
+            touching[leg].push(t.fz_n[leg] > PHYSICAL_CONTACT_N);
             flag[leg].push(c.contact[leg]);
             early[leg].push(c.early[leg]);
         }
@@ -403,7 +407,7 @@ pub fn score_run(truth: &[TruthRow], est: &[EstRow], foot_radius_m: f64) -> RunS
         }
     }
     for leg in 0..4 {
-        let td = score_touchdowns(&loaded[leg], &flag[leg], first..end);
+        let td = score_touchdowns(&loaded[leg], &touching[leg], &flag[leg], first..end);
         s.true_touchdowns += td.true_touchdowns;
         s.missed_touchdowns += td.missed();
         s.est_touchdowns += td.est_touchdowns;

@@ -4,7 +4,12 @@ use super::*;
 
 /// Signed latencies of the matched true touchdowns and the number missed, over whole series.
 fn touchdown_latencies(truth_loaded: &[bool], est_contact: &[bool]) -> (Vec<i64>, usize) {
-    let s = score_touchdowns(truth_loaded, est_contact, 0..truth_loaded.len());
+    let s = score_touchdowns(
+        truth_loaded,
+        truth_loaded,
+        est_contact,
+        0..truth_loaded.len(),
+    );
     let missed = s.missed();
     (s.latencies_ticks, missed)
 }
@@ -158,12 +163,49 @@ fn an_estimated_touchdown_matches_one_true_touchdown_only() {
         .map(|t| (100..103).contains(&t) || t >= 115)
         .collect();
     let est: Vec<bool> = (0..200).map(|t| t >= 108).collect();
-    assert_eq!(true_touchdowns(&truth), vec![100, 115]);
+    assert_eq!(true_touchdowns(&truth, &truth), vec![100, 115]);
     assert_eq!(touchdown_latencies(&truth, &est), (vec![-7], 1));
     // Nearest first across legs of the matching: the estimate at 20 goes to truth 18 (2 away),
     // so truth 30 takes the estimate at 45 (15 away) instead of the one at 20 (10 away).
     assert_eq!(match_events(&[18, 30], &[20, 45]), vec![(0, 0), (1, 1)]);
     assert_eq!(match_events(&[18, 100], &[20, 45]), vec![(0, 0)]);
+}
+
+#[test]
+fn a_load_dip_while_the_foot_still_touches_is_no_new_touchdown() {
+    // Loaded from 50; at 100-129 the load dips below the loaded line but the foot still touches
+    // (a light stance foot); 150-179 it is in the air; loaded again from 180.
+    let loaded: Vec<bool> = (0..250)
+        .map(|t| t >= 50 && !(100..130).contains(&t) && !(150..180).contains(&t))
+        .collect();
+    let touching: Vec<bool> = (0..250)
+        .map(|t| t >= 50 && !(150..180).contains(&t))
+        .collect();
+    assert_eq!(true_touchdowns(&loaded, &touching), vec![50, 180]);
+    // Read from the load alone, the dip would be a step.
+    assert_eq!(true_touchdowns(&loaded, &loaded), vec![50, 130, 180]);
+    // A foot that grazes something mid-swing (touching, not loaded) after 10 ticks in the air
+    // has swung: its landing is a touchdown.
+    let touching: Vec<bool> = (0..250)
+        .map(|t| t >= 50 && !(150..165).contains(&t) && !(100..130).contains(&t))
+        .collect();
+    let loaded: Vec<bool> = (0..250)
+        .map(|t| t >= 50 && !(100..130).contains(&t) && !(150..180).contains(&t))
+        .collect();
+    assert_eq!(true_touchdowns(&loaded, &touching), vec![50, 130, 180]);
+    // An estimate that flickers in that dip is spurious; one edge at the landing is matched.
+    let touching: Vec<bool> = (0..250)
+        .map(|t| t >= 50 && !(150..180).contains(&t))
+        .collect();
+    let est: Vec<bool> = (0..250)
+        .map(|t| t >= 52 && !(110..113).contains(&t) && !(150..181).contains(&t))
+        .collect();
+    let s = score_touchdowns(&loaded, &touching, &est, 60..250);
+    assert_eq!(
+        (s.true_touchdowns, s.est_touchdowns, s.est_matched),
+        (1, 2, 1)
+    );
+    assert_eq!(s.latencies_ticks, vec![1]);
 }
 
 #[test]
@@ -176,7 +218,7 @@ fn events_are_counted_inside_the_scored_range_with_the_history_around_it() {
     let est: Vec<bool> = (0..300)
         .map(|t| t < 80 || (101..160).contains(&t) || t >= 203)
         .collect();
-    let s = score_touchdowns(&truth, &est, 100..300);
+    let s = score_touchdowns(&truth, &truth, &est, 100..300);
     // The edge at 101 matches the touchdown at 98 outside the range: not spurious, and the
     // touchdown at 98 is not scored.
     assert_eq!(
@@ -191,7 +233,7 @@ fn events_are_counted_inside_the_scored_range_with_the_history_around_it() {
     // A flag already high when the range begins is no estimated touchdown; a swing that began
     // before the range still makes the load rise at 105 a true touchdown (15 unloaded ticks).
     let truth: Vec<bool> = (0..300).map(|t| !(90..105).contains(&t)).collect();
-    let s = score_touchdowns(&truth, &[true; 300], 100..300);
+    let s = score_touchdowns(&truth, &truth, &[true; 300], 100..300);
     assert_eq!((s.true_touchdowns, s.est_touchdowns, s.missed()), (1, 0, 1));
 }
 

@@ -20,20 +20,28 @@ pub fn rising_edges(s: &[bool]) -> Vec<usize> {
     (1..s.len()).filter(|&t| rises(s, t)).collect()
 }
 
-/// True touchdowns: ticks where the truth load rises after at least [`MIN_SWING_TICKS`] unloaded
-/// ticks (a shorter lift is an impact bounce, not a new step).
-pub fn true_touchdowns(truth_loaded: &[bool]) -> Vec<usize> {
+/// True touchdowns: ticks where the truth load rises (`truth_loaded`) after the foot was in the
+/// air (`truth_touching` low: no contact at all) for at least [`MIN_SWING_TICKS`] ticks in a row
+/// since it was last loaded. A shorter lift is an impact bounce, and a loaded foot whose load
+/// only dips below [`LOADED_N`] while it still touches (a lightly loaded stance foot at 7-10 N)
+/// takes no new step: counted as touchdowns, such dips turned every matching flicker of an
+/// estimate into a "detected touchdown" and every other one into a "missed" one.
+pub fn true_touchdowns(truth_loaded: &[bool], truth_touching: &[bool]) -> Vec<usize> {
+    debug_assert_eq!(truth_loaded.len(), truth_touching.len());
     let mut out = Vec::new();
-    let mut unloaded_run = 0usize;
-    for (t, &loaded) in truth_loaded.iter().enumerate() {
+    let mut air_run = 0usize;
+    let mut swung = false;
+    for (t, (&loaded, &touching)) in truth_loaded.iter().zip(truth_touching).enumerate() {
         if !loaded {
-            unloaded_run += 1;
+            air_run = if touching { 0 } else { air_run + 1 };
+            swung |= air_run >= MIN_SWING_TICKS;
             continue;
         }
-        if rises(truth_loaded, t) && unloaded_run >= MIN_SWING_TICKS {
+        if rises(truth_loaded, t) && swung {
             out.push(t);
         }
-        unloaded_run = 0;
+        swung = false;
+        air_run = 0;
     }
     out
 }
@@ -98,10 +106,11 @@ impl LegTouchdowns {
 /// true touchdowns (see [`true_touchdowns`], [`match_events`]) and counts those inside `scored`.
 pub fn score_touchdowns(
     truth_loaded: &[bool],
+    truth_touching: &[bool],
     est_contact: &[bool],
     scored: Range<usize>,
 ) -> LegTouchdowns {
-    let truth = true_touchdowns(truth_loaded);
+    let truth = true_touchdowns(truth_loaded, truth_touching);
     let est = rising_edges(est_contact);
     let pairs = match_events(&truth, &est);
     let mut est_matched = vec![false; est.len()];
