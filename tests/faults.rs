@@ -411,11 +411,14 @@ fn a_slow_mpc_solver_is_covered_by_the_fallback_and_not_restarted() {
         (Some("slow"), Some("mpc_fallback_ticks")),
         "{f}"
     );
-    // Fallback on most of the window's 1000 ticks: measured 826 (and 13 outside faults).
+    // Fallback on much of the window's 1000 ticks: measured 826 on an idle host (and 13
+    // outside faults), 546 in a clean-clone CI run on a loaded one (2026-12-22: how long each
+    // late answer stays fresh depends on the host's pace). Without the fallback it would be 0.
     let counted = u(&f, "counted");
-    assert!((600..=1100).contains(&counted), "{f}");
-    // Dated by the planner's 10 Hz heartbeat: measured 52 ticks.
-    assert!(u(&f, "detected_after_ticks") <= 150, "{f}");
+    assert!((300..=1100).contains(&counted), "{f}");
+    // Dated by the planner's 10 Hz heartbeat: measured 52 ticks idle, 421 in that CI run;
+    // inside the 2 s (1000-tick) window either way.
+    assert!(u(&f, "detected_after_ticks") <= 600, "{f}");
     assert_eq!(v["restarts"].as_u64(), Some(0), "{v}\n{stderr}");
     trotted_on_without_the_mpc(&v, &stderr);
 }
@@ -474,16 +477,17 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
         "{f}"
     );
     // The window's ticks, each once: measured 500 in three runs. The step times are wall
-    // times even in lockstep, so a step preempted on a loaded host (load ~12 here) can go
-    // over the budget outside the window too: a margin of 10 ticks after it (the count runs
-    // from the injection to the run's end; a clean-clone CI run counted 504, 2026-12-22).
+    // times even in lockstep, so a step preempted on a loaded host can go over the budget
+    // outside the window too (the count runs from the injection to the run's end, 500 more
+    // ticks): clean-clone CI runs counted 504 and 526 (2026-12-22). A margin of 100 still
+    // tells the window (500) from the window and everything after it (~1000).
     let counted = u(&f, "counted");
-    assert!((500..=510).contains(&counted), "{f}\n{stderr}");
+    assert!((500..=600).contains(&counted), "{f}\n{stderr}");
     // Nothing outside it beyond such preempted ticks: before the injection the chain was
     // over budget on at most a few ticks (measured 0 and 1; the chain's compute is ~0.2-0.6 ms).
     let c = &v["counters"]["can_driver"];
     let total = c["chain_over_budget_ticks"].as_u64().unwrap();
-    assert!(total - counted <= 10, "{total} over budget in all: {c}");
+    assert!(total - counted <= 100, "{total} over budget in all: {c}");
     assert!(
         c["chain_compute_max_us"].as_u64().unwrap() >= 2000,
         "the sleep is in the chain's compute: {c}"
