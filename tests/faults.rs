@@ -484,7 +484,8 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
     let counted = u(&f, "counted");
     assert!((500..=600).contains(&counted), "{f}\n{stderr}");
     // Nothing outside it beyond such preempted ticks: before the injection the chain was
-    // over budget on at most a few ticks (measured 0 and 1; the chain's compute is ~0.2-0.6 ms).
+    // over budget on 0 or 1 ticks in the runs measured (its compute is ~0.2-0.6 ms); the
+    // bound is the same loaded-host margin as above.
     let c = &v["counters"]["can_driver"];
     let total = c["chain_over_budget_ticks"].as_u64().unwrap();
     assert!(total - counted <= 100, "{total} over budget in all: {c}");

@@ -23,9 +23,9 @@
 //! - touchdowns as events, per leg: a true touchdown is a load rise after the foot was in the air
 //!   (touching nothing) for [`MIN_SWING_TICKS`], not a light foot's load dipping and coming
 //!   back; an estimated one a rising edge of the contact flag; they are matched one-to-one,
-//!   nearest first, within [`MATCH_WINDOW_TICKS`]. The latency percentiles are of the *absolute* latency, so a flag
-//!   raised before the foot lands cannot offset late ones; early and late matches are reported
-//!   apart. Event precision (matched / estimated touchdowns) and recall (matched / true
+//!   nearest first, within [`MATCH_WINDOW_TICKS`]. The latency percentiles are of the
+//!   *absolute* latency, so a flag raised before the foot lands cannot offset late ones; early
+//!   and late matches are reported apart. Event precision (matched / estimated touchdowns) and recall (matched / true
 //!   touchdowns) catch spurious and missed touchdowns, which per-tick precision/recall hardly
 //!   see (one wrong edge is a few wrong ticks);
 //! - a contact flag rising while the foot carries at most [`PHYSICAL_CONTACT_N`] (it touches

@@ -2,7 +2,8 @@
 use super::touchdown::*;
 use super::*;
 
-/// Signed latencies of the matched true touchdowns and the number missed, over whole series.
+/// Signed latencies of the matched true touchdowns and the number missed, over whole series;
+/// the foot touches exactly while it is loaded (no light-load dips in these series).
 fn touchdown_latencies(truth_loaded: &[bool], est_contact: &[bool]) -> (Vec<i64>, usize) {
     let s = score_touchdowns(
         truth_loaded,
