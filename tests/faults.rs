@@ -476,7 +476,8 @@ fn a_slow_estimator_shows_as_the_chain_over_budget_on_the_window_ticks_only() {
         ),
         "{f}"
     );
-    // The window's ticks, each once: measured 500 in three runs. The step times are wall
+    // The window's ticks, each once: measured 500 in three runs (a CI run counted 499 before
+    // the count's base was read from a heartbeat older than the window). The step times are wall
     // times even in lockstep, so a step preempted on a loaded host can go over the budget
     // outside the window too (the count runs from the injection to the run's end, 500 more
     // ticks): clean-clone CI runs counted 504 and 526 (2026-12-22). A margin of 100 still

@@ -367,6 +367,12 @@ struct Fault {
     /// faults), its value at the injection, and the count since.
     watch: Option<Watch>,
     watch_base: Option<u64>,
+    /// A fault the simulator or the service injects at a tick: the counter in the newest
+    /// heartbeat read while the sim clock was still before that tick. Read at the injection
+    /// instead, it could already hold the window's first ticks (a heartbeat published between
+    /// the window's start and the poll that saw it): a clean-clone CI run counted 499 of a
+    /// 500-tick window that way.
+    watch_before: Option<u64>,
     counted: Option<u64>,
     /// The watched service saw the fault go (sim tick).
     ended_tick: Option<u64>,
@@ -417,6 +423,7 @@ impl FaultRun {
                     held_down: false,
                     watch: watch(spec),
                     watch_base: None,
+                    watch_before: None,
                     counted: None,
                     ended_tick: None,
                 })
@@ -504,16 +511,16 @@ impl FaultRun {
                         continue;
                     };
                     // The simulator or the service injects it itself, at its first tick.
+                    let value = f
+                        .watch
+                        .and_then(|w| heartbeat_of(w.service).map(|hb| w.value(&hb)));
                     if tick < first {
+                        f.watch_before = value.or(f.watch_before);
                         continue;
                     }
                     f.injected = Some((first, first as f64 * shm_types::TICK_S, wall));
                     f.window_end_tick = (end != u64::MAX).then_some(end);
-                    f.watch_base = Some(
-                        f.watch
-                            .and_then(|w| heartbeat_of(w.service).map(|hb| w.value(&hb)))
-                            .unwrap_or(0),
-                    );
+                    f.watch_base = Some(f.watch_before.or(value).unwrap_or(0));
                     f.stage = Stage::Done;
                 }
                 Stage::Pending => {
