@@ -53,6 +53,10 @@ pub const TICK_NS: u64 = 2_000_000;
 /// The control period in seconds.
 pub const TICK_S: f64 = 0.002;
 
+/// The tick of the driver's last CAN batch to the simulator at its shutdown (the motors'
+/// damping and stop frames): no control tick's, so tick-keyed consumers skip it.
+pub const SHUTDOWN_TICK: u64 = u64::MAX;
+
 /// Common header of every message.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[repr(C)]

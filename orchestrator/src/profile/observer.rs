@@ -255,8 +255,8 @@ impl Gather {
             return None;
         }
         // A tick a whole ring ahead: judge what is in the way first.
-        if t >= self.next + RING_TICKS as u64 {
-            self.judge_up_to(t + 1 - RING_TICKS as u64);
+        if t >= self.next.saturating_add(RING_TICKS as u64) {
+            self.judge_up_to(t - (RING_TICKS as u64 - 1));
         }
         let r = &mut self.ring[(t % RING_TICKS as u64) as usize];
         if r.tick != t {
@@ -270,7 +270,9 @@ impl Gather {
 
     /// Judges every tick before `end`.
     fn judge_up_to(&mut self, end: u64) {
-        while self.next < end {
+        // The ring holds no tick a whole ring past `next`: judge what it holds, then jump.
+        let held_end = end.min(self.next.saturating_add(RING_TICKS as u64));
+        while self.next < held_end {
             let t = self.next;
             let r = self.ring[(t % RING_TICKS as u64) as usize];
             // A tick of which nothing at all was seen is not judged (the observer was away).
@@ -283,6 +285,7 @@ impl Gather {
             }
             self.next += 1;
         }
+        self.next = self.next.max(end);
     }
 
     /// The driver sent tick `t`'s frames: ticks `FINAL_LAG_TICKS` older are complete.
@@ -383,7 +386,10 @@ where
             mpc_solve.record((m.solve_time_us.max(0.0) * 1e3) as u64);
             pending_request = None;
         }
-        if let Some((m, unseen)) = frames.poll(&mut lost.can_tx) {
+        // The driver's shutdown batch belongs to no tick (the pipeline stops with the observer).
+        if let Some((m, unseen)) = frames.poll(&mut lost.can_tx)
+            && m.header.tick != shm_types::SHUTDOWN_TICK
+        {
             g.put(Slot::Frames, m.header, unseen);
             newest_frames_tick = m.header.tick;
             g.frames_sent(m.header.tick);
@@ -419,4 +425,57 @@ where
         lost,
         warmup_ticks_seen: g.warmup_seen,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gather() -> Gather {
+        Gather {
+            ring: [TickHeaders::default(); RING_TICKS],
+            next: 0,
+            first_tick: 0,
+            warmup_ticks: 0,
+            warmup_seen: 0,
+            stats: DeadlineStats::new(16),
+        }
+    }
+
+    fn header(tick: u64) -> Header {
+        Header {
+            tick,
+            ..Header::default()
+        }
+    }
+
+    #[test]
+    fn ticks_are_judged_once_their_frames_are_old_enough() {
+        let mut g = gather();
+        for t in 100..120 {
+            g.put(Slot::Sensor, header(t), 0..0);
+            g.put(Slot::Frames, header(t), 0..0);
+            g.frames_sent(t);
+        }
+        assert_eq!(g.next, 119 - FINAL_LAG_TICKS);
+        // 101..=110: tick 100's headers came before the first frames started the ring.
+        assert_eq!(g.stats.ticks, 10);
+    }
+
+    #[test]
+    fn a_tick_far_ahead_judges_what_the_ring_holds_and_jumps_without_overflow() {
+        // A header with an absurd tick (u64::MAX: what the driver's shutdown batch carries)
+        // must neither overflow nor walk 2^64 ticks.
+        let mut g = gather();
+        for t in 10..20 {
+            g.put(Slot::Frames, header(t), 0..0);
+            g.frames_sent(t);
+        }
+        assert_eq!(g.stats.ticks, 0, "nothing old enough yet");
+        g.put(Slot::Frames, header(u64::MAX), 0..0);
+        assert_eq!(g.next, u64::MAX - (RING_TICKS as u64 - 1));
+        // The ticks the ring still held (11..=19) were judged first.
+        assert_eq!(g.stats.ticks, 9);
+        g.put(Slot::Frames, header(u64::MAX), u64::MAX - 5..u64::MAX);
+    }
 }

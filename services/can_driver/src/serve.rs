@@ -350,7 +350,7 @@ where
     }
     if let TickSource::Sim(link) = &source {
         let _ = link.borrow_mut().flush(Header {
-            tick: u64::MAX,
+            tick: shm_types::SHUTDOWN_TICK,
             ..Header::default()
         });
     }
