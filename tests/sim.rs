@@ -263,13 +263,16 @@ fn a_restarted_service_keeps_its_earlier_counts_in_the_summary() {
     );
     // The planner (never restarted) asked every 15 ticks from the trot start (~2.3 s): ~190
     // requests, of which the new instance (from ~4 s) can have answered ~135. The run's count
-    // must cover nearly all of them: a handful is lost between the killed instance's last
-    // heartbeat (10 Hz) and its death, and during the restart.
+    // must cover nearly all of them: the solves between the killed instance's last heartbeat
+    // (10 Hz, wall clock) and its death are lost, up to 100 ms of lockstep, i.e. ~250 ticks or
+    // 17 requests at the fastest pace seen (~2500 ticks/s; a clean-clone CI run lost 18 of 200
+    // while the planner had 199 answers), plus the restart's. 25 still tells the whole run
+    // (~190-200) from the newest instance alone (~135).
     let solves = v["mpc_solves"].as_u64().unwrap();
     let requests = v["mpc_requests"].as_u64().unwrap();
     assert!(requests >= 170, "{v}");
     assert!(
-        solves + 15 >= requests,
+        solves + 25 >= requests,
         "solves {solves} of {requests} requests: {v}"
     );
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
