@@ -225,6 +225,17 @@ struct Gather {
 }
 
 impl Gather {
+    fn new(warmup_ticks: u64, timeline_ticks: usize) -> Self {
+        Gather {
+            ring: [TickHeaders::default(); RING_TICKS],
+            next: 0,
+            first_tick: 0,
+            warmup_ticks,
+            warmup_seen: 0,
+            stats: DeadlineStats::new(timeline_ticks),
+        }
+    }
+
     fn put(&mut self, slot: Slot, h: Header, unseen: std::ops::Range<u64>) {
         // Ticks whose sample of this topic the observer may have lost (at most a ring's).
         let from = unseen
@@ -327,14 +338,7 @@ where
         .attach_notification(&command_bell)
         .map_err(|e| anyhow!("waitset: {e:?}"))?;
 
-    let mut g = Gather {
-        ring: [TickHeaders::default(); RING_TICKS],
-        next: 0,
-        first_tick: 0,
-        warmup_ticks: cfg.warmup_ticks,
-        warmup_seen: 0,
-        stats: DeadlineStats::new(cfg.timeline_ticks),
-    };
+    let mut g = Gather::new(cfg.warmup_ticks, cfg.timeline_ticks);
     let mut lost = Lost::default();
     let mut mpc_latency = Percentiles::new();
     let mut mpc_solve = Percentiles::new();
@@ -432,14 +436,7 @@ mod tests {
     use super::*;
 
     fn gather() -> Gather {
-        Gather {
-            ring: [TickHeaders::default(); RING_TICKS],
-            next: 0,
-            first_tick: 0,
-            warmup_ticks: 0,
-            warmup_seen: 0,
-            stats: DeadlineStats::new(16),
-        }
+        Gather::new(0, 16)
     }
 
     fn header(tick: u64) -> Header {
@@ -476,6 +473,9 @@ mod tests {
         assert_eq!(g.next, u64::MAX - (RING_TICKS as u64 - 1));
         // The ticks the ring still held (11..=19) were judged first.
         assert_eq!(g.stats.ticks, 9);
+        // Ticks reported unseen just below it are gathered, not judged past or overflowed.
         g.put(Slot::Frames, header(u64::MAX), u64::MAX - 5..u64::MAX);
+        assert_eq!(g.next, u64::MAX - (RING_TICKS as u64 - 1));
+        assert_eq!(g.stats.ticks, 9);
     }
 }
