@@ -7,8 +7,10 @@ use serde_json::Value;
 use stairdog::{command_json, sim_json, unique_prefix};
 
 /// The keys every stairs run summary carries (issue 13, "Commands").
-const RUN_KEYS: [&str; 16] = [
+const RUN_KEYS: [&str; 18] = [
     "success",
+    "failure",
+    "fall_cause",
     "steps_up",
     "steps_down",
     "reached_exit",
@@ -126,7 +128,25 @@ fn bench_stairs_reports_every_seed_consistently() {
             assert!(r["mean_speed_flight_m_s"].as_f64().is_some());
         }
         assert_eq!(r["world"]["rise_up_m"].as_array().unwrap().len(), 2);
+        // A failed run says why, a successful one has no reason; a fall has its cause.
+        assert_eq!(
+            r["failure"].is_null(),
+            r["success"].as_bool() != Some(false),
+            "{r}"
+        );
+        assert_eq!(
+            r["fall_cause"].is_null(),
+            r["fell"] != Value::Bool(true),
+            "{r}"
+        );
     }
+    let tallied: u64 = v["failures"]
+        .as_object()
+        .expect("failures by reason")
+        .values()
+        .map(|n| n.as_u64().unwrap())
+        .sum();
+    assert_eq!(tallied, runs - successes, "every failed run once: {v}");
     assert_ne!(results[0]["world"], results[1]["world"]);
     assert_eq!(
         stderr.matches("[bench-stairs] seed ").count(),
@@ -189,6 +209,7 @@ fn the_blind_stair_gait_climbs_and_descends_three_steps_of_0_08_m() {
         "a stairs world defaults to the stairs mode"
     );
     assert_eq!(v["success"], Value::Bool(true), "{v}\n{stderr}");
+    assert_eq!(v["failure"], Value::Null, "{v}");
     assert_eq!(
         (v["steps_up"].as_u64(), v["steps_down"].as_u64()),
         (Some(3), Some(3))

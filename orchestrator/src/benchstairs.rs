@@ -214,8 +214,12 @@ pub fn run(a: &BenchStairsArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
 /// One line per finished seed, for the progress on stderr.
 fn brief(j: &Value) -> String {
     format!(
-        "success {}, steps up {} down {}, fell {}, speed {}",
+        "success {}{}, steps up {} down {}, fell {}, speed {}",
         show(&j["success"]),
+        j["failure"].as_str().map_or(String::new(), |f| format!(
+            " ({})",
+            simcmd::failure_words(f)
+        )),
         show(&j["steps_up"]),
         show(&j["steps_down"]),
         show(&j["fell"]),
@@ -240,6 +244,15 @@ pub fn aggregate(a: &BenchStairsArgs, duration_s: f64, results: &[Value]) -> Val
         .filter_map(|j| j["mean_speed_flight_m_s"].as_f64())
         .collect();
     let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    // Every known reason, 0 included (a stable schema); an unknown one is counted under its name.
+    let mut failures: serde_json::Map<String, Value> = simcmd::STAIRS_FAILURES
+        .iter()
+        .map(|(k, _)| ((*k).to_owned(), json!(0)))
+        .collect();
+    for f in results.iter().filter_map(|j| j["failure"].as_str()) {
+        let n = failures.get(f).and_then(Value::as_u64).unwrap_or(0);
+        failures.insert(f.to_owned(), json!(n + 1));
+    }
     json!({
         "rise_m": a.rise,
         "run_m": a.run,
@@ -254,6 +267,8 @@ pub fn aggregate(a: &BenchStairsArgs, duration_s: f64, results: &[Value]) -> Val
         "success_unknown": unknown,
         "success_rate": (runs > 0).then(|| successes as f64 / runs as f64),
         "falls": falls,
+        // Why the runs that failed failed (simcmd::STAIRS_FAILURES: the first rule broken).
+        "failures": failures,
         // Over the runs that reached the exit (the others have no flight speed).
         "mean_speed_m_s": mean(&speeds),
         "runs_with_speed": speeds.len(),
@@ -291,9 +306,10 @@ pub fn print_table(r: &Value) {
         r["duration_s"].as_f64().unwrap_or(f64::NAN)
     );
     println!(
-        "{:>5} {:>7} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>8} {:>9} {:>8} {:>6} {:>5}",
+        "{:>5} {:>7} {:>16} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>8} {:>9} {:>8} {:>6} {:>5}",
         "seed",
         "success",
+        "failure",
         "up",
         "down",
         "exit",
@@ -308,9 +324,10 @@ pub fn print_table(r: &Value) {
     );
     for j in r["results"].as_array().into_iter().flatten() {
         println!(
-            "{:>5} {:>7} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>8} {:>9} {:>8} {:>6} {:>5}",
+            "{:>5} {:>7} {:>16} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>8} {:>9} {:>8} {:>6} {:>5}",
             show(&j["seed"]),
             show(&j["success"]),
+            show(&j["failure"]).trim_matches('"'),
             show(&j["steps_up"]),
             show(&j["steps_down"]),
             show(&j["reached_exit"]),
@@ -333,11 +350,74 @@ pub fn print_table(r: &Value) {
         num(&r["mean_speed_m_s"], 3),
         show(&r["runs_with_speed"]),
     );
+    let why: Vec<String> = simcmd::STAIRS_FAILURES
+        .iter()
+        .filter_map(|(k, words)| {
+            let n = r["failures"][*k].as_u64().filter(|&n| n > 0)?;
+            Some(format!("{words} {n}"))
+        })
+        .collect();
+    if !why.is_empty() {
+        println!("failures: {}", why.join("; "));
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn failures_are_tallied_by_reason_with_every_known_reason_present() {
+        let a = BenchStairsArgs {
+            rise: 0.12,
+            run: 0.26,
+            steps: 6,
+            down: true,
+            seeds: 4,
+            first_seed: 0,
+            landing: 1.0,
+            jobs: 1,
+            vx: 0.3,
+            mode: "stairs".into(),
+            gait: "trot".into(),
+            friction: None,
+            duration: None,
+            out: None,
+            json: true,
+            config: PathBuf::from("unused.toml"),
+            verbose: false,
+        };
+        let run = |success: bool, failure: Option<&str>| {
+            let fell = failure == Some("fell_on_climb");
+            json!({ "success": success, "failure": failure, "fell": fell })
+        };
+        let r = aggregate(
+            &a,
+            38.0,
+            &[
+                run(true, None),
+                run(false, Some("fell_on_climb")),
+                run(false, Some("fell_on_climb")),
+                run(false, Some("tilt_over_limit")),
+            ],
+        );
+        assert_eq!(r["successes"], 1);
+        assert_eq!(r["falls"], 2);
+        assert_eq!(r["failures"]["fell_on_climb"], 2);
+        assert_eq!(r["failures"]["tilt_over_limit"], 1);
+        assert_eq!(r["failures"]["safety_stop"], 0);
+        let listed: u64 = r["failures"]
+            .as_object()
+            .expect("an object")
+            .values()
+            .filter_map(Value::as_u64)
+            .sum();
+        assert_eq!(listed, 3, "every failed run once");
+        assert_eq!(
+            r["failures"].as_object().map(|m| m.len()),
+            Some(simcmd::STAIRS_FAILURES.len())
+        );
+    }
 
     #[test]
     fn the_default_duration_covers_the_flight() {

@@ -359,6 +359,8 @@ pub fn run_with(
         j.get("safety_stops").and_then(Value::as_u64),
     );
     j.insert("success".into(), json!(success));
+    let failure = stairs_failure(j.get("stairs_failure").and_then(Value::as_str), success);
+    j.insert("failure".into(), json!(failure));
     j.insert("services_without_heartbeat".into(), json!(missing));
     j.insert(
         "restarts".into(),
@@ -411,6 +413,41 @@ fn named_counters(sup: &Supervisor) -> Value {
 /// exit, no fall, no trunk contact, tilt <= 0.6 rad; null on other worlds) and no safety stop.
 /// Null-safe: a truth failure fails whatever the driver said; a truth success with unknown
 /// safety stops (no driver heartbeat) is unknown (null), not a success.
+/// Why a stairs run failed: the rule of ground truth it broke (`sim::stairs_score`'s
+/// `StairsFailure`, snake_case), else `safety_stop` (the driver's); None for a success and when
+/// the verdict is unknown.
+pub fn stairs_failure(truth_failure: Option<&str>, success: Option<bool>) -> Option<&str> {
+    match success {
+        Some(false) => Some(truth_failure.unwrap_or(SAFETY_STOP)),
+        _ => None,
+    }
+}
+
+/// The failure of a stairs run that ground truth passed but the driver stopped.
+pub const SAFETY_STOP: &str = "safety_stop";
+
+/// Every failure reason a stairs run can have, with its words for the readable summaries.
+pub const STAIRS_FAILURES: [(&str, &str); 7] = [
+    ("never_stood", "never stood up"),
+    ("fell_on_climb", "fell on the climb"),
+    (
+        "fell_after_climb",
+        "fell after the climb (top landing, descent, exit)",
+    ),
+    ("trunk_contact", "trunk touched the world"),
+    ("tilt_over_limit", "crossed but tilted past 0.6 rad"),
+    ("not_across", "stood but did not get across in time"),
+    (SAFETY_STOP, "safety stop of the driver"),
+];
+
+/// The words for a failure reason (the reason itself if it is not known here).
+pub fn failure_words(reason: &str) -> &str {
+    STAIRS_FAILURES
+        .iter()
+        .find(|(k, _)| *k == reason)
+        .map_or(reason, |(_, w)| w)
+}
+
 pub fn stairs_success(truth_ok: Option<bool>, safety_stops: Option<u64>) -> Option<bool> {
     match (truth_ok?, safety_stops) {
         (false, _) => Some(false),
@@ -559,9 +596,10 @@ pub fn print_readable(j: &Value) {
     }
     if stand.is_some() {
         println!(
-            "  since the stand-up: max |roll| {} rad, |pitch| {} rad; trunk contacts {}, shin contacts {}, thigh contacts {}",
+            "  since the stand-up: max |roll| {} rad, |pitch| {} rad{}; trunk contacts {}, shin contacts {}, thigh contacts {}",
             num("max_abs_roll_rad", &|v| format!("{v:.3}")),
             num("max_abs_pitch_rad", &|v| format!("{v:.3}")),
+            pitch_where(j),
             count("trunk_contacts"),
             count("shin_contacts"),
             count("thigh_contacts"),
@@ -570,7 +608,13 @@ pub fn print_readable(j: &Value) {
         println!("  tilt, falls and body contacts since the stand-up: no data, it never stood");
     }
     let fell = match (j["fell"].as_bool(), j["fell_at_s"].as_f64()) {
-        (Some(true), Some(t)) => format!("yes, at t = {t:.2} s"),
+        (Some(true), Some(t)) => format!(
+            "yes, at t = {t:.2} s ({})",
+            j["fall_cause"]
+                .as_str()
+                .unwrap_or("cause unknown")
+                .replace('_', " ")
+        ),
         (Some(true), None) => "yes".to_owned(),
         _ => "no".to_owned(),
     };
@@ -647,15 +691,35 @@ pub fn print_readable(j: &Value) {
     }
 }
 
+/// Where the largest |pitch| happened: " (nose-up at 9.17 s, trunk x 1.53 m)", or "".
+fn pitch_where(j: &Value) -> String {
+    match (
+        j["max_abs_pitch_nose_up"].as_bool(),
+        j["max_abs_pitch_at_s"].as_f64(),
+        j["max_abs_pitch_x_m"].as_f64(),
+    ) {
+        (Some(up), Some(t), Some(x)) => format!(
+            " ({} at {t:.2} s, trunk x {x:.2} m)",
+            if up { "nose-up" } else { "nose-down" }
+        ),
+        _ => String::new(),
+    }
+}
+
 /// Formats a summary figure, or "no data".
 type FigureFmt<'a> = &'a dyn Fn(&str, &dyn Fn(f64) -> String) -> String;
 
 /// The stairs lines of the readable summary: the verdict first, then what the gait did.
 fn print_stairs(j: &Value, count: &dyn Fn(&str) -> String, num: FigureFmt<'_>) {
     let verdict = match j["success"].as_bool() {
-        Some(true) => "SUCCESS",
-        Some(false) => "FAILED",
-        None => "unknown (no data)",
+        Some(true) => "SUCCESS".to_owned(),
+        Some(false) => format!(
+            "FAILED ({})",
+            j["failure"]
+                .as_str()
+                .map_or("reason unknown", failure_words)
+        ),
+        None => "unknown (no data)".to_owned(),
     };
     let w = &j["world"];
     let n_up = w["rise_up_m"].as_array().map_or(0, Vec::len);
@@ -692,5 +756,26 @@ mod tests {
         assert_eq!(stairs_success(Some(false), None), Some(false));
         assert_eq!(stairs_success(Some(true), None), None, "driver unknown");
         assert_eq!(stairs_success(None, Some(0)), None, "not a stairs world");
+        assert_eq!(
+            stairs_failure(Some("fell_on_climb"), Some(false)),
+            Some("fell_on_climb")
+        );
+        assert_eq!(
+            stairs_failure(None, Some(false)),
+            Some(SAFETY_STOP),
+            "truth passed it"
+        );
+        assert_eq!(stairs_failure(None, Some(true)), None);
+        assert_eq!(stairs_failure(None, None), None, "unknown, not a failure");
+    }
+
+    #[cfg(feature = "single-process")]
+    #[test]
+    fn every_failure_of_ground_truth_has_words() {
+        for f in sim::stairs_score::StairsFailure::ALL {
+            let key = serde_json::to_value(f).expect("serialises");
+            let key = key.as_str().expect("a string");
+            assert_ne!(failure_words(key), key, "{key} has no words");
+        }
     }
 }

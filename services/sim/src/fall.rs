@@ -9,6 +9,40 @@ pub const FALL_HEIGHT_ABOVE_GROUND_M: f64 = 0.12;
 /// |roll| or |pitch| above this: fallen.
 pub const FALL_TILT_RAD: f64 = 1.0;
 
+/// Why a tick counts as fallen (the first that applies, in this order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FallCause {
+    /// |roll| or |pitch| above [`FALL_TILT_RAD`].
+    TippedOver,
+    /// Trunk origin below [`FALL_HEIGHT_ABOVE_GROUND_M`] over the terrain under it (a NaN height
+    /// counts here: it is no evidence of standing).
+    LowOverGround,
+    /// The trunk touches the world (a belly on a stair nose).
+    TrunkContact,
+}
+
+/// The cause of a fall, or None when the trunk stands: upright, high enough, touching nothing.
+pub fn fall_cause(
+    height_above_ground_m: f64,
+    roll_rad: f64,
+    pitch_rad: f64,
+    trunk_contact: bool,
+) -> Option<FallCause> {
+    // Each test holds only for a number: a NaN angle or height fails it.
+    let upright = roll_rad.abs() <= FALL_TILT_RAD && pitch_rad.abs() <= FALL_TILT_RAD;
+    let high_enough = height_above_ground_m >= FALL_HEIGHT_ABOVE_GROUND_M;
+    if !upright {
+        Some(FallCause::TippedOver)
+    } else if !high_enough {
+        Some(FallCause::LowOverGround)
+    } else if trunk_contact {
+        Some(FallCause::TrunkContact)
+    } else {
+        None
+    }
+}
+
 /// True when the trunk is low over the ground, tipped over, or touching the world.
 pub fn is_fallen(
     height_above_ground_m: f64,
@@ -16,11 +50,7 @@ pub fn is_fallen(
     pitch_rad: f64,
     trunk_contact: bool,
 ) -> bool {
-    // A NaN height or angle is no evidence of standing: every comparison below is false for it.
-    let upright = height_above_ground_m >= FALL_HEIGHT_ABOVE_GROUND_M
-        && roll_rad.abs() <= FALL_TILT_RAD
-        && pitch_rad.abs() <= FALL_TILT_RAD;
-    !upright || trunk_contact
+    fall_cause(height_above_ground_m, roll_rad, pitch_rad, trunk_contact).is_some()
 }
 
 impl crate::GroundTruth {
@@ -38,15 +68,20 @@ impl crate::GroundTruth {
         self.base_pos_world_m[2] - self.ground_under_trunk_z_m
     }
 
-    /// [`is_fallen`] of this state.
-    pub fn fallen(&self) -> bool {
+    /// [`fall_cause`] of this state.
+    pub fn fall_cause(&self) -> Option<FallCause> {
         let [roll, pitch, _] = self.rpy_rad();
-        is_fallen(
+        fall_cause(
             self.height_above_ground_m(),
             roll,
             pitch,
             self.trunk_contact,
         )
+    }
+
+    /// [`is_fallen`] of this state.
+    pub fn fallen(&self) -> bool {
+        self.fall_cause().is_some()
     }
 }
 
@@ -65,5 +100,34 @@ mod tests {
         assert!(is_fallen(0.25, 0.0, -1.1, false), "pitched over");
         assert!(is_fallen(0.20, 0.0, 0.0, true), "belly on a stair nose");
         assert!(is_fallen(f64::NAN, 0.0, 0.0, false));
+    }
+
+    #[test]
+    fn the_cause_is_the_first_rule_broken() {
+        assert_eq!(fall_cause(0.25, 0.1, -0.2, false), None);
+        assert_eq!(
+            fall_cause(0.25, 0.0, -1.1, false),
+            Some(FallCause::TippedOver)
+        );
+        assert_eq!(
+            fall_cause(0.05, 1.2, 0.0, true),
+            Some(FallCause::TippedOver)
+        );
+        assert_eq!(
+            fall_cause(f64::NAN, f64::NAN, 0.0, false),
+            Some(FallCause::TippedOver)
+        );
+        assert_eq!(
+            fall_cause(0.08, 0.0, 0.0, true),
+            Some(FallCause::LowOverGround)
+        );
+        assert_eq!(
+            fall_cause(f64::NAN, 0.0, 0.0, false),
+            Some(FallCause::LowOverGround)
+        );
+        assert_eq!(
+            fall_cause(0.20, 0.0, 0.0, true),
+            Some(FallCause::TrunkContact)
+        );
     }
 }

@@ -5,7 +5,8 @@ use crate::csv_rows::{EstimateRow, TruthRow};
 use crate::row_log::RowLog;
 use serde::Serialize;
 use shm_types::{BodyStateV1, ContactStateV1, GaitStateV1, TerrainEstimateV1};
-use sim::stairs_score::{StairsScore, TruthVerdictInput, truth_success};
+use sim::fall::FallCause;
+use sim::stairs_score::{StairsFailure, StairsScore, TruthVerdictInput, stairs_failure};
 use sim::{GroundTruth, SimTickOutput};
 
 /// Nominal standing height of the trunk above the ground, and the band that counts as standing.
@@ -42,9 +43,17 @@ pub struct RunSummary {
     pub fell: bool,
     /// Sim time of the first fallen tick after the stand-up.
     pub fell_at_s: Option<f64>,
+    /// Which rule that tick broke (`sim::fall`): tipped_over, low_over_ground, trunk_contact.
+    pub fall_cause: Option<FallCause>,
     /// Largest |roll| / |pitch| from the stand-up on.
     pub max_abs_roll_rad: Option<f64>,
     pub max_abs_pitch_rad: Option<f64>,
+    /// When the largest |roll| / |pitch| happened, where the trunk was (world x) at the largest
+    /// |pitch| and whether that pitch was nose-up: which part of a flight tilts the trunk most.
+    pub max_abs_roll_at_s: Option<f64>,
+    pub max_abs_pitch_at_s: Option<f64>,
+    pub max_abs_pitch_x_m: Option<f64>,
+    pub max_abs_pitch_nose_up: Option<bool>,
     /// Mean body-frame velocities and yaw rate after `metrics_after_s`.
     pub mean_vx_m_s: Option<f64>,
     pub mean_vy_m_s: Option<f64>,
@@ -88,6 +97,9 @@ pub struct RunSummary {
     /// Stairs only: success as far as ground truth tells (every step, exit, no fall, no trunk
     /// contact, tilt <= 0.6 rad); `stairdog sim` adds the driver's safety stops for `success`.
     pub success_from_truth: Option<bool>,
+    /// Stairs only: why ground truth failed the run (`sim::stairs_score::StairsFailure`, the
+    /// first of its rules broken); null for a success and on other worlds.
+    pub stairs_failure: Option<StairsFailure>,
     /// Rows for which the loop waited for a log writer thread (truth.csv, estimates.csv: its
     /// channel full, the disk more than 16 s behind); 0 in a healthy run.
     pub log_waits: u64,
@@ -164,8 +176,13 @@ impl Recorder {
                 stand_time_s: None,
                 fell: false,
                 fell_at_s: None,
+                fall_cause: None,
                 max_abs_roll_rad: None,
                 max_abs_pitch_rad: None,
+                max_abs_roll_at_s: None,
+                max_abs_pitch_at_s: None,
+                max_abs_pitch_x_m: None,
+                max_abs_pitch_nose_up: None,
                 mean_vx_m_s: None,
                 mean_vy_m_s: None,
                 mean_wz_rad_s: None,
@@ -191,6 +208,7 @@ impl Recorder {
                 reached_exit_at_s: None,
                 mean_speed_flight_m_s: None,
                 success_from_truth: None,
+                stairs_failure: None,
                 log_waits: 0,
             },
             log,
@@ -234,7 +252,7 @@ impl Recorder {
         let [roll, pitch, yaw] = t.rpy_rad();
         let z = t.base_pos_world_m[2];
         let h = t.height_above_ground_m();
-        let fallen = t.fallen();
+        let fall_cause = t.fall_cause();
         s.final_height_m = z;
         s.final_height_above_ground_m = h;
         s.final_roll_rad = roll;
@@ -273,12 +291,20 @@ impl Recorder {
         }
         // From the moment the robot has stood up: falls, tilt and body contacts.
         if s.stand_time_s.is_some() {
-            if fallen && !s.fell {
+            if fall_cause.is_some() && !s.fell {
                 s.fell = true;
                 s.fell_at_s = Some(out.sim_time_s);
+                s.fall_cause = fall_cause;
             }
-            s.max_abs_roll_rad = Some(s.max_abs_roll_rad.unwrap_or(0.0).max(roll.abs()));
-            s.max_abs_pitch_rad = Some(s.max_abs_pitch_rad.unwrap_or(0.0).max(pitch.abs()));
+            if new_max(&mut s.max_abs_roll_rad, roll.abs()) {
+                s.max_abs_roll_at_s = Some(out.sim_time_s);
+            }
+            if new_max(&mut s.max_abs_pitch_rad, pitch.abs()) {
+                s.max_abs_pitch_at_s = Some(out.sim_time_s);
+                s.max_abs_pitch_x_m = Some(t.base_pos_world_m[0]);
+                // ZYX pitch: positive turns +x (the nose) down.
+                s.max_abs_pitch_nose_up = Some(pitch < 0.0);
+            }
             let (p_trunk, p_thigh, p_shin) = self.prev_contact;
             let add = |c: &mut Option<u64>, n: u64| *c = Some(c.unwrap_or(0) + n);
             add(
@@ -359,14 +385,28 @@ impl Recorder {
         s.reached_exit_at_s = st.reached_exit_at_s();
         s.reached_exit = Some(s.reached_exit_at_s.is_some());
         s.mean_speed_flight_m_s = st.mean_speed_flight_m_s();
-        s.success_from_truth = Some(truth_success(&TruthVerdictInput {
+        s.stairs_failure = stairs_failure(&TruthVerdictInput {
             all_steps_crossed: st.all_steps_crossed(),
+            climbed_all_up: st.climbed_all_up(),
             reached_exit: s.reached_exit_at_s.is_some(),
             fell: s.fell,
             trunk_contacts: s.trunk_contacts,
             max_abs_roll_rad: s.max_abs_roll_rad,
             max_abs_pitch_rad: s.max_abs_pitch_rad,
-        }));
+        });
+        s.success_from_truth = Some(s.stairs_failure.is_none());
+    }
+}
+
+/// Raises the running maximum `m` to `x` (a NaN never raises it; the first value starts it, at
+/// 0 if NaN); true when `x` became the new maximum or started it.
+fn new_max(m: &mut Option<f64>, x: f64) -> bool {
+    match m {
+        Some(v) if x <= *v || x.is_nan() => false,
+        _ => {
+            *m = Some(if x.is_nan() { 0.0 } else { x });
+            true
+        }
     }
 }
 

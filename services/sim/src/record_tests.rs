@@ -155,6 +155,7 @@ fn a_stairs_run_reports_its_world_and_verdict() {
     assert_eq!((s.steps_up, s.steps_down), (Some(2), Some(0)));
     assert_eq!(s.reached_exit, Some(true));
     assert_eq!(s.success_from_truth, Some(true));
+    assert_eq!(s.stairs_failure, None);
     let v = s.mean_speed_flight_m_s.unwrap();
     assert!((v - 0.8).abs() < 0.01, "0.0016 m per 2 ms tick: {v}");
     let rises = s.world.rise_up_m.clone().unwrap();
@@ -177,4 +178,40 @@ fn steps_crossed_after_a_fall_do_not_count() {
     assert_eq!((s.steps_up, s.steps_down), (Some(0), Some(0)));
     assert_eq!(s.reached_exit, Some(false));
     assert_eq!(s.success_from_truth, Some(false));
+    // Why, and when: down before the first riser is a fall on the climb, by the height rule.
+    assert_eq!(s.stairs_failure, Some(StairsFailure::FellOnClimb));
+    assert_eq!(s.fall_cause, Some(FallCause::LowOverGround));
+    assert!(
+        (s.fell_at_s.unwrap() - 1.2).abs() < 1e-9,
+        "{:?}",
+        s.fell_at_s
+    );
+    let j = serde_json::to_value(&s).unwrap();
+    assert_eq!(j["stairs_failure"], "fell_on_climb");
+    assert_eq!(j["fall_cause"], "low_over_ground");
+}
+
+#[test]
+fn the_largest_tilt_is_reported_with_its_time_place_and_direction() {
+    let mut rec = recorder(4.0);
+    // Standing from tick 0 (1 s), then pitched nose-up by 0.3 rad at tick 700 only.
+    stand_then(
+        &mut rec,
+        |k| {
+            let mut o = tick(k, 0.0, 0.25, 0.0);
+            o.truth.base_pos_world_m[0] = 0.001 * k as f64;
+            if k == 700 {
+                let h = -0.15_f64; // half of -0.3 rad about y
+                o.truth.base_quat_wxyz = [h.cos(), 0.0, h.sin(), 0.0];
+            }
+            o
+        },
+        1000,
+    );
+    let s = rec.finish().unwrap();
+    assert!((s.max_abs_pitch_rad.unwrap() - 0.3).abs() < 1e-9);
+    assert!((s.max_abs_pitch_at_s.unwrap() - 1.4).abs() < 1e-9);
+    assert!((s.max_abs_pitch_x_m.unwrap() - 0.7).abs() < 1e-9);
+    assert_eq!(s.max_abs_pitch_nose_up, Some(true));
+    assert!(!s.fell && s.fall_cause.is_none());
 }

@@ -92,6 +92,11 @@ impl StairsScore {
         Self::crossed(&self.down_feet)
     }
 
+    /// Every edge of the flight up crossed (the climb done).
+    pub fn climbed_all_up(&self) -> bool {
+        self.steps_up() as usize == self.up_feet.len()
+    }
+
     /// Every edge of the flight crossed.
     pub fn all_steps_crossed(&self) -> bool {
         self.steps_up() as usize == self.up_feet.len()
@@ -114,6 +119,8 @@ impl StairsScore {
 #[derive(Debug, Clone, Copy)]
 pub struct TruthVerdictInput {
     pub all_steps_crossed: bool,
+    /// Every edge up crossed before the first fall ([`StairsScore::climbed_all_up`]).
+    pub climbed_all_up: bool,
     pub reached_exit: bool,
     pub fell: bool,
     /// None: the robot never stood.
@@ -122,17 +129,73 @@ pub struct TruthVerdictInput {
     pub max_abs_pitch_rad: Option<f64>,
 }
 
-/// Success as far as ground truth can tell: every step crossed, exit reached, no fall, no trunk
-/// contact, tilt within [`STAIRS_TILT_LIMIT_RAD`]. A robot that never stood has no tilt or
-/// contact data and fails (it crossed nothing).
-pub fn truth_success(v: &TruthVerdictInput) -> bool {
+/// Why ground truth fails a stairs run: the first rule of [`stairs_failure`] it breaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StairsFailure {
+    /// No stand-up: no tilt or contact data, nothing crossed.
+    NeverStood,
+    /// Fell before the last edge up was crossed.
+    FellOnClimb,
+    /// Fell after the climb: on the top landing, the descent or the exit floor.
+    FellAfterClimb,
+    /// The trunk touched the world without a fall being counted.
+    TrunkContact,
+    /// Stayed up and crossed, but |roll| or |pitch| went past [`STAIRS_TILT_LIMIT_RAD`].
+    TiltOverLimit,
+    /// Stayed up within the tilt limit but did not cross every edge or reach the exit in time.
+    NotAcross,
+}
+
+impl StairsFailure {
+    /// Every reason, in the order of the rules.
+    pub const ALL: [StairsFailure; 6] = [
+        StairsFailure::NeverStood,
+        StairsFailure::FellOnClimb,
+        StairsFailure::FellAfterClimb,
+        StairsFailure::TrunkContact,
+        StairsFailure::TiltOverLimit,
+        StairsFailure::NotAcross,
+    ];
+
+    /// Position in [`StairsFailure::ALL`] (an exhaustive match: a new reason must be placed).
+    pub fn rule_index(self) -> usize {
+        match self {
+            StairsFailure::NeverStood => 0,
+            StairsFailure::FellOnClimb => 1,
+            StairsFailure::FellAfterClimb => 2,
+            StairsFailure::TrunkContact => 3,
+            StairsFailure::TiltOverLimit => 4,
+            StairsFailure::NotAcross => 5,
+        }
+    }
+}
+
+/// The verdict of ground truth: None is a success (every step crossed, exit reached, no fall, no
+/// trunk contact, tilt within [`STAIRS_TILT_LIMIT_RAD`]), else the first rule broken in the
+/// order of [`StairsFailure`]. A robot that never stood has no tilt or contact data and fails.
+pub fn stairs_failure(v: &TruthVerdictInput) -> Option<StairsFailure> {
     let tilt_ok = |a: Option<f64>| a.is_some_and(|a| a <= STAIRS_TILT_LIMIT_RAD);
-    v.all_steps_crossed
-        && v.reached_exit
-        && !v.fell
-        && v.trunk_contacts == Some(0)
-        && tilt_ok(v.max_abs_roll_rad)
-        && tilt_ok(v.max_abs_pitch_rad)
+    if v.trunk_contacts.is_none() {
+        Some(StairsFailure::NeverStood)
+    } else if v.fell && !v.climbed_all_up {
+        Some(StairsFailure::FellOnClimb)
+    } else if v.fell {
+        Some(StairsFailure::FellAfterClimb)
+    } else if v.trunk_contacts != Some(0) {
+        Some(StairsFailure::TrunkContact)
+    } else if !(tilt_ok(v.max_abs_roll_rad) && tilt_ok(v.max_abs_pitch_rad)) {
+        Some(StairsFailure::TiltOverLimit)
+    } else if !(v.all_steps_crossed && v.reached_exit) {
+        Some(StairsFailure::NotAcross)
+    } else {
+        None
+    }
+}
+
+/// Success as far as ground truth can tell: no [`stairs_failure`].
+pub fn truth_success(v: &TruthVerdictInput) -> bool {
+    stairs_failure(v).is_none()
 }
 
 #[cfg(test)]

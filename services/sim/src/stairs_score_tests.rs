@@ -100,6 +100,7 @@ fn stuck_at_the_first_riser_crosses_nothing() {
 fn ok_run() -> TruthVerdictInput {
     TruthVerdictInput {
         all_steps_crossed: true,
+        climbed_all_up: true,
         reached_exit: true,
         fell: false,
         trunk_contacts: Some(0),
@@ -147,6 +148,55 @@ fn success_needs_every_condition() {
 }
 
 #[test]
+fn a_failure_is_named_by_the_first_rule_it_breaks() {
+    use StairsFailure::*;
+    let v = |f: fn(&mut TruthVerdictInput)| {
+        let mut r = ok_run();
+        f(&mut r);
+        stairs_failure(&r)
+    };
+    assert_eq!(stairs_failure(&ok_run()), None);
+    assert_eq!(v(|r| r.trunk_contacts = None), Some(NeverStood));
+    // A fall before the top: on the climb, whatever else went wrong with it.
+    let climb_fall = |r: &mut TruthVerdictInput| {
+        r.fell = true;
+        r.climbed_all_up = false;
+        r.all_steps_crossed = false;
+        r.reached_exit = false;
+        r.max_abs_pitch_rad = Some(1.4);
+        r.trunk_contacts = Some(2);
+    };
+    assert_eq!(v(climb_fall), Some(FellOnClimb));
+    assert_eq!(
+        v(|r| {
+            r.fell = true;
+            r.all_steps_crossed = false;
+        }),
+        Some(FellAfterClimb)
+    );
+    assert_eq!(v(|r| r.trunk_contacts = Some(1)), Some(TrunkContact));
+    assert_eq!(
+        v(|r| {
+            r.max_abs_roll_rad = Some(0.61);
+            r.reached_exit = false;
+        }),
+        Some(TiltOverLimit)
+    );
+    assert_eq!(v(|r| r.reached_exit = false), Some(NotAcross));
+    assert_eq!(v(|r| r.all_steps_crossed = false), Some(NotAcross));
+}
+
+#[test]
+fn the_climb_is_done_once_every_edge_up_is_crossed() {
+    let mut s = flight(true);
+    assert!(!s.climbed_all_up());
+    // Standing on the top landing (edges up at 0.8, 1.1, 1.4).
+    s.record(1.0, &standing(1.8));
+    assert!(s.climbed_all_up());
+    assert!(!s.all_steps_crossed(), "the descent is still ahead");
+}
+
+#[test]
 fn feet_and_a_trunk_beside_the_flight_count_nothing() {
     let mut s = flight(true);
     // Walking past the flight's side (|y| 0.9 m > 0.75 m): no step, no exit.
@@ -169,4 +219,11 @@ fn feet_and_a_trunk_beside_the_flight_count_nothing() {
     }
     assert_eq!((s.steps_up(), s.steps_down()), (3, 3));
     assert_eq!(s.reached_exit_at_s(), Some(14.0));
+}
+
+#[test]
+fn every_reason_is_listed_once_in_rule_order() {
+    for (i, f) in StairsFailure::ALL.iter().enumerate() {
+        assert_eq!(f.rule_index(), i, "{f:?}");
+    }
 }
