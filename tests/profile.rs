@@ -115,11 +115,14 @@ fn a_realtime_trot_profile_reports_every_figure() {
 }
 
 /// `--single-process`: the same pipeline again as threads of one process over iceoryx2's local
-/// flavour; its figures and the isolation ratio are reported beside the process run's.
+/// flavour; its figures and the isolation ratio are reported beside the process run's. On a
+/// stairs world: the single process builds the world of the flags as the sim process does
+/// (until 2026-12-24 it ran flat worlds only, and said so after the process run).
 #[test]
 fn the_single_process_pipeline_is_profiled_beside_the_processes() {
     let prefix = unique_prefix("prof1");
-    let (r, stderr) = profile_trot(&prefix, "6", &["--single-process"]);
+    let world = ["--world", "stairs", "--rise", "0.04", "--steps", "2"];
+    let (r, stderr) = profile_trot(&prefix, "6", &[&["--single-process"][..], &world].concat());
     let s = &r["single_process"];
     let num = |v: &Value, k: &str| {
         v[k].as_f64()

@@ -30,7 +30,7 @@ pub struct ProfileArgs {
     #[arg(long, default_value_t = 3.0)]
     pub warmup_s: f64,
     /// Then run the same pipeline again with every service a thread of this process (iceoryx2's
-    /// in-process flavour; flat world or --scenario) and report both, and their e2e p50 ratio.
+    /// in-process flavour; the same world and seed) and report both, and their e2e p50 ratio.
     #[arg(long)]
     pub single_process: bool,
 }
@@ -102,6 +102,10 @@ pub fn run(a: &ProfileArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
             a.warmup_s,
             a.sim.duration
         );
+    }
+    #[cfg(feature = "single-process")]
+    if a.single_process {
+        single::scenario_of(&a.sim).context("the single-process pipeline")?;
     }
     let mut sim = a.sim.clone();
     let prefix = sim

@@ -245,29 +245,27 @@ where
     Ok(())
 }
 
-/// The simulated world of the flags: flat, or `--scenario FILE` (the other worlds' flag
-/// handling lives in the sim binary).
-fn scenario_of(a: &SimArgs) -> Result<sim::Scenario> {
+/// The simulated world of the flags, as the sim process builds it (`sim::world_flags`), or
+/// `--scenario FILE`. Called before the multi-process run too, so a bad world fails at once.
+pub fn scenario_of(a: &SimArgs) -> Result<sim::Scenario> {
+    use sim::world_flags as w;
     if let Some(p) = &a.scenario {
         return sim::Scenario::load(p).with_context(|| format!("loading {}", p.display()));
     }
-    if a.world != "flat" {
-        bail!(
-            "--single-process runs --world flat or a --scenario file, not --world {}",
-            a.world
-        );
-    }
-    let s = sim::Scenario {
-        name: "flat".to_owned(),
+    let world = w::WorldKind::parse(&a.world)
+        .with_context(|| format!("--world {}: not flat, stairs or slope", a.world))?;
+    let s = w::WorldFlags {
+        world,
+        rise_m: a.rise.unwrap_or(w::DEFAULT_RISE_M),
+        run_m: a.run.unwrap_or(w::DEFAULT_RUN_M),
+        steps: a.steps.unwrap_or(w::DEFAULT_STEPS),
+        landing_m: a.landing.unwrap_or(w::DEFAULT_LANDING_M),
+        down: a.down,
+        slope_deg: a.slope_deg.unwrap_or(w::DEFAULT_SLOPE_DEG),
+        friction: a.friction,
         seed: a.seed,
-        friction: a.friction.unwrap_or(0.8),
-        start: sim::StartPose {
-            x_m: 0.0,
-            y_m: 0.0,
-            yaw_rad: 0.0,
-        },
-        terrain: sim::Terrain::Flat,
-    };
+    }
+    .scenario();
     s.validate().context("world flags")?;
     Ok(s)
 }

@@ -13,6 +13,7 @@ pub mod serve;
 pub mod stairs;
 pub mod stairs_score;
 pub mod wire;
+pub mod world_flags;
 
 pub use config::{
     BusParams, ImuNoiseParams, MotorModelParams, PhysicsParams, Scenario, SimConfigLoadError,

@@ -14,7 +14,8 @@ use robot::RobotParams;
 use sd_runtime::{LatestSubscriber, ServiceArgs, Shell};
 use shm_types::*;
 use sim::serve::{LoopOptions, SimServeError, TickRecords, serve};
-use sim::{Scenario, SimConfig, SimCore, SimModelParams, SimTickOutput, StartPose, Terrain};
+use sim::world_flags::{self, WorldFlags, WorldKind};
+use sim::{Scenario, SimConfig, SimCore, SimModelParams, SimTickOutput};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -39,22 +40,22 @@ struct Args {
     #[arg(long)]
     scenario: Option<PathBuf>,
     /// Stair rise (m).
-    #[arg(long, default_value_t = 0.10)]
+    #[arg(long, default_value_t = world_flags::DEFAULT_RISE_M)]
     rise: f64,
     /// Stair run / tread depth (m).
-    #[arg(long, default_value_t = 0.28)]
+    #[arg(long, default_value_t = world_flags::DEFAULT_RUN_M)]
     run: f64,
     /// Number of steps.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = world_flags::DEFAULT_STEPS)]
     steps: u32,
     /// Stairs with --down: length of the top landing between the flights (m).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = world_flags::DEFAULT_LANDING_M)]
     landing: f64,
     /// Stairs: add a flight back down after the top landing. Slope: start on the plateau, facing down.
     #[arg(long)]
     down: bool,
     /// Slope angle (deg).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = world_flags::DEFAULT_SLOPE_DEG)]
     slope_deg: f64,
     /// Ground friction coefficient (default: 0.8; a stairs world draws it per seed in [0.6, 1.0]).
     #[arg(long)]
@@ -131,73 +132,27 @@ fn main() {
     sd_runtime::service_main("sim", run);
 }
 
-/// Ground friction without `--friction` on a world that does not draw it.
-const DEFAULT_FRICTION: f64 = 0.8;
-
-/// The scenario of the flags. A stairs world is randomised per seed (`sim::stairs`: start x
-/// +-0.1 m, yaw +-5 deg, each rise +-0.01 m, friction 0.6-1.0 unless `--friction` is given),
-/// from streams of the seed that the noise never uses, so other worlds are unchanged.
+/// The scenario of the flags (`sim::world_flags`, shared with `stairdog profile --single-process`).
 fn scenario_from_args(a: &Args) -> Result<Scenario> {
     if let Some(p) = &a.scenario {
         return Scenario::load(p).with_context(|| format!("loading scenario {}", p.display()));
     }
-    let stairs_draw = (a.world == World::Stairs).then(|| sim::draw_stairs_world(a.seed));
-    let terrain = match a.world {
-        World::Flat => Terrain::Flat,
-        World::Stairs => Terrain::Stairs {
-            start_x_m: 0.8,
-            rise_m: a.rise,
-            run_m: a.run,
-            steps: a.steps,
-            width_m: 1.5,
-            landing_m: a.landing,
-            down: a.down,
-            // validate() allows at most half the rise.
-            rise_jitter_m: sim::stairs::RISE_JITTER_M.min(0.5 * a.rise),
+    let s = WorldFlags {
+        world: match a.world {
+            World::Flat => WorldKind::Flat,
+            World::Stairs => WorldKind::Stairs,
+            World::Slope => WorldKind::Slope,
         },
-        World::Slope => Terrain::Slope {
-            start_x_m: 0.8,
-            angle_deg: a.slope_deg,
-            length_m: 3.0,
-            width_m: 2.0,
-        },
-    };
-    // `--down` on a slope: start on the plateau facing back down the ramp (walk with vx > 0).
-    let start = match (&terrain, a.down) {
-        (
-            Terrain::Slope {
-                start_x_m,
-                angle_deg,
-                length_m,
-                ..
-            },
-            true,
-        ) => StartPose {
-            x_m: start_x_m + length_m * angle_deg.to_radians().cos() + 1.0,
-            y_m: 0.0,
-            yaw_rad: std::f64::consts::PI,
-        },
-        _ => StartPose {
-            x_m: stairs_draw.map_or(0.0, |d| d.start_dx_m),
-            y_m: 0.0,
-            yaw_rad: stairs_draw.map_or(0.0, |d| d.start_yaw_deg.to_radians()),
-        },
-    };
-    let friction = a
-        .friction
-        .or(stairs_draw.map(|d| d.friction))
-        .unwrap_or(DEFAULT_FRICTION);
-    let name = match (a.world, a.down) {
-        (World::Slope, true) => "slope_down".to_string(),
-        _ => format!("{:?}", a.world).to_lowercase(),
-    };
-    let s = Scenario {
-        name,
+        rise_m: a.rise,
+        run_m: a.run,
+        steps: a.steps,
+        landing_m: a.landing,
+        down: a.down,
+        slope_deg: a.slope_deg,
+        friction: a.friction,
         seed: a.seed,
-        friction,
-        start,
-        terrain,
-    };
+    }
+    .scenario();
     s.validate().context("world flags")?;
     Ok(s)
 }
