@@ -92,7 +92,10 @@ pub fn default_duration_s(run_m: f64, steps: u32, down: bool, vx_m_s: f64, landi
     // The start is drawn within +-0.1 m of x = 0.
     let distance_m = last_edge + EXIT_CLEAR_M + 0.1;
     let walk_s = distance_m / vx_m_s.abs().max(0.05);
-    (STAND_UP_S + WALK_TIME_FACTOR * walk_s + EXTRA_S).min(3600.0)
+    // Up to a whole 0.1 s: the table's "38.1 s per run" is then the exact duration, and a seed
+    // re-run by hand with `stairdog sim --duration 38.1` is the same run.
+    let s = (STAND_UP_S + WALK_TIME_FACTOR * walk_s + EXTRA_S).min(3600.0);
+    (s * 10.0).ceil() / 10.0
 }
 
 fn sim_args(
@@ -424,6 +427,11 @@ mod tests {
         // 5 steps of 0.30 m up: last riser at 2.0 m, exit at 2.3 m, + 0.1 m start offset.
         let d = default_duration_s(0.30, 5, false, 0.3, 1.0);
         assert!((d - (2.3 + 2.0 * 2.4 / 0.3 + 2.0)).abs() < 1e-9, "{d}");
+        // Rounded up to a whole 0.1 s, so that the printed figure is the duration: the 0.12 m
+        // flight up and down needs 38.034 s and gets 38.1 s.
+        let flight = default_duration_s(0.26, 6, true, 0.3, 1.0);
+        assert_eq!(format!("{flight}"), "38.1");
+        assert_eq!(Ok(flight), format!("{flight:.1}").parse::<f64>());
         assert!(default_duration_s(0.30, 5, true, 0.3, 1.0) > d + 10.0);
     }
 }
