@@ -330,7 +330,7 @@ pub fn print_table(r: &Value) {
             "{:>5} {:>7} {:>16} {:>5} {:>5} {:>5} {:>5} {:>6} {:>5} {:>8} {:>9} {:>8} {:>6} {:>5}",
             show(&j["seed"]),
             show(&j["success"]),
-            show(&j["failure"]).trim_matches('"'),
+            j["failure"].as_str().unwrap_or("-"),
             show(&j["steps_up"]),
             show(&j["steps_down"]),
             show(&j["reached_exit"]),

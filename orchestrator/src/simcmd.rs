@@ -409,10 +409,6 @@ fn named_counters(sup: &Supervisor) -> Value {
     Value::Object(by_service)
 }
 
-/// A stairs run's verdict: the sim's ground-truth part (`success_from_truth`: every step, the
-/// exit, no fall, no trunk contact, tilt <= 0.6 rad; null on other worlds) and no safety stop.
-/// Null-safe: a truth failure fails whatever the driver said; a truth success with unknown
-/// safety stops (no driver heartbeat) is unknown (null), not a success.
 /// Why a stairs run failed: the rule of ground truth it broke (`sim::stairs_score`'s
 /// `StairsFailure`, snake_case), else `safety_stop` (the driver's); None for a success and when
 /// the verdict is unknown.
@@ -448,6 +444,10 @@ pub fn failure_words(reason: &str) -> &str {
         .map_or(reason, |(_, w)| w)
 }
 
+/// A stairs run's verdict: the sim's ground-truth part (`success_from_truth`: every step, the
+/// exit, no fall, no trunk contact, tilt <= 0.6 rad; null on other worlds) and no safety stop.
+/// Null-safe: a truth failure fails whatever the driver said; a truth success with unknown
+/// safety stops (no driver heartbeat) is unknown (null), not a success.
 pub fn stairs_success(truth_ok: Option<bool>, safety_stops: Option<u64>) -> Option<bool> {
     match (truth_ok?, safety_stops) {
         (false, _) => Some(false),

@@ -252,8 +252,8 @@ pub fn scenario_of(a: &SimArgs) -> Result<sim::Scenario> {
     if let Some(p) = &a.scenario {
         return sim::Scenario::load(p).with_context(|| format!("loading {}", p.display()));
     }
-    let world = w::WorldKind::parse(&a.world)
-        .with_context(|| format!("--world {}: not flat, stairs or slope", a.world))?;
+    let world = <w::WorldKind as clap::ValueEnum>::from_str(&a.world, false)
+        .map_err(|e| anyhow!("--world {}: {e}", a.world))?;
     let s = w::WorldFlags {
         world,
         rise_m: a.rise.unwrap_or(w::DEFAULT_RISE_M),

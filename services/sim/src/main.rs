@@ -21,21 +21,14 @@ use std::time::Duration;
 
 use shm_types::counters::sim as counter;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum World {
-    Flat,
-    Stairs,
-    Slope,
-}
-
 #[derive(Parser, Debug)]
 #[command(about = "stairdog MuJoCo simulator process (stands in for the robot's motors and IMU)")]
 struct Args {
     #[command(flatten)]
     shell: ServiceArgs,
     /// World to build (ignored with --scenario).
-    #[arg(long, value_enum, default_value_t = World::Flat)]
-    world: World,
+    #[arg(long, value_enum, default_value_t = WorldKind::Flat)]
+    world: WorldKind,
     /// Scenario file (TOML); overrides --world and its flags.
     #[arg(long)]
     scenario: Option<PathBuf>,
@@ -138,11 +131,7 @@ fn scenario_from_args(a: &Args) -> Result<Scenario> {
         return Scenario::load(p).with_context(|| format!("loading scenario {}", p.display()));
     }
     let s = WorldFlags {
-        world: match a.world {
-            World::Flat => WorldKind::Flat,
-            World::Stairs => WorldKind::Stairs,
-            World::Slope => WorldKind::Slope,
-        },
+        world: a.world,
         rise_m: a.rise,
         run_m: a.run,
         steps: a.steps,

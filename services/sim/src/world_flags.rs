@@ -15,24 +15,12 @@ pub const DEFAULT_SLOPE_DEG: f64 = 10.0;
 /// Where a stairs world's first riser or a slope's foot is.
 pub const START_X_M: f64 = 0.8;
 
-/// Which world.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// Which world (the `--world` value: flat, stairs, slope).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum WorldKind {
     Flat,
     Stairs,
     Slope,
-}
-
-impl WorldKind {
-    /// The `--world` value (flat, stairs, slope), None for another.
-    pub fn parse(s: &str) -> Option<WorldKind> {
-        match s {
-            "flat" => Some(WorldKind::Flat),
-            "stairs" => Some(WorldKind::Stairs),
-            "slope" => Some(WorldKind::Slope),
-            _ => None,
-        }
-    }
 }
 
 /// The world flags of a run.
@@ -189,7 +177,8 @@ mod tests {
         assert_eq!(s.name, "flat");
         assert_eq!(s.terrain, Terrain::Flat);
         assert_eq!((s.start.x_m, s.start.yaw_rad, s.friction), (0.0, 0.0, 0.8));
-        assert_eq!(WorldKind::parse("stairs"), Some(WorldKind::Stairs));
-        assert_eq!(WorldKind::parse("moon"), None);
+        use clap::ValueEnum;
+        assert_eq!(WorldKind::from_str("stairs", false), Ok(WorldKind::Stairs));
+        assert!(WorldKind::from_str("moon", false).is_err());
     }
 }
