@@ -35,6 +35,15 @@ pub struct RunSection {
     pub ready_timeout_s: f64,
     /// Robot parameter file passed to every service.
     pub robot_config: PathBuf,
+    /// Lockstep: the whole stack on one CPU, claimed for the run (`placement.rs`: the chain's
+    /// hand-offs are wake-ups, and across CPUs each costs an inter-processor interrupt). No
+    /// effect on a realtime run. Absent: on.
+    #[serde(default = "yes")]
+    pub lockstep_one_cpu: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The operator command published at start.
@@ -174,6 +183,11 @@ pub struct ServiceSpec {
     /// which must allow for heartbeats at 10 Hz and lockstep waits. Absent: off.
     #[serde(default)]
     pub chain_stall_timeout_s: Option<f64>,
+    /// The CPUs the process runs on (its affinity, set before it starts; restarts too);
+    /// absent = the orchestrator's. Checked at start against the CPUs the orchestrator may use.
+    /// A pinned lockstep run (`run.lockstep_one_cpu`) puts every service on its one CPU instead.
+    #[serde(default)]
+    pub cpus: Option<Vec<usize>>,
 }
 
 impl ServiceSpec {
@@ -232,6 +246,14 @@ impl ServiceSpec {
                 bail!(
                     "service {name:?}: chain_stall_timeout_s = {t}: must be in [{MIN_CHAIN_STALL_TIMEOUT_S}, 60] s"
                 );
+            }
+        }
+        if let Some(cpus) = &self.cpus {
+            let mut sorted = cpus.clone();
+            sorted.sort_unstable();
+            sorted.dedup();
+            if cpus.is_empty() || sorted.len() != cpus.len() {
+                bail!("service {name:?}: cpus = {cpus:?}: list each CPU once, at least one");
             }
         }
         let hb = self.heartbeat_timeout_s;

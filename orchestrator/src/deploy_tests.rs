@@ -123,6 +123,21 @@ fn bad_supervision_settings_are_refused_naming_the_key() {
             "recover = \"sit\"",
             "unknown variant `sit`, expected `stand` or `stay_down`",
         ),
+        (
+            "cpus = [0]",
+            "cpus = []",
+            "\"mpc_solver\": cpus = []: list each CPU once, at least one",
+        ),
+        (
+            "cpus = [0]",
+            "cpus = [0, 0]",
+            "\"mpc_solver\": cpus = [0, 0]: list each CPU once",
+        ),
+        (
+            "lockstep_one_cpu = true",
+            "lockstep_one_cpu = 1",
+            "lockstep_one_cpu",
+        ),
     ] {
         let e = format!("{:#}", load_edited(from, to).expect_err(to));
         assert!(e.contains(expect), "{to}: {e}");
@@ -177,4 +192,30 @@ fn the_robots_priorities_go_onto_the_simulated_robot_and_the_simulator_gets_the_
     assert_eq!(of("sim"), top);
     let after: Vec<&str> = sim.services.iter().map(|s| s.name.as_str()).collect();
     assert_eq!(after, names, "no service added, dropped or reordered");
+}
+
+#[test]
+fn lockstep_pinning_is_on_unless_a_file_turns_it_off() {
+    let on = load_edited("lockstep_one_cpu = true", "").expect("absent");
+    assert!(on.run.lockstep_one_cpu);
+    let off = load_edited("lockstep_one_cpu = true", "lockstep_one_cpu = false").expect("off");
+    assert!(!off.run.lockstep_one_cpu);
+    // The shipped simulated robot puts the MPC beside the chain.
+    let sim = Deployment::load(&root().join("orchestrator/config/sim.toml")).expect("sim");
+    let cpus = |n: &str| {
+        sim.services
+            .iter()
+            .find(|s| s.name == n)
+            .and_then(|s| s.cpus.clone())
+    };
+    assert_eq!(cpus("mpc_solver"), Some(vec![0]));
+    for n in [
+        "can_driver",
+        "contact_terrain",
+        "estimator",
+        "gait_planner",
+        "sim",
+    ] {
+        assert_eq!(cpus(n), Some(vec![1]), "{n}");
+    }
 }

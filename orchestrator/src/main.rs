@@ -9,6 +9,7 @@ mod fault_watch;
 mod faults;
 mod notify;
 mod operator;
+mod placement;
 mod poison;
 mod policy;
 mod profile;

@@ -313,6 +313,7 @@ pub fn run_with(
     let named_counters = named_counters(&sup);
     let missing = sup.services_without_heartbeat();
     let faults = sup.fault_report();
+    let lockstep_cpu = sup.lockstep_cpu();
     let _ = sup.finish();
     let recorded = recorded.context("recording the run")?;
     match end {
@@ -329,6 +330,8 @@ pub fn run_with(
     j.insert("mode".into(), json!(a.mode()));
     j.insert("out_dir".into(), json!(out.display().to_string()));
     j.insert("wall_time_s".into(), json!(wall));
+    // The CPU a pinned lockstep stack ran on (null: not pinned), beside its wall time.
+    j.insert("lockstep_cpu".into(), json!(lockstep_cpu));
     let lockstep = a.clock == ClockMode::Lockstep;
     for (k, v) in counter_figures(lockstep, driver, planner, mpc, sim) {
         j.insert(k.into(), v);
@@ -552,11 +555,14 @@ pub fn print_readable(j: &Value) {
         j["mode"].as_str().unwrap_or("?")
     );
     println!(
-        "  ran {:.2} s of sim time ({} ticks) in {:.2} s wall ({:.1}x real time)",
+        "  ran {:.2} s of sim time ({} ticks) in {:.2} s wall ({:.1}x real time{})",
         f("sim_time_s"),
         u("ticks"),
         f("wall_time_s"),
-        f("sim_time_s") / f("wall_time_s")
+        f("sim_time_s") / f("wall_time_s"),
+        j.get("lockstep_cpu")
+            .and_then(Value::as_u64)
+            .map_or_else(String::new, |c| format!(", the stack on CPU {c}"))
     );
     match stand {
         Some(t) => {

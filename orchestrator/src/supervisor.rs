@@ -6,6 +6,7 @@ use crate::deploy::{Deployment, ServiceSpec, chain_position, find_binary};
 use crate::faults::{FaultRun, FaultSpec, Inject};
 use crate::notify::Notifier;
 use crate::operator::{OperatorDesk, Request};
+use crate::placement::Placement;
 use crate::policy::{Action, Event, Report, ServiceEvent, Supervision};
 use crate::runfile::RunFile;
 use anyhow::{Context, Result, bail};
@@ -80,6 +81,8 @@ pub struct Supervisor {
     notifier: Option<Notifier>,
     /// The chain topics' newest ticks, when a service has a `chain_stall_timeout_s`.
     chain: Option<ChainWatch>,
+    /// The CPUs each service starts on (lockstep: one CPU claimed for the whole stack).
+    placement: Placement,
 }
 
 /// How often the supervision loop looks at the processes: an exit is noticed within this.
@@ -130,6 +133,7 @@ impl Supervisor {
             .then(|| ChainWatch::new(&node))
             .transpose()?;
         let policy = Supervision::new(policies);
+        let placement = Placement::new(&deployment)?;
         let mut services = Vec::new();
         for spec in &deployment.services {
             let id = spec.id();
@@ -163,7 +167,13 @@ impl Supervisor {
             faults: None,
             notifier: None,
             chain,
+            placement,
         })
+    }
+
+    /// The CPU a pinned lockstep run's whole stack runs on.
+    pub fn lockstep_cpu(&self) -> Option<usize> {
+        self.placement.lockstep_cpu()
     }
 
     /// Adds command-line arguments for one service (used by `stairdog sim`).
@@ -333,8 +343,9 @@ impl Supervisor {
         cmd.stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
-        let mut child = cmd
-            .spawn()
+        let mut child = self
+            .placement
+            .spawn(i, &mut cmd)
             .with_context(|| format!("cannot start {}", bin.display()))?;
         let name = m.spec.name.clone();
         for stream in [

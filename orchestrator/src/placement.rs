@@ -1,0 +1,202 @@
+//! Which CPUs the service processes run on.
+//!
+//! - **Lockstep** (`run.lockstep_one_cpu`): the whole stack on one CPU. A lockstep tick is a
+//!   chain of hand-offs (simulator -> driver -> contact_terrain -> estimator -> planner ->
+//!   driver -> simulator, the MPC beside it), only one process runs at a time, and every
+//!   hand-off is a wake-up: across CPUs that is an inter-processor interrupt (14-30 us on this
+//!   VM, NOTES.md), on the same CPU a local switch (~4 us). Measured (docs/profile/README.md,
+//!   2026-12-24 (night)): the same 24 s flat trot 6.5-6.8 s of wall time spread over two CPUs,
+//!   3.2-3.4 s on one, with identical truth logs. Parallel runs (bench-stairs jobs, tests) each
+//!   claim a different CPU: a lock file per CPU in the temp directory, held (flock) for the
+//!   run's lifetime and released by the kernel when the orchestrator exits, however it exits.
+//!   With every CPU claimed a run is not pinned (the old behaviour, slower, same results).
+//! - **Any clock**: a service's `cpus` in the deployment file (on the robot: the chain on one
+//!   core, the MPC on another). Lockstep pinning, when on, overrides it.
+//!
+//! A child inherits the set from the thread that forks it, so every thread it starts has it.
+
+use anyhow::{Context, Result, bail};
+use nix::sched::{CpuSet, sched_getaffinity, sched_setaffinity};
+use nix::unistd::Pid;
+use std::fs::{File, OpenOptions};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+
+use crate::deploy::Deployment;
+use sd_runtime::ClockMode;
+
+/// The CPUs this process may run on (its affinity: taskset, systemd's CPUAffinity, cgroups).
+pub fn allowed_cpus() -> Result<Vec<usize>> {
+    let set = sched_getaffinity(Pid::from_raw(0)).context("sched_getaffinity")?;
+    Ok((0..CpuSet::count())
+        .filter(|&c| set.is_set(c).unwrap_or(false))
+        .collect())
+}
+
+/// One CPU held for one lockstep run; released when dropped (or when the process dies).
+#[derive(Debug)]
+pub struct CpuClaim {
+    pub cpu: usize,
+    _lock: File,
+}
+
+/// The lock file of `cpu` in `dir`.
+fn lock_path(dir: &Path, cpu: usize) -> PathBuf {
+    dir.join(format!("stairdog-lockstep-cpu{cpu}.lock"))
+}
+
+/// Claims the first CPU of `allowed` that no other run holds; None when every one is held
+/// (or no lock file can be opened).
+pub fn claim_cpu(dir: &Path, allowed: &[usize]) -> Option<CpuClaim> {
+    allowed.iter().find_map(|&cpu| {
+        let path = lock_path(dir, cpu);
+        // Another user's file (0644) opens read-only; flock needs no write access.
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .or_else(|_| File::open(&path))
+            .ok()?;
+        file.try_lock().ok()?;
+        Some(CpuClaim { cpu, _lock: file })
+    })
+}
+
+/// A service's `cpus` must be CPUs this process may use: a typo or a file written for another
+/// computer is refused at start, not left to the scheduler.
+pub fn check_cpus(service: &str, cpus: &[usize], allowed: &[usize]) -> Result<()> {
+    if let Some(c) = cpus.iter().find(|c| !allowed.contains(c)) {
+        bail!(
+            "service {service:?}: cpus = {cpus:?}: CPU {c} is not one this process may use \
+             (allowed: {allowed:?}; see taskset, systemd's CPUAffinity)"
+        );
+    }
+    Ok(())
+}
+
+fn cpu_set(cpus: &[usize]) -> Result<CpuSet> {
+    let mut set = CpuSet::new();
+    for &c in cpus {
+        set.set(c).with_context(|| format!("CPU {c}"))?;
+    }
+    Ok(set)
+}
+
+/// The CPU placement of one run's services (in deployment order).
+#[derive(Debug)]
+pub struct Placement {
+    sets: Vec<Option<CpuSet>>,
+    claim: Option<CpuClaim>,
+}
+
+impl Placement {
+    /// Lockstep with `run.lockstep_one_cpu`: claims a CPU for the whole stack. Otherwise each
+    /// service's `cpus`, checked against the CPUs this process may use.
+    pub fn new(d: &Deployment) -> Result<Self> {
+        let allowed = allowed_cpus()?;
+        let claim = (d.run.clock == ClockMode::Lockstep && d.run.lockstep_one_cpu)
+            .then(|| claim_cpu(&std::env::temp_dir(), &allowed))
+            .flatten();
+        if d.run.clock == ClockMode::Lockstep && d.run.lockstep_one_cpu && claim.is_none() {
+            eprintln!(
+                "[stairdog] every CPU ({allowed:?}) is held by another lockstep run: this one \
+                 is not pinned (slower, same results)"
+            );
+        }
+        let mut sets = Vec::with_capacity(d.services.len());
+        for s in &d.services {
+            let cpus = match (&claim, &s.cpus) {
+                (Some(c), _) => Some(vec![c.cpu]),
+                (None, Some(cpus)) => {
+                    check_cpus(&s.name, cpus, &allowed)?;
+                    Some(cpus.clone())
+                }
+                (None, None) => None,
+            };
+            sets.push(cpus.as_deref().map(cpu_set).transpose()?);
+        }
+        Ok(Self { sets, claim })
+    }
+
+    /// The CPU the whole lockstep stack runs on, if it is pinned.
+    pub fn lockstep_cpu(&self) -> Option<usize> {
+        self.claim.as_ref().map(|c| c.cpu)
+    }
+
+    /// Starts service `i`'s process on its CPUs: a forked child inherits the affinity of the
+    /// thread that forks it, so the calling thread takes the service's set for the spawn and
+    /// gets its own back after (no code between fork and exec; the orchestrator itself stays
+    /// where it was).
+    pub fn spawn(&self, i: usize, cmd: &mut Command) -> Result<Child> {
+        let Some(set) = self.sets.get(i).copied().flatten() else {
+            return Ok(cmd.spawn()?);
+        };
+        let me = Pid::from_raw(0);
+        let own = sched_getaffinity(me).context("sched_getaffinity")?;
+        sched_setaffinity(me, &set).context("sched_setaffinity")?;
+        let child = cmd.spawn();
+        sched_setaffinity(me, &own).context("sched_setaffinity (restoring)")?;
+        Ok(child?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn temp_dir(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("sdcpu_{tag}_{}", std::process::id()));
+        std::fs::create_dir_all(&d).expect("dir");
+        d
+    }
+
+    #[test]
+    fn parallel_runs_claim_different_cpus_until_none_is_left() {
+        let dir = temp_dir("claim");
+        let a = claim_cpu(&dir, &[0, 1]).expect("first");
+        let b = claim_cpu(&dir, &[0, 1]).expect("second");
+        assert_eq!((a.cpu, b.cpu), (0, 1));
+        assert!(claim_cpu(&dir, &[0, 1]).is_none(), "both held");
+        // A run that ends gives its CPU back.
+        drop(a);
+        assert_eq!(claim_cpu(&dir, &[0, 1]).map(|c| c.cpu), Some(0));
+        drop(b);
+        std::fs::remove_dir_all(&dir).expect("cleanup");
+    }
+
+    #[test]
+    fn a_service_cpu_outside_the_allowed_set_is_refused_by_name() {
+        assert!(check_cpus("mpc_solver", &[1], &[0, 1]).is_ok());
+        let e = check_cpus("mpc_solver", &[0, 3], &[0, 1]).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("mpc_solver") && msg.contains("CPU 3"), "{msg}");
+    }
+
+    #[test]
+    fn a_service_starts_on_its_cpus_and_the_orchestrator_keeps_its_own() {
+        let allowed = allowed_cpus().expect("affinity");
+        let cpu = *allowed.last().expect("a CPU");
+        let own_before = allowed_cpus().expect("affinity");
+        let p = Placement {
+            sets: vec![Some(cpu_set(&[cpu]).expect("set")), None],
+            claim: None,
+        };
+        let list = |i: usize| {
+            let mut cmd = Command::new("grep");
+            cmd.args(["Cpus_allowed_list", "/proc/self/status"])
+                .stdout(std::process::Stdio::piped());
+            let out = p.spawn(i, &mut cmd).expect("spawn").wait_with_output();
+            let text = String::from_utf8(out.expect("output").stdout).expect("utf8");
+            text.split(':').nth(1).map(str::trim).map(str::to_owned)
+        };
+        assert_eq!(list(0), Some(cpu.to_string()));
+        // A service without a set inherits the orchestrator's, which the spawn left unchanged.
+        assert_eq!(allowed_cpus().expect("affinity"), own_before);
+        let inherited = list(1).expect("a list");
+        if own_before.len() > 1 {
+            assert_ne!(inherited, cpu.to_string(), "the pinned set leaked");
+        }
+    }
+}
