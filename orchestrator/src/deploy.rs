@@ -37,7 +37,8 @@ pub struct RunSection {
     pub robot_config: PathBuf,
     /// Lockstep: the whole stack on one CPU, claimed for the run (`placement.rs`: the chain's
     /// hand-offs are wake-ups, and across CPUs each costs an inter-processor interrupt). No
-    /// effect on a realtime run. Absent: on.
+    /// effect on a realtime run. With every CPU held by other runs a run is not pinned, and the
+    /// services' `cpus` do not apply either. Absent: on.
     #[serde(default = "yes")]
     pub lockstep_one_cpu: bool,
 }
@@ -185,7 +186,7 @@ pub struct ServiceSpec {
     pub chain_stall_timeout_s: Option<f64>,
     /// The CPUs the process runs on (its affinity, set before it starts; restarts too);
     /// absent = the orchestrator's. Checked at start against the CPUs the orchestrator may use.
-    /// A pinned lockstep run (`run.lockstep_one_cpu`) puts every service on its one CPU instead.
+    /// In lockstep with `run.lockstep_one_cpu` (the default) the run's one CPU replaces it.
     #[serde(default)]
     pub cpus: Option<Vec<usize>>,
 }

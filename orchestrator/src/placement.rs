@@ -9,9 +9,10 @@
 //!   3.2-3.4 s on one, with identical truth logs. Parallel runs (bench-stairs jobs, tests) each
 //!   claim a different CPU: a lock file per CPU in the temp directory, held (flock) for the
 //!   run's lifetime and released by the kernel when the orchestrator exits, however it exits.
-//!   With every CPU claimed a run is not pinned (the old behaviour, slower, same results).
+//!   With every CPU claimed a run is not pinned at all (the old behaviour, slower, same results).
 //! - **Any clock**: a service's `cpus` in the deployment file (on the robot: the chain on one
-//!   core, the MPC on another). Lockstep pinning, when on, overrides it.
+//!   core, the MPC on another). Lockstep pinning, when on, overrides it. The single-process
+//!   pipeline pins each service thread the same way.
 //!
 //! A child inherits the set from the thread that forks it, so every thread it starts has it.
 
@@ -76,6 +77,13 @@ pub fn check_cpus(service: &str, cpus: &[usize], allowed: &[usize]) -> Result<()
     Ok(())
 }
 
+/// The calling thread runs on `cpus` from now on (a service that is a thread: `stairdog profile
+/// --single-process`).
+pub fn pin_current_thread(cpus: &[usize]) -> Result<()> {
+    sched_setaffinity(Pid::from_raw(0), &cpu_set(cpus)?)
+        .with_context(|| format!("sched_setaffinity({cpus:?})"))
+}
+
 fn cpu_set(cpus: &[usize]) -> Result<CpuSet> {
     let mut set = CpuSet::new();
     for &c in cpus {
@@ -95,11 +103,15 @@ impl Placement {
     /// Lockstep with `run.lockstep_one_cpu`: claims a CPU for the whole stack. Otherwise each
     /// service's `cpus`, checked against the CPUs this process may use.
     pub fn new(d: &Deployment) -> Result<Self> {
+        Self::with_lock_dir(d, &std::env::temp_dir())
+    }
+
+    /// [`Placement::new`] with the CPU lock files in `lock_dir`.
+    fn with_lock_dir(d: &Deployment, lock_dir: &Path) -> Result<Self> {
         let allowed = allowed_cpus()?;
-        let claim = (d.run.clock == ClockMode::Lockstep && d.run.lockstep_one_cpu)
-            .then(|| claim_cpu(&std::env::temp_dir(), &allowed))
-            .flatten();
-        if d.run.clock == ClockMode::Lockstep && d.run.lockstep_one_cpu && claim.is_none() {
+        let one_cpu = d.run.clock == ClockMode::Lockstep && d.run.lockstep_one_cpu;
+        let claim = one_cpu.then(|| claim_cpu(lock_dir, &allowed)).flatten();
+        if one_cpu && claim.is_none() {
             eprintln!(
                 "[stairdog] every CPU ({allowed:?}) is held by another lockstep run: this one \
                  is not pinned (slower, same results)"
@@ -107,13 +119,15 @@ impl Placement {
         }
         let mut sets = Vec::with_capacity(d.services.len());
         for s in &d.services {
-            let cpus = match (&claim, &s.cpus) {
-                (Some(c), _) => Some(vec![c.cpu]),
-                (None, Some(cpus)) => {
+            // A pinned lockstep run: its one CPU, or nothing when none was free (the services'
+            // realtime placement would crowd the run that holds those CPUs).
+            let cpus = if one_cpu {
+                claim.as_ref().map(|c| vec![c.cpu])
+            } else {
+                if let Some(cpus) = &s.cpus {
                     check_cpus(&s.name, cpus, &allowed)?;
-                    Some(cpus.clone())
                 }
-                (None, None) => None,
+                s.cpus.clone()
             };
             sets.push(cpus.as_deref().map(cpu_set).transpose()?);
         }
@@ -164,6 +178,59 @@ mod tests {
         assert_eq!(claim_cpu(&dir, &[0, 1]).map(|c| c.cpu), Some(0));
         drop(b);
         std::fs::remove_dir_all(&dir).expect("cleanup");
+    }
+
+    fn sim_deployment(clock: ClockMode) -> Deployment {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut d = Deployment::load(&root.join("orchestrator/config/sim.toml")).expect("sim");
+        d.run.clock = clock;
+        d
+    }
+
+    #[test]
+    fn a_lockstep_run_puts_every_service_on_its_cpu_or_none_when_all_are_held() {
+        let dir = temp_dir("placement");
+        let allowed = allowed_cpus().expect("affinity");
+        let d = sim_deployment(ClockMode::Lockstep);
+        let p = Placement::with_lock_dir(&d, &dir).expect("placement");
+        let cpu = p.lockstep_cpu().expect("a free CPU");
+        let one = cpu_set(&[cpu]).expect("set");
+        assert!(p.sets.iter().all(|s| *s == Some(one)), "{:?}", p.sets);
+        // Every CPU held (this run's and the others'): not pinned, and no service's realtime
+        // `cpus` either.
+        let others: Vec<_> = allowed
+            .iter()
+            .filter_map(|_| claim_cpu(&dir, &allowed))
+            .collect();
+        assert_eq!(others.len() + 1, allowed.len());
+        let crowded = Placement::with_lock_dir(&d, &dir).expect("placement");
+        assert_eq!(crowded.lockstep_cpu(), None);
+        assert!(crowded.sets.iter().all(Option::is_none));
+        // Realtime: the deployment's `cpus` (sim.toml names CPUs 0 and 1).
+        if allowed.contains(&0) && allowed.contains(&1) {
+            let rt = Placement::with_lock_dir(&sim_deployment(ClockMode::Realtime), &dir)
+                .expect("placement");
+            assert_eq!(rt.lockstep_cpu(), None);
+            assert!(rt.sets.iter().all(Option::is_some));
+        }
+        drop((p, others, crowded));
+        std::fs::remove_dir_all(&dir).expect("cleanup");
+    }
+
+    #[test]
+    fn a_pinned_thread_runs_on_its_cpu_alone() {
+        let cpu = *allowed_cpus().expect("affinity").last().expect("a CPU");
+        let list = std::thread::spawn(move || {
+            pin_current_thread(&[cpu]).expect("pin");
+            let status = std::fs::read_to_string("/proc/thread-self/status").expect("status");
+            status
+                .lines()
+                .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+                .map(|v| v.trim().to_owned())
+        })
+        .join()
+        .expect("thread");
+        assert_eq!(list, Some(cpu.to_string()));
     }
 
     #[test]

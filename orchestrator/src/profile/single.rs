@@ -52,6 +52,21 @@ pub fn run(
             .with_context(|| format!("service {name} has no config file"))?;
         Ok(d.resolve(c))
     };
+    // Each service's `cpus`, as its process would have them (lockstep pinning does not apply:
+    // this pipeline runs in realtime only).
+    let allowed = crate::placement::allowed_cpus()?;
+    let cpus = |id: ServiceId| -> Result<Option<Vec<usize>>> {
+        let name = id.binary_name();
+        let c = d
+            .services
+            .iter()
+            .find(|s| s.name == name)
+            .and_then(|s| s.cpus.clone());
+        if let Some(c) = &c {
+            crate::placement::check_cpus(name, c, &allowed)?;
+        }
+        Ok(c)
+    };
     let prefix = crate::supervisor::new_prefix();
     let stop = Arc::new(AtomicBool::new(false));
     let node = open_node_as::<Local>(&prefix, "single")
@@ -66,6 +81,7 @@ pub fn run(
             &prefix,
             &stop,
             ServiceId::MpcSolver,
+            cpus(ServiceId::MpcSolver)?,
             move |shell| {
                 let mut solver = mpc_solver::MpcSolver::new(mpc_params)?;
                 Ok(mpc_solver::serve::serve(shell, &mut solver)?)
@@ -79,6 +95,7 @@ pub fn run(
             &prefix,
             &stop,
             ServiceId::GaitPlanner,
+            cpus(ServiceId::GaitPlanner)?,
             move |shell| {
                 let limits = planner_params.command_limits.clone();
                 let mut planner = gait_planner::GaitPlanner::new(planner_params, r)?;
@@ -98,6 +115,7 @@ pub fn run(
             &prefix,
             &stop,
             ServiceId::Estimator,
+            cpus(ServiceId::Estimator)?,
             move |shell| {
                 let mut core = estimator::Estimator::new(est_params, r)?;
                 Ok(estimator::serve::serve(shell, &mut core)?)
@@ -111,6 +129,7 @@ pub fn run(
             &prefix,
             &stop,
             ServiceId::ContactTerrain,
+            cpus(ServiceId::ContactTerrain)?,
             move |shell| {
                 let mut core = contact_terrain::ContactTerrain::new(ct_params, r)?;
                 Ok(contact_terrain::serve::serve(shell, &mut core)?)
@@ -125,6 +144,7 @@ pub fn run(
             &prefix,
             &stop,
             ServiceId::CanDriver,
+            cpus(ServiceId::CanDriver)?,
             move |shell| {
                 let (kind, interfaces) = (driver_cfg.bus.kind, driver_cfg.bus.interfaces.clone());
                 let mut core = can_driver::DriverCore::new(driver_cfg)?;
@@ -156,6 +176,7 @@ pub fn run(
             &prefix,
             &stop,
             ServiceId::Sim,
+            cpus(ServiceId::Sim)?,
             move |shell| {
                 let mut core = sim::SimCore::new(sim::SimConfig {
                     robot: r,
@@ -211,6 +232,7 @@ fn start<F>(
     prefix: &str,
     stop: &Arc<AtomicBool>,
     id: ServiceId,
+    cpus: Option<Vec<usize>>,
     body: F,
 ) -> Result<()>
 where
@@ -222,6 +244,11 @@ where
     let handle = std::thread::Builder::new()
         .name(id.binary_name().to_owned())
         .spawn(move || -> Result<()> {
+            // The service's process would run on these CPUs: its thread does (a fair
+            // multi / single comparison).
+            if let Some(c) = &cpus {
+                crate::placement::pin_current_thread(c)?;
+            }
             let node = open_node_as::<Local>(&prefix, id.binary_name())?;
             let budget = Duration::from_millis(2);
             let mut shell = Shell::in_thread(id, node, flag, budget)?;
