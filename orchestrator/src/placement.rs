@@ -5,8 +5,8 @@
 //!   driver -> simulator, the MPC beside it), only one process runs at a time, and every
 //!   hand-off is a wake-up: across CPUs that is an inter-processor interrupt (14-30 us on this
 //!   VM, NOTES.md), on the same CPU a local switch (~4 us). Measured (docs/profile/README.md,
-//!   2026-12-24 (night)): the same 24 s flat trot 6.5-6.8 s of wall time spread over two CPUs,
-//!   3.2-3.4 s on one, with identical truth logs. Parallel runs (bench-stairs jobs, tests) each
+//!   2026-12-24 (night)): the same 24 s flat trot 5.7-6.7 s of wall time spread over two CPUs,
+//!   3.0-4.7 s on one (median 3.2 s), with identical truth logs. Parallel runs (bench-stairs jobs, tests) each
 //!   claim a different CPU: a lock file per CPU in the temp directory, held (flock) for the
 //!   run's lifetime and released by the kernel when the orchestrator exits, however it exits.
 //!   With every CPU claimed a run is not pinned at all (the old behaviour, slower, same results).
@@ -102,16 +102,17 @@ pub struct Placement {
 impl Placement {
     /// Lockstep with `run.lockstep_one_cpu`: claims a CPU for the whole stack. Otherwise each
     /// service's `cpus`, checked against the CPUs this process may use.
-    pub fn new(d: &Deployment) -> Result<Self> {
-        Self::with_lock_dir(d, &std::env::temp_dir())
+    /// `quiet`: no notice when a lockstep run finds no free CPU (bench-stairs' table).
+    pub fn new(d: &Deployment, quiet: bool) -> Result<Self> {
+        Self::with_lock_dir(d, &std::env::temp_dir(), quiet)
     }
 
     /// [`Placement::new`] with the CPU lock files in `lock_dir`.
-    fn with_lock_dir(d: &Deployment, lock_dir: &Path) -> Result<Self> {
+    fn with_lock_dir(d: &Deployment, lock_dir: &Path, quiet: bool) -> Result<Self> {
         let allowed = allowed_cpus()?;
         let one_cpu = d.run.clock == ClockMode::Lockstep && d.run.lockstep_one_cpu;
         let claim = one_cpu.then(|| claim_cpu(lock_dir, &allowed)).flatten();
-        if one_cpu && claim.is_none() {
+        if one_cpu && claim.is_none() && !quiet {
             eprintln!(
                 "[stairdog] every CPU ({allowed:?}) is held by another lockstep run: this one \
                  is not pinned (slower, same results)"
@@ -192,7 +193,7 @@ mod tests {
         let dir = temp_dir("placement");
         let allowed = allowed_cpus().expect("affinity");
         let d = sim_deployment(ClockMode::Lockstep);
-        let p = Placement::with_lock_dir(&d, &dir).expect("placement");
+        let p = Placement::with_lock_dir(&d, &dir, true).expect("placement");
         let cpu = p.lockstep_cpu().expect("a free CPU");
         let one = cpu_set(&[cpu]).expect("set");
         assert!(p.sets.iter().all(|s| *s == Some(one)), "{:?}", p.sets);
@@ -203,12 +204,12 @@ mod tests {
             .filter_map(|_| claim_cpu(&dir, &allowed))
             .collect();
         assert_eq!(others.len() + 1, allowed.len());
-        let crowded = Placement::with_lock_dir(&d, &dir).expect("placement");
+        let crowded = Placement::with_lock_dir(&d, &dir, true).expect("placement");
         assert_eq!(crowded.lockstep_cpu(), None);
         assert!(crowded.sets.iter().all(Option::is_none));
         // Realtime: the deployment's `cpus` (sim.toml names CPUs 0 and 1).
         if allowed.contains(&0) && allowed.contains(&1) {
-            let rt = Placement::with_lock_dir(&sim_deployment(ClockMode::Realtime), &dir)
+            let rt = Placement::with_lock_dir(&sim_deployment(ClockMode::Realtime), &dir, true)
                 .expect("placement");
             assert_eq!(rt.lockstep_cpu(), None);
             assert!(rt.sets.iter().all(Option::is_some));

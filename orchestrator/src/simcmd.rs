@@ -560,9 +560,15 @@ pub fn print_readable(j: &Value) {
         u("ticks"),
         f("wall_time_s"),
         f("sim_time_s") / f("wall_time_s"),
-        j.get("lockstep_cpu")
-            .and_then(Value::as_u64)
-            .map_or_else(String::new, |c| format!(", the stack on CPU {c}"))
+        match (
+            j.get("lockstep_cpu").and_then(Value::as_u64),
+            j["clock"].as_str()
+        ) {
+            (Some(c), _) => format!(", the stack on CPU {c}"),
+            // Every CPU held by other lockstep runs, or `lockstep_one_cpu = false`.
+            (None, Some("lockstep")) => ", the stack not pinned to one CPU".to_owned(),
+            (None, _) => String::new(),
+        }
     );
     match stand {
         Some(t) => {

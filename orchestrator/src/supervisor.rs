@@ -133,7 +133,7 @@ impl Supervisor {
             .then(|| ChainWatch::new(&node))
             .transpose()?;
         let policy = Supervision::new(policies);
-        let placement = Placement::new(&deployment)?;
+        let placement = Placement::new(&deployment, quiet)?;
         let mut services = Vec::new();
         for spec in &deployment.services {
             let id = spec.id();
