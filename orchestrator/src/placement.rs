@@ -23,7 +23,7 @@ use std::fs::{File, OpenOptions};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 
-use crate::deploy::Deployment;
+use crate::deploy::{Deployment, ServiceSpec};
 use sd_runtime::ClockMode;
 
 /// The CPUs this process may run on (its affinity: taskset, systemd's CPUAffinity, cgroups).
@@ -77,6 +77,14 @@ pub fn check_cpus(service: &str, cpus: &[usize], allowed: &[usize]) -> Result<()
     Ok(())
 }
 
+/// A service's own `cpus` (its realtime placement), checked against `allowed`.
+pub fn service_cpus(s: &ServiceSpec, allowed: &[usize]) -> Result<Option<Vec<usize>>> {
+    if let Some(cpus) = &s.cpus {
+        check_cpus(&s.name, cpus, allowed)?;
+    }
+    Ok(s.cpus.clone())
+}
+
 /// The calling thread runs on `cpus` from now on (a service that is a thread: `stairdog profile
 /// --single-process`).
 pub fn pin_current_thread(cpus: &[usize]) -> Result<()> {
@@ -125,10 +133,7 @@ impl Placement {
             let cpus = if one_cpu {
                 claim.as_ref().map(|c| vec![c.cpu])
             } else {
-                if let Some(cpus) = &s.cpus {
-                    check_cpus(&s.name, cpus, &allowed)?;
-                }
-                s.cpus.clone()
+                service_cpus(s, &allowed)?
             };
             sets.push(cpus.as_deref().map(cpu_set).transpose()?);
         }
@@ -152,7 +157,11 @@ impl Placement {
         let own = sched_getaffinity(me).context("sched_getaffinity")?;
         sched_setaffinity(me, &set).context("sched_setaffinity")?;
         let child = cmd.spawn();
-        sched_setaffinity(me, &own).context("sched_setaffinity (restoring)")?;
+        // A started child is returned whatever happens here: an error would leave it running
+        // unsupervised. Failing to restore only leaves the orchestrator on the service's CPUs.
+        if let Err(e) = sched_setaffinity(me, &own) {
+            eprintln!("[stairdog] could not restore the orchestrator's CPU affinity: {e}");
+        }
         Ok(child?)
     }
 }

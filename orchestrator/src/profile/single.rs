@@ -56,16 +56,11 @@ pub fn run(
     // this pipeline runs in realtime only).
     let allowed = crate::placement::allowed_cpus()?;
     let cpus = |id: ServiceId| -> Result<Option<Vec<usize>>> {
-        let name = id.binary_name();
-        let c = d
-            .services
-            .iter()
-            .find(|s| s.name == name)
-            .and_then(|s| s.cpus.clone());
-        if let Some(c) = &c {
-            crate::placement::check_cpus(name, c, &allowed)?;
-        }
-        Ok(c)
+        let spec = d.services.iter().find(|s| s.name == id.binary_name());
+        Ok(spec
+            .map(|s| crate::placement::service_cpus(s, &allowed))
+            .transpose()?
+            .flatten())
     };
     let prefix = crate::supervisor::new_prefix();
     let stop = Arc::new(AtomicBool::new(false));
