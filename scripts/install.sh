@@ -7,18 +7,21 @@
 #                     contact_terrain.toml, gait_planner.toml, mpc_solver.toml
 #   UNIT_DIR          stairdog.service (deploy/systemd/, paths filled in)
 #   SYSUSERS_DIR      stairdog.conf, the dedicated user and group (systemd-sysusers)
+#   UDEV_DIR          60-stairdog-cpu-latency.rules: the group may hold the CPU latency limit
 # A changed configuration file that is already there is kept as FILE.old.
 # Then, as root on the robot: systemd-sysusers; systemctl daemon-reload;
-# systemctl enable --now stairdog (or pass --activate).
+# udevadm trigger /sys/class/misc/cpu_dma_latency; systemctl enable --now stairdog (or pass
+# --activate).
 set -euo pipefail
 usage() {
     cat <<USAGE
 usage: scripts/install.sh [--prefix P] [--etc DIR] [--unit-dir DIR] [--sysusers-dir DIR]
-                          [--binaries DIR] [--activate]
+                          [--udev-dir DIR] [--binaries DIR] [--activate]
   --prefix P          binaries into P/bin (default /usr/local)
   --etc DIR           configuration directory (default /etc/stairdog)
   --unit-dir DIR      systemd unit directory (default /etc/systemd/system)
   --sysusers-dir DIR  sysusers.d directory (default /etc/sysusers.d)
+  --udev-dir DIR      udev rules directory (default /etc/udev/rules.d)
   --binaries DIR      install the binaries already built in DIR (default: build them with
                       cargo build --release into the target directory)
   --activate          create the user, reload systemd and enable + start stairdog.service
@@ -30,6 +33,7 @@ prefix=/usr/local
 etc=/etc/stairdog
 unit_dir=/etc/systemd/system
 sysusers_dir=/etc/sysusers.d
+udev_dir=/etc/udev/rules.d
 binaries=
 activate=0
 while [[ $# -gt 0 ]]; do
@@ -38,6 +42,7 @@ while [[ $# -gt 0 ]]; do
         --etc) etc=${2:?--etc needs a directory}; shift 2 ;;
         --unit-dir) unit_dir=${2:?--unit-dir needs a directory}; shift 2 ;;
         --sysusers-dir) sysusers_dir=${2:?--sysusers-dir needs a directory}; shift 2 ;;
+        --udev-dir) udev_dir=${2:?--udev-dir needs a directory}; shift 2 ;;
         --binaries) binaries=${2:?--binaries needs a directory}; shift 2 ;;
         --activate) activate=1; shift ;;
         -h|--help) usage; exit 0 ;;
@@ -91,17 +96,20 @@ fi
 put "$tmp/stairdog.toml" "$etc/stairdog.toml"
 "$prefix/bin/stairdog" up --check --config "$etc/stairdog.toml"
 
-mkdir -p "$unit_dir" "$sysusers_dir"
+mkdir -p "$unit_dir" "$sysusers_dir" "$udev_dir"
 sed -e "s|@BINDIR@|$prefix/bin|g" -e "s|@ETC@|$etc|g" deploy/systemd/stairdog.service \
     > "$tmp/stairdog.service"
 put "$tmp/stairdog.service" "$unit_dir/stairdog.service"
 put deploy/systemd/stairdog.sysusers "$sysusers_dir/stairdog.conf"
-echo "installed: $prefix/bin/{${bins[*]// /,}}, $etc/, $unit_dir/stairdog.service, $sysusers_dir/stairdog.conf"
+put deploy/udev/60-stairdog-cpu-latency.rules "$udev_dir/60-stairdog-cpu-latency.rules"
+echo "installed: $prefix/bin/{${bins[*]// /,}}, $etc/, $unit_dir/stairdog.service, $sysusers_dir/stairdog.conf, $udev_dir/60-stairdog-cpu-latency.rules"
 
 if [[ $activate == 1 ]]; then
     systemd-sysusers "$sysusers_dir/stairdog.conf"
+    udevadm control --reload
+    udevadm trigger --action=change /sys/class/misc/cpu_dma_latency
     systemctl daemon-reload
     systemctl enable --now stairdog.service
 else
-    echo "to start it: systemd-sysusers && systemctl daemon-reload && systemctl enable --now stairdog"
+    echo "to start it: systemd-sysusers && udevadm control --reload && udevadm trigger --action=change /sys/class/misc/cpu_dma_latency && systemctl daemon-reload && systemctl enable --now stairdog"
 fi

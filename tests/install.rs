@@ -53,6 +53,8 @@ fn run_install(i: &Installed) {
         .arg(i.base.join("units"))
         .arg("--sysusers-dir")
         .arg(i.base.join("sysusers"))
+        .arg("--udev-dir")
+        .arg(i.base.join("udev"))
         .arg("--binaries")
         .arg(&bin_dir)
         .output()
@@ -211,4 +213,31 @@ fn the_systemd_unit_passes_systemd_analyze_verify() {
         "{passwd}"
     );
     assert!(group.lines().any(|l| l.starts_with("stairdog:")), "{group}");
+}
+
+#[test]
+fn the_udev_rule_lets_the_service_group_hold_the_cpu_latency_limit() {
+    let i = install("udev");
+    // The same group may hold the CPU latency limit the deployment asks for.
+    let rule = std::fs::read_to_string(i.base.join("udev/60-stairdog-cpu-latency.rules")).unwrap();
+    let line = rule
+        .lines()
+        .find(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty())
+        .unwrap_or_else(|| panic!("no rule in:\n{rule}"));
+    for part in [
+        "KERNEL==\"cpu_dma_latency\"",
+        "GROUP=\"stairdog\"",
+        "MODE=\"0660\"",
+    ] {
+        assert!(line.contains(part), "{part} not in {line}");
+    }
+    // ... and the installed deployment asks for one (`stairdog up --check` in install.sh has
+    // validated the file; here only that the key is set).
+    let deployment = std::fs::read_to_string(i.etc().join("stairdog.toml")).unwrap();
+    assert!(
+        deployment
+            .lines()
+            .any(|l| l.trim_start().starts_with("cpu_latency_limit_us = ")),
+        "no cpu_latency_limit_us in:\n{deployment}"
+    );
 }

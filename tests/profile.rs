@@ -52,8 +52,19 @@ fn a_realtime_trot_profile_reports_every_figure() {
         "cpu_per_tick_us",
         "step_compute_per_tick_us",
         "rss_mb",
+        "floor_cpu_per_wakeup_us",
     ] {
         assert!(num(k) > 0.0, "{k} = {}: {r}", r[k]);
+    }
+    // sim.toml asks for a 0 us CPU wake-up latency limit: held (as root), or refused with why.
+    let run = &r["run"];
+    match (
+        run["cpu_latency_limit_us"].as_u64(),
+        run["cpu_latency_refused"].as_str(),
+    ) {
+        (Some(0), None) => {}
+        (None, Some(why)) => assert!(why.contains("/dev/cpu_dma_latency"), "{why}"),
+        other => panic!("cpu latency limit {other:?}: {r}"),
     }
     assert!(num("e2e_p50_us") <= num("e2e_p99_us"));
     assert!(num("e2e_p99_us") <= num("e2e_max_us"));

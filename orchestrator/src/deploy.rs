@@ -41,6 +41,11 @@ pub struct RunSection {
     /// services' `cpus` do not apply either. Absent: on.
     #[serde(default = "yes")]
     pub lockstep_one_cpu: bool,
+    /// Realtime: the CPU wake-up latency limit (us) the run holds (`cpu_latency.rs`; 0 keeps
+    /// idle CPUs out of sleep states, as cyclictest does). Absent: the kernel's default. No
+    /// effect on a lockstep run.
+    #[serde(default)]
+    pub cpu_latency_limit_us: Option<u32>,
 }
 
 fn yes() -> bool {
@@ -307,6 +312,14 @@ impl Deployment {
             if !(v.is_finite() && v > 0.0 && v <= 600.0) {
                 bail!("{k} = {v}: must be in (0, 600] s");
             }
+        }
+        if let Some(us) = r.cpu_latency_limit_us
+            && us > crate::cpu_latency::MAX_LIMIT_US
+        {
+            bail!(
+                "run.cpu_latency_limit_us = {us}: must be at most {} us",
+                crate::cpu_latency::MAX_LIMIT_US
+            );
         }
         if !self.resolve(&r.robot_config).is_file() {
             bail!(

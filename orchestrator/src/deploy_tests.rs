@@ -138,6 +138,16 @@ fn bad_supervision_settings_are_refused_naming_the_key() {
             "lockstep_one_cpu = 1",
             "lockstep_one_cpu",
         ),
+        (
+            "cpu_latency_limit_us = 0",
+            "cpu_latency_limit_us = -1",
+            "cpu_latency_limit_us",
+        ),
+        (
+            "cpu_latency_limit_us = 0",
+            "cpu_latency_limit_us = 1000001",
+            "run.cpu_latency_limit_us = 1000001: must be at most 1000000 us",
+        ),
     ] {
         let e = format!("{:#}", load_edited(from, to).expect_err(to));
         assert!(e.contains(expect), "{to}: {e}");
@@ -192,6 +202,23 @@ fn the_robots_priorities_go_onto_the_simulated_robot_and_the_simulator_gets_the_
     assert_eq!(of("sim"), top);
     let after: Vec<&str> = sim.services.iter().map(|s| s.name.as_str()).collect();
     assert_eq!(after, names, "no service added, dropped or reordered");
+}
+
+#[test]
+fn the_cpu_latency_limit_is_what_the_file_says_and_absent_means_none() {
+    assert_eq!(
+        load_edited("lockstep_one_cpu = true", "")
+            .expect("shipped")
+            .run
+            .cpu_latency_limit_us,
+        Some(0)
+    );
+    let none = load_edited("cpu_latency_limit_us = 0", "").expect("absent");
+    assert_eq!(none.run.cpu_latency_limit_us, None);
+    let some = load_edited("cpu_latency_limit_us = 0", "cpu_latency_limit_us = 50").expect("50");
+    assert_eq!(some.run.cpu_latency_limit_us, Some(50));
+    let robot = Deployment::load(&root().join("orchestrator/config/robot.toml")).expect("robot");
+    assert_eq!(robot.run.cpu_latency_limit_us, Some(0));
 }
 
 #[test]

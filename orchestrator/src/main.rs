@@ -4,6 +4,7 @@ mod benchmpc;
 mod benchstairs;
 mod chain_watch;
 mod command;
+mod cpu_latency;
 mod deploy;
 mod fault_watch;
 mod faults;

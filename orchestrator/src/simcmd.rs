@@ -314,6 +314,9 @@ pub fn run_with(
     let missing = sup.services_without_heartbeat();
     let faults = sup.fault_report();
     let lockstep_cpu = sup.lockstep_cpu();
+    let cpu_latency_held = sup.cpu_latency().held_us();
+    let cpu_latency_in_force = sup.cpu_latency().in_force_us();
+    let cpu_latency_refused = sup.cpu_latency().refused().map(str::to_owned);
     let _ = sup.finish();
     let recorded = recorded.context("recording the run")?;
     match end {
@@ -332,6 +335,14 @@ pub fn run_with(
     j.insert("wall_time_s".into(), json!(wall));
     // The CPU a pinned lockstep stack ran on (null: not pinned), beside its wall time.
     j.insert("lockstep_cpu".into(), json!(lockstep_cpu));
+    // The CPU wake-up latency limit a realtime run held (null: none), and why a configured one
+    // was not (null: held or not configured).
+    j.insert("cpu_latency_limit_us".into(), json!(cpu_latency_held));
+    j.insert(
+        "cpu_latency_in_force_us".into(),
+        json!(cpu_latency_in_force),
+    );
+    j.insert("cpu_latency_refused".into(), json!(cpu_latency_refused));
     let lockstep = a.clock == ClockMode::Lockstep;
     for (k, v) in counter_figures(lockstep, driver, planner, mpc, sim) {
         j.insert(k.into(), v);
@@ -570,6 +581,11 @@ pub fn print_readable(j: &Value) {
             (None, _) => String::new(),
         }
     );
+    if let Some(us) = j.get("cpu_latency_limit_us").and_then(Value::as_u64) {
+        println!("  idle CPUs held to a {us} us wake-up latency (PM QoS) for the run");
+    } else if let Some(why) = j.get("cpu_latency_refused").and_then(Value::as_str) {
+        println!("  the configured CPU wake-up latency limit was NOT held: {why}");
+    }
     match stand {
         Some(t) => {
             println!("  stood up at t = {t:.2} s (trunk 0.25 +- 0.02 m above the ground for 0.5 s)")

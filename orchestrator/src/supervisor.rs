@@ -2,6 +2,7 @@
 //! prefix, watches exits and heartbeats, restarts per policy, and stops everything cleanly.
 
 use crate::chain_watch::ChainWatch;
+use crate::cpu_latency::CpuLatency;
 use crate::deploy::{Deployment, ServiceSpec, chain_position, find_binary};
 use crate::faults::{FaultRun, FaultSpec, Inject};
 use crate::notify::Notifier;
@@ -12,6 +13,7 @@ use crate::runfile::RunFile;
 use anyhow::{Context, Result, bail};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
+use sd_runtime::ClockMode;
 use sd_runtime::{
     Ipc, LatestPublisher, LatestSubscriber, cleanup_domain, clock::now_ns, open_node,
     remove_domain_files,
@@ -83,6 +85,8 @@ pub struct Supervisor {
     chain: Option<ChainWatch>,
     /// The CPUs each service starts on (lockstep: one CPU claimed for the whole stack).
     placement: Placement,
+    /// The CPU wake-up latency limit held while the run lasts (realtime).
+    cpu_latency: CpuLatency,
 }
 
 /// How often the supervision loop looks at the processes: an exit is noticed within this.
@@ -134,6 +138,11 @@ impl Supervisor {
             .transpose()?;
         let policy = Supervision::new(policies);
         let placement = Placement::new(&deployment, quiet)?;
+        let cpu_latency = CpuLatency::for_run(
+            deployment.run.cpu_latency_limit_us,
+            deployment.run.clock == ClockMode::Realtime,
+            quiet,
+        );
         let mut services = Vec::new();
         for spec in &deployment.services {
             let id = spec.id();
@@ -168,7 +177,13 @@ impl Supervisor {
             notifier: None,
             chain,
             placement,
+            cpu_latency,
         })
+    }
+
+    /// The CPU wake-up latency limit this run holds (None: none; see [`Self::cpu_latency`]).
+    pub fn cpu_latency(&self) -> &CpuLatency {
+        &self.cpu_latency
     }
 
     /// The CPU a pinned lockstep run's whole stack runs on.

@@ -81,13 +81,17 @@ impl RunHook for Profiler {
 
 /// The single-process pipeline's run of the same flags (`--single-process`).
 #[cfg(feature = "single-process")]
-fn single_process(sim: &SimArgs, ticks: usize, warmup_ticks: u64) -> Result<observer::Observed> {
+fn single_process(
+    sim: &SimArgs,
+    ticks: usize,
+    warmup_ticks: u64,
+) -> Result<(observer::Observed, Option<u32>)> {
     let d = crate::simcmd::deployment(sim)?;
     single::run(sim, &d, warmup_ticks, ticks).context("the single-process pipeline")
 }
 
 #[cfg(not(feature = "single-process"))]
-fn single_process(_: &SimArgs, _: usize, _: u64) -> Result<observer::Observed> {
+fn single_process(_: &SimArgs, _: usize, _: u64) -> Result<(observer::Observed, Option<u32>)> {
     bail!("this stairdog was built without the single-process pipeline (feature single-process)")
 }
 
@@ -137,8 +141,8 @@ pub fn run(a: &ProfileArgs, shutdown: Arc<AtomicBool>) -> Result<()> {
     let floor = p.floor.take().context("the floor probe failed")?;
     let mut report = report::build(&observed, &floor, &summary, a.warmup_s);
     if a.single_process {
-        let single = single_process(&sim, ticks, p.warmup_ticks)?;
-        report::add_single_process(&mut report, &single);
+        let (single, cpu_latency_us) = single_process(&sim, ticks, p.warmup_ticks)?;
+        report::add_single_process(&mut report, &single, cpu_latency_us);
     }
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join("report.json");

@@ -1,6 +1,8 @@
 //! The machine's floor in the same run: a thread that sleeps to absolute 2 ms ticks like the
 //! robot driver's clock (`sd_runtime::clock::Ticker`, clock_nanosleep TIMER_ABSTIME) and records
 //! how late each wake-up is, as cyclictest does. Every latency of the profile is read against it.
+//! It also counts its own CPU time: what one empty timer wake-up costs on this host at that
+//! moment, the floor under every process's CPU per tick (each wakes at least once a tick).
 
 use sd_runtime::clock::{Ticker, now_ns};
 use sd_runtime::percentile::Percentiles;
@@ -16,6 +18,17 @@ pub struct Floor {
     pub late: Percentiles,
     /// Periods skipped entirely (woke more than a period late).
     pub missed_ticks: u64,
+    /// The probe thread's CPU time per wake-up (ns; None: the thread's CPU clock unreadable).
+    pub cpu_per_wakeup_ns: Option<f64>,
+}
+
+/// This thread's CPU time (ns).
+fn thread_cpu_ns() -> Option<u64> {
+    let t = nix::time::clock_gettime(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID).ok()?;
+    u64::try_from(t.tv_sec())
+        .ok()?
+        .checked_mul(1_000_000_000)?
+        .checked_add(u64::try_from(t.tv_nsec()).ok()?)
 }
 
 /// Starts the probe; it runs until `stop` is set.
@@ -25,14 +38,22 @@ pub fn spawn(stop: Arc<AtomicBool>) -> JoinHandle<Floor> {
         // The histogram grows (allocates) only when a value beyond its range comes: a few
         // times at most over a run.
         let mut late = Percentiles::new();
+        let cpu0 = thread_cpu_ns();
         while !stop.load(Ordering::SeqCst) {
             let deadline = ticker.next_deadline_ns();
             ticker.wait();
             late.record(now_ns().saturating_sub(deadline));
         }
+        let cpu_per_wakeup_ns = match (cpu0, thread_cpu_ns()) {
+            (Some(a), Some(b)) if late.count() > 0 => {
+                Some(b.saturating_sub(a) as f64 / late.count() as f64)
+            }
+            _ => None,
+        };
         Floor {
             late,
             missed_ticks: ticker.missed_ticks,
+            cpu_per_wakeup_ns,
         }
     })
 }

@@ -96,7 +96,7 @@ fn stages_json(o: &Observed) -> Map<String, Value> {
 
 /// Adds the single-process pipeline's figures (`single_process`) and the process run's e2e p50
 /// over the single process's (`multi_over_single_e2e_p50`: what isolation costs) to a report.
-pub fn add_single_process(r: &mut Value, single: &Observed) {
+pub fn add_single_process(r: &mut Value, single: &Observed, cpu_latency_limit_us: Option<u32>) {
     let d = &single.deadline;
     let p50 = d.e2e.quantile(0.5).map(|v| v as f64 / NS_PER_US);
     let cpu = single.procs.first().and_then(|p| p.cpu_per_tick_us());
@@ -119,6 +119,7 @@ pub fn add_single_process(r: &mut Value, single: &Observed) {
         "cpu_per_tick_us": cpu,
         "rss_mb": rss,
         "lost_samples": serde_json::to_value(single.lost).unwrap_or(Value::Null),
+        "cpu_latency_limit_us": cpu_latency_limit_us,
     });
     r["multi_over_single_e2e_p50"] = ratio;
 }
@@ -183,6 +184,7 @@ pub fn build(o: &Observed, floor: &Floor, sim: &Value, warmup_s: f64) -> Value {
         "floor_max_us": json!(floor.late.max().map(|v| v as f64 / NS_PER_US)),
         "floor_wakeups": floor.late.count(),
         "floor_missed_periods": floor.missed_ticks,
+        "floor_cpu_per_wakeup_us": floor.cpu_per_wakeup_ns.map(|ns| ns / NS_PER_US),
         "e2e_p99_over_floor_p99": match (e2e_p99, floor_p99) {
             (Some(e), Some(f)) if f > 0.0 => json!(e / f),
             _ => Value::Null,
@@ -207,6 +209,8 @@ pub fn build(o: &Observed, floor: &Floor, sim: &Value, warmup_s: f64) -> Value {
             "fell": sim.get("fell"),
             "mean_vx_m_s": sim.get("mean_vx_m_s"),
             "out_dir": sim.get("out_dir"),
+            "cpu_latency_limit_us": sim.get("cpu_latency_limit_us"),
+            "cpu_latency_refused": sim.get("cpu_latency_refused"),
         },
     })
 }
@@ -218,10 +222,18 @@ pub fn print_table(r: &Value) {
             .map_or_else(|| "-".to_owned(), |x| format!("{x:.1}"))
     };
     println!(
-        "stairdog profile: {} ticks after {} s warm-up, load {}",
+        "stairdog profile: {} ticks after {} s warm-up, load {}, {}",
         r["ticks"],
         r["warmup_s"],
-        r["load_avg"].as_str().unwrap_or("?")
+        r["load_avg"].as_str().unwrap_or("?"),
+        match (
+            r["run"]["cpu_latency_limit_us"].as_u64(),
+            r["run"]["cpu_latency_refused"].as_str()
+        ) {
+            (Some(us), _) => format!("idle CPUs held to {us} us wake-up latency"),
+            (None, Some(_)) => "the configured CPU latency limit NOT held".to_owned(),
+            (None, None) => "no CPU latency limit".to_owned(),
+        }
     );
     println!(
         "  deadline misses {} ({:.4} %; the driver counted {} over the whole run), rolling 1 s max {:.2} %",
@@ -299,6 +311,10 @@ pub fn print_table(r: &Value) {
         r["cpu_over_step_compute"]
             .as_f64()
             .map_or("-".into(), |x| format!("{x:.2}"))
+    );
+    println!(
+        "  floor: one empty timer wake-up costs the probe {} us of CPU (each process wakes at least once a tick)",
+        f(&r["floor_cpu_per_wakeup_us"])
     );
     let s = &r["single_process"];
     if s.is_object() {

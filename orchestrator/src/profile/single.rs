@@ -26,13 +26,14 @@ const OPERATOR_PERIOD: Duration = Duration::from_millis(100);
 type ServiceThread = (ServiceId, JoinHandle<Result<()>>);
 
 /// Runs the single-process pipeline for the run of `a` (realtime) and returns what the observer
-/// saw; `pid` figures are this process's.
+/// saw (`pid` figures are this process's) and the CPU wake-up latency limit it held, as the
+/// deployment's realtime processes would have (None: none).
 pub fn run(
     a: &SimArgs,
     d: &Deployment,
     warmup_ticks: u64,
     timeline_ticks: usize,
-) -> Result<Observed> {
+) -> Result<(Observed, Option<u32>)> {
     if a.clock != ClockMode::Realtime {
         bail!("the single-process pipeline runs in realtime only");
     }
@@ -62,6 +63,8 @@ pub fn run(
             .transpose()?
             .flatten())
     };
+    let cpu_latency =
+        crate::cpu_latency::CpuLatency::for_run(d.run.cpu_latency_limit_us, true, false);
     let prefix = crate::supervisor::new_prefix();
     let stop = Arc::new(AtomicBool::new(false));
     let node = open_node_as::<Local>(&prefix, "single")
@@ -216,7 +219,7 @@ pub fn run(
     if !failures.is_empty() {
         bail!("single-process pipeline: {}", failures.join("; "));
     }
-    Ok(observed)
+    Ok((observed, cpu_latency.held_us()))
 }
 
 /// Starts one service thread (its own node and shell over [`Local`]) and waits for its first

@@ -26,7 +26,7 @@ pub enum CanBusError {
         "CAN interface `{iface}` is down (ENETDOWN): `ip link set {iface} up type can bitrate 1000000`"
     )]
     InterfaceDown { iface: String },
-    #[error("cannot open CAN interface `{iface}`: {source}")]
+    #[error("cannot open CAN interface `{iface}`")]
     Open {
         iface: String,
         #[source]
@@ -38,9 +38,9 @@ pub enum CanBusError {
     TxQueueFull,
     #[error("bus went down (ENETDOWN)")]
     Down,
-    #[error("send failed: {0}")]
+    #[error("send failed")]
     Send(#[source] io::Error),
-    #[error("receive failed: {0}")]
+    #[error("receive failed")]
     Recv(#[source] io::Error),
 }
 

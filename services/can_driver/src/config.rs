@@ -22,19 +22,19 @@ pub enum ConfigValidateError {
 /// Reading a config file failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigLoadError {
-    #[error("cannot read driver config {path}: {source}")]
+    #[error("cannot read driver config {path}")]
     Read {
         path: String,
         #[source]
         source: std::io::Error,
     },
-    #[error("driver config {path} does not parse: {source}")]
+    #[error("driver config {path} does not parse")]
     Parse {
         path: String,
         #[source]
         source: toml::de::Error,
     },
-    #[error("driver config {path}: {source}")]
+    #[error("driver config {path}")]
     Invalid {
         path: String,
         #[source]

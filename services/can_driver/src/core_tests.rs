@@ -357,9 +357,11 @@ fn shipped_config_files_load_and_fit_the_robot_model() {
 fn bad_configs_are_rejected_naming_the_field() {
     let text = std::fs::read_to_string(config_file("sim.toml")).unwrap();
     let err = |t: &str| {
-        DriverConfig::from_toml_str(t, "test.toml")
-            .unwrap_err()
-            .to_string()
+        // The message with its causes, as a binary prints it.
+        format!(
+            "{:#}",
+            anyhow::Error::new(DriverConfig::from_toml_str(t, "test.toml").unwrap_err())
+        )
     };
 
     let e = err(&text.replace("hold_ticks = 5", "hold_ticks = 5\nhold_tick = 3"));

@@ -40,7 +40,7 @@ pub enum DriverServeError {
     Shell(#[from] ShellError),
     #[error(transparent)]
     Port(#[from] PortError),
-    #[error("opening CAN bus {iface}: {source}")]
+    #[error("opening CAN bus {iface}")]
     BusOpen {
         iface: String,
         #[source]

@@ -24,7 +24,7 @@ pub struct PlannerParamsValidateError {
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerParamsLoadError {
     /// The file could not be read.
-    #[error("cannot read planner config {path}: {source}")]
+    #[error("cannot read planner config {path}")]
     Read {
         /// File path as given.
         path: String,
@@ -32,7 +32,7 @@ pub enum PlannerParamsLoadError {
         source: std::io::Error,
     },
     /// The file is not valid TOML for [`PlannerParams`] (unknown or missing fields included).
-    #[error("cannot parse planner config: {0}")]
+    #[error("cannot parse planner config")]
     Parse(#[from] toml::de::Error),
     /// Parsed, but a value is out of range.
     #[error(transparent)]

@@ -37,7 +37,7 @@ use crate::stand_up::{StandPoseBuildError, StandUpProfile, nominal_foot_hip_m, s
 pub enum PlannerSetupError {
     #[error(transparent)]
     Params(#[from] PlannerParamsValidateError),
-    #[error("stand pose: {0}")]
+    #[error("stand pose")]
     StandPose(#[from] StandPoseBuildError),
     #[error(
         "stance.tau_limit_nm ({planner_nm} N m) exceeds the actuator limit ({actuator_nm} N m)"

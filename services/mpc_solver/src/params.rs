@@ -85,7 +85,7 @@ pub enum MpcParamsValidateError {
 #[derive(Debug, Error)]
 pub enum MpcParamsLoadError {
     /// File could not be read.
-    #[error("cannot read mpc config {path}: {source}")]
+    #[error("cannot read mpc config {path}")]
     Io {
         /// Path tried.
         path: String,
@@ -93,7 +93,7 @@ pub enum MpcParamsLoadError {
         source: std::io::Error,
     },
     /// TOML syntax or schema error (unknown or missing field).
-    #[error("cannot parse mpc config: {0}")]
+    #[error("cannot parse mpc config")]
     Parse(#[from] toml::de::Error),
     /// Parsed but invalid.
     #[error(transparent)]

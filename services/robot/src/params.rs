@@ -20,7 +20,7 @@ const INERTIA_TRIANGLE_SLACK: f64 = 1e-6;
 #[derive(Debug, thiserror::Error)]
 pub enum RobotParamsLoadError {
     /// The file could not be read.
-    #[error("cannot read robot parameter file {path}: {source}")]
+    #[error("cannot read robot parameter file {path}")]
     Read {
         /// The file.
         path: PathBuf,
@@ -29,7 +29,7 @@ pub enum RobotParamsLoadError {
     },
     /// The text is not valid TOML for the schema (the message names the key, e.g. an unknown
     /// or missing field).
-    #[error("robot parameters do not parse: {source}")]
+    #[error("robot parameters do not parse")]
     Parse {
         /// The TOML/serde error.
         source: toml::de::Error,
@@ -43,7 +43,7 @@ pub enum RobotParamsLoadError {
         reason: String,
     },
     /// Any of the above, in a named file.
-    #[error("in {path}: {source}")]
+    #[error("in {path}")]
     InFile {
         /// The file.
         path: PathBuf,
@@ -535,6 +535,14 @@ fn validate_inertia(field: &str, inertia: &Matrix3<f64>) -> Result<(), RobotPara
 mod tests {
     use super::*;
 
+    /// The message and its causes, as a binary prints it (`{:#}` of anyhow).
+    fn chain(e: &dyn std::error::Error) -> String {
+        std::iter::successors(Some(e), |e| e.source())
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join(": ")
+    }
+
     fn shipped() -> RobotParams {
         match RobotParams::cyberdog2() {
             Ok(p) => p,
@@ -579,7 +587,7 @@ mod tests {
             Err(e) => e,
         };
         assert!(matches!(err, RobotParamsLoadError::Parse { .. }));
-        assert!(err.to_string().contains("thigh_lenght_m"), "{err}");
+        assert!(chain(&err).contains("thigh_lenght_m"), "{}", chain(&err));
     }
 
     #[test]
@@ -589,7 +597,7 @@ mod tests {
             Ok(_) => panic!("missing key accepted"),
             Err(e) => e,
         };
-        assert!(err.to_string().contains("dry_friction_nm"), "{err}");
+        assert!(chain(&err).contains("dry_friction_nm"), "{}", chain(&err));
     }
 
     #[test]
@@ -600,7 +608,7 @@ mod tests {
             Err(e) => e,
         };
         assert_eq!(err.invalid_field(), Some("thigh.mass_kg"), "{err}");
-        assert!(err.to_string().contains("thigh.mass_kg"), "{err}");
+        assert!(chain(&err).contains("thigh.mass_kg"), "{}", chain(&err));
     }
 
     #[test]
@@ -654,7 +662,7 @@ mod tests {
             Ok(_) => panic!("missing file loaded"),
             Err(e) => e,
         };
-        assert!(err.to_string().contains("/nonexistent/robot.toml"), "{err}");
+        assert!(chain(&err).contains("/nonexistent/robot.toml"), "{}", chain(&err));
 
         let dir = std::env::temp_dir().join(format!("robot_params_test_{}", std::process::id()));
         assert!(std::fs::create_dir_all(&dir).is_ok());
@@ -665,7 +673,7 @@ mod tests {
             Ok(_) => panic!("bad file loaded"),
             Err(e) => e,
         };
-        let msg = err.to_string();
+        let msg = chain(&err);
         let _ = std::fs::remove_dir_all(&dir);
         assert!(
             msg.contains("bad.toml") && msg.contains("trunk.mass_kg"),

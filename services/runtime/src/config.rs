@@ -14,7 +14,7 @@ pub trait Validated {
 /// Why a configuration could not be loaded.
 #[derive(Debug, Error)]
 pub enum ConfigLoadError {
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read")]
     Read {
         path: PathBuf,
         source: std::io::Error,

@@ -8,12 +8,12 @@ use serde::Deserialize;
 /// A configuration value that failed validation or parsing; names the offending field.
 #[derive(Debug, thiserror::Error)]
 pub enum SimConfigLoadError {
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {path}")]
     Read {
         path: String,
         source: std::io::Error,
     },
-    #[error("cannot parse {what}: {source}")]
+    #[error("cannot parse {what}")]
     Parse {
         what: String,
         source: Box<toml::de::Error>,

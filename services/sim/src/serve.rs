@@ -27,7 +27,7 @@ pub enum SimServeError {
     Shell(#[from] ShellError),
     #[error(transparent)]
     Port(#[from] PortError),
-    #[error("{what}: {source}")]
+    #[error("{what}")]
     Record {
         what: &'static str,
         #[source]
