@@ -662,7 +662,11 @@ mod tests {
             Ok(_) => panic!("missing file loaded"),
             Err(e) => e,
         };
-        assert!(chain(&err).contains("/nonexistent/robot.toml"), "{}", chain(&err));
+        assert!(
+            chain(&err).contains("/nonexistent/robot.toml"),
+            "{}",
+            chain(&err)
+        );
 
         let dir = std::env::temp_dir().join(format!("robot_params_test_{}", std::process::id()));
         assert!(std::fs::create_dir_all(&dir).is_ok());

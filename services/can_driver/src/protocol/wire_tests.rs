@@ -11,7 +11,8 @@ fn shipped(name: &str) -> String {
 
 fn load(text: &str) -> Result<DriverConfig, String> {
     // The message with its causes, as a binary prints it (`{:#}` of anyhow).
-    DriverConfig::from_toml_str(text, "test.toml").map_err(|e| format!("{:#}", anyhow::Error::new(e)))
+    DriverConfig::from_toml_str(text, "test.toml")
+        .map_err(|e| format!("{:#}", anyhow::Error::new(e)))
 }
 
 /// The shipped text without its trailing `[cybergear]` table.
