@@ -43,6 +43,7 @@ fn a_realtime_trot_profile_reports_every_figure() {
     let ticks = num("ticks");
     assert!((1000.0..=2100.0).contains(&ticks), "ticks {ticks}: {r}");
     assert!(num("deadline_misses") <= ticks);
+    assert!(num("floor_wakeups_past_deadline") <= num("floor_wakeups"));
     for k in [
         "e2e_p50_us",
         "e2e_p99_us",

@@ -18,6 +18,9 @@ pub struct Floor {
     pub late: Percentiles,
     /// Periods skipped entirely (woke more than a period late).
     pub missed_ticks: u64,
+    /// Wake-ups later than the driver's command deadline after their tick
+    /// ([`super::observer::COMMAND_DEADLINE_NS`]): where a stack doing nothing would have missed.
+    pub late_past_deadline: u64,
     /// The probe thread's CPU time per wake-up (ns; None: the thread's CPU clock unreadable).
     pub cpu_per_wakeup_ns: Option<f64>,
 }
@@ -39,10 +42,13 @@ pub fn spawn(stop: Arc<AtomicBool>) -> JoinHandle<Floor> {
         // times at most over a run.
         let mut late = Percentiles::new();
         let cpu0 = thread_cpu_ns();
+        let mut late_past_deadline = 0;
         while !stop.load(Ordering::SeqCst) {
             let deadline = ticker.next_deadline_ns();
             ticker.wait();
-            late.record(now_ns().saturating_sub(deadline));
+            let l = now_ns().saturating_sub(deadline);
+            late.record(l);
+            late_past_deadline += u64::from(l > super::observer::COMMAND_DEADLINE_NS);
         }
         let cpu_per_wakeup_ns = match (cpu0, thread_cpu_ns()) {
             (Some(a), Some(b)) if late.count() > 0 => {
@@ -53,6 +59,7 @@ pub fn spawn(stop: Arc<AtomicBool>) -> JoinHandle<Floor> {
         Floor {
             late,
             missed_ticks: ticker.missed_ticks,
+            late_past_deadline,
             cpu_per_wakeup_ns,
         }
     })

@@ -166,7 +166,7 @@ pub fn build(o: &Observed, floor: &Floor, sim: &Value, warmup_s: f64) -> Value {
     let e2e_p99 = d.e2e.quantile(0.99).map(|v| v as f64 / NS_PER_US);
     let floor_p99 = floor.late.quantile(0.99).map(|v| v as f64 / NS_PER_US);
     let load = std::fs::read_to_string("/proc/loadavg").ok();
-    json!({
+    let mut r = json!({
         "ticks": d.ticks,
         "warmup_s": warmup_s,
         "warmup_ticks_seen": o.warmup_ticks_seen,
@@ -212,7 +212,11 @@ pub fn build(o: &Observed, floor: &Floor, sim: &Value, warmup_s: f64) -> Value {
             "cpu_latency_limit_us": sim.get("cpu_latency_limit_us"),
             "cpu_latency_refused": sim.get("cpu_latency_refused"),
         },
-    })
+    });
+    // Beside the other floor figures (one json! literal this size reaches the macro's recursion
+    // limit).
+    r["floor_wakeups_past_deadline"] = json!(floor.late_past_deadline);
+    r
 }
 
 /// The terminal table of a report.
@@ -313,8 +317,10 @@ pub fn print_table(r: &Value) {
             .map_or("-".into(), |x| format!("{x:.2}"))
     );
     println!(
-        "  floor: one empty timer wake-up costs the probe {} us of CPU (each process wakes at least once a tick)",
-        f(&r["floor_cpu_per_wakeup_us"])
+        "  floor: one empty timer wake-up costs the probe {} us of CPU (each process wakes at least once a tick); \
+         {} of its wake-ups came later than the command deadline",
+        f(&r["floor_cpu_per_wakeup_us"]),
+        r["floor_wakeups_past_deadline"]
     );
     let s = &r["single_process"];
     if s.is_object() {
