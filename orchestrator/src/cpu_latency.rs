@@ -4,10 +4,10 @@
 //! finds it idle: the driver's 2 ms timer, each hand-off of the chain, the MPC's request. On
 //! this host (a VM whose idle state is a halt) a halted vCPU costs a wake-up tens of
 //! microseconds and the woken process the CPU time of the exit (docs/profile/README.md,
-//! "2026-12-25"). The kernel's PM QoS takes a limit on that exit latency from whoever holds
-//! `/dev/cpu_dma_latency` open with a value written to it (0: no idle state deeper than
-//! polling), for as long as the file stays open; the kernel drops the request when the holder
-//! exits, however it exits. cyclictest holds 0 the same way for its whole run.
+//! "2026-12-24 (late night)"). The kernel's PM QoS takes a limit on that exit latency from
+//! whoever holds `/dev/cpu_dma_latency` open with a value written to it (0: no idle state
+//! deeper than polling), for as long as the file stays open; the kernel drops the request when
+//! the holder exits, however it exits. cyclictest holds 0 the same way for its whole run.
 //!
 //! Held for realtime runs only: a lockstep stack waits on itself, not on a clock, and the limit
 //! would keep idle CPUs polling for nothing (measured: no change in lockstep wall time).
