@@ -147,6 +147,18 @@ impl CpuLatency {
         }
     }
 
+    /// For a log line: "" when not asked, else ", idle CPUs held to N us wake-up latency" or
+    /// ", the CPU wake-up latency limit NOT held".
+    pub fn describe(&self) -> String {
+        match self {
+            CpuLatency::NotAsked => String::new(),
+            CpuLatency::Held(h) => {
+                format!(", idle CPUs held to {} us wake-up latency", h.limit_us())
+            }
+            CpuLatency::Refused { .. } => ", the CPU wake-up latency limit NOT held".to_owned(),
+        }
+    }
+
     /// Why a configured limit is not held (None: held or not asked).
     pub fn refused(&self) -> Option<&str> {
         match self {
@@ -198,16 +210,30 @@ mod tests {
             CpuLatency::for_run(Some(0), false, true),
             CpuLatency::NotAsked
         ));
+        assert_eq!(CpuLatency::NotAsked.describe(), "");
         // Realtime and configured: held or refused, and the refusal says why.
-        match CpuLatency::for_run(Some(0), true, true) {
+        let asked = CpuLatency::for_run(Some(0), true, true);
+        match &asked {
             CpuLatency::Held(h) => {
                 assert_eq!(h.limit_us(), 0);
                 // The device reports the limit in force: ours or a lower one (there is none
                 // lower than 0).
                 assert_eq!(h.effective_us(), Some(0));
+                assert_eq!(asked.held_us(), Some(0));
+                assert!(
+                    asked.describe().contains("held to 0 us"),
+                    "{}",
+                    asked.describe()
+                );
             }
             CpuLatency::Refused { why } => {
                 assert!(why.contains(DEVICE), "{why}");
+                assert_eq!(asked.held_us(), None);
+                assert!(
+                    asked.describe().contains("NOT held"),
+                    "{}",
+                    asked.describe()
+                );
             }
             CpuLatency::NotAsked => panic!("asked"),
         }

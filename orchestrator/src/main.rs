@@ -178,9 +178,10 @@ fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool
         return Err(e);
     }
     eprintln!(
-        "[stairdog] run {prefix} ({}): all {} services up; Ctrl-C stops",
+        "[stairdog] run {prefix} ({}): all {} services up{}; Ctrl-C stops",
         config.display(),
-        sup.services.len()
+        sup.services.len(),
+        sup.cpu_latency().describe()
     );
     let end = sup.supervise(None);
     sup.stop_all();
