@@ -10,8 +10,8 @@
 #   UDEV_DIR          60-stairdog-cpu-latency.rules: the group may hold the CPU latency limit
 # A changed configuration file that is already there is kept as FILE.old.
 # Then, as root on the robot: systemd-sysusers; systemctl daemon-reload;
-# udevadm trigger /sys/class/misc/cpu_dma_latency; systemctl enable --now stairdog (or pass
-# --activate).
+# udevadm control --reload; udevadm trigger --action=change /sys/class/misc/cpu_dma_latency;
+# systemctl enable --now stairdog (or pass --activate).
 set -euo pipefail
 usage() {
     cat <<USAGE
@@ -24,7 +24,8 @@ usage: scripts/install.sh [--prefix P] [--etc DIR] [--unit-dir DIR] [--sysusers-
   --udev-dir DIR      udev rules directory (default /etc/udev/rules.d)
   --binaries DIR      install the binaries already built in DIR (default: build them with
                       cargo build --release into the target directory)
-  --activate          create the user, reload systemd and enable + start stairdog.service
+  --activate          create the user, apply the udev rule, reload systemd and enable + start
+                      stairdog.service
 USAGE
 }
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
