@@ -95,6 +95,17 @@ impl CpuLatencyHold {
     }
 }
 
+/// The words every summary and log line uses for what a run did about the limit, from the
+/// figures a summary carries: the limit held (`held_us`) or a configured one refused (None:
+/// not asked).
+pub fn describe(held_us: Option<u64>, refused: bool) -> Option<String> {
+    match (held_us, refused) {
+        (Some(us), _) => Some(format!("idle CPUs held to {us} us wake-up latency")),
+        (None, true) => Some("the CPU wake-up latency limit NOT held".to_owned()),
+        (None, false) => None,
+    }
+}
+
 /// What a run did about the limit.
 #[derive(Debug)]
 pub enum CpuLatency {
@@ -147,16 +158,9 @@ impl CpuLatency {
         }
     }
 
-    /// For a log line: "" when not asked, else ", idle CPUs held to N us wake-up latency" or
-    /// ", the CPU wake-up latency limit NOT held".
-    pub fn describe(&self) -> String {
-        match self {
-            CpuLatency::NotAsked => String::new(),
-            CpuLatency::Held(h) => {
-                format!(", idle CPUs held to {} us wake-up latency", h.limit_us())
-            }
-            CpuLatency::Refused { .. } => ", the CPU wake-up latency limit NOT held".to_owned(),
-        }
+    /// What the run did about the limit, in [`describe`]'s words (None: not asked).
+    pub fn describe(&self) -> Option<String> {
+        describe(self.held_us().map(u64::from), self.refused().is_some())
     }
 
     /// Why a configured limit is not held (None: held or not asked).
@@ -210,7 +214,7 @@ mod tests {
             CpuLatency::for_run(Some(0), false, true),
             CpuLatency::NotAsked
         ));
-        assert_eq!(CpuLatency::NotAsked.describe(), "");
+        assert_eq!(CpuLatency::NotAsked.describe(), None);
         // Realtime and configured: held or refused, and the refusal says why.
         let asked = CpuLatency::for_run(Some(0), true, true);
         match &asked {
@@ -220,20 +224,14 @@ mod tests {
                 // lower than 0).
                 assert_eq!(h.effective_us(), Some(0));
                 assert_eq!(asked.held_us(), Some(0));
-                assert!(
-                    asked.describe().contains("held to 0 us"),
-                    "{}",
-                    asked.describe()
-                );
+                let words = asked.describe().expect("described");
+                assert!(words.contains("held to 0 us"), "{words}");
             }
             CpuLatency::Refused { why } => {
                 assert!(why.contains(DEVICE), "{why}");
                 assert_eq!(asked.held_us(), None);
-                assert!(
-                    asked.describe().contains("NOT held"),
-                    "{}",
-                    asked.describe()
-                );
+                let words = asked.describe().expect("described");
+                assert!(words.contains("NOT held"), "{words}");
             }
             CpuLatency::NotAsked => panic!("asked"),
         }

@@ -181,7 +181,9 @@ fn up(config: &std::path::Path, prefix: Option<String>, shutdown: Arc<AtomicBool
         "[stairdog] run {prefix} ({}): all {} services up{}; Ctrl-C stops",
         config.display(),
         sup.services.len(),
-        sup.cpu_latency().describe()
+        sup.cpu_latency()
+            .describe()
+            .map_or_else(String::new, |w| format!(", {w}"))
     );
     let end = sup.supervise(None);
     sup.stop_all();

@@ -581,10 +581,15 @@ pub fn print_readable(j: &Value) {
             (None, _) => String::new(),
         }
     );
-    if let Some(us) = j.get("cpu_latency_limit_us").and_then(Value::as_u64) {
-        println!("  idle CPUs held to a {us} us wake-up latency (PM QoS) for the run");
-    } else if let Some(why) = j.get("cpu_latency_refused").and_then(Value::as_str) {
-        println!("  the configured CPU wake-up latency limit was NOT held: {why}");
+    let refused = j.get("cpu_latency_refused").and_then(Value::as_str);
+    if let Some(words) = crate::cpu_latency::describe(
+        j.get("cpu_latency_limit_us").and_then(Value::as_u64),
+        refused.is_some(),
+    ) {
+        match refused {
+            Some(why) => println!("  {words}: {why}"),
+            None => println!("  {words} for the run"),
+        }
     }
     match stand {
         Some(t) => {

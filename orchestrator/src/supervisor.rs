@@ -181,7 +181,8 @@ impl Supervisor {
         })
     }
 
-    /// The CPU wake-up latency limit this run holds (None: none; see [`Self::cpu_latency`]).
+    /// What this run did about the CPU wake-up latency limit (held for its lifetime, refused,
+    /// or not asked).
     pub fn cpu_latency(&self) -> &CpuLatency {
         &self.cpu_latency
     }

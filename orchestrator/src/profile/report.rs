@@ -230,14 +230,11 @@ pub fn print_table(r: &Value) {
         r["ticks"],
         r["warmup_s"],
         r["load_avg"].as_str().unwrap_or("?"),
-        match (
+        crate::cpu_latency::describe(
             r["run"]["cpu_latency_limit_us"].as_u64(),
-            r["run"]["cpu_latency_refused"].as_str()
-        ) {
-            (Some(us), _) => format!("idle CPUs held to {us} us wake-up latency"),
-            (None, Some(_)) => "the configured CPU latency limit NOT held".to_owned(),
-            (None, None) => "no CPU latency limit".to_owned(),
-        }
+            r["run"]["cpu_latency_refused"].is_string()
+        )
+        .unwrap_or_else(|| "no CPU latency limit".to_owned())
     );
     println!(
         "  deadline misses {} ({:.4} %; the driver counted {} over the whole run), rolling 1 s max {:.2} %",
