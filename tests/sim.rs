@@ -321,3 +321,29 @@ fn an_operator_command_out_of_the_robots_range_is_refused_with_the_limits() {
         "nothing may have started"
     );
 }
+
+#[test]
+fn validate_estimation_runs_the_deployment_it_is_given() {
+    // A copy whose estimator file does not exist: the first scenario must fail naming it, so
+    // the scenarios run this copy and not the shipped deployment.
+    let dir = std::env::temp_dir().join(unique_prefix("val"));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let good = std::fs::read_to_string(repo_root().join("orchestrator/config/sim.toml"))
+        .expect("sim.toml");
+    let copy = good
+        .replace("../../", &format!("{}/", repo_root().display()))
+        .replace("estimator.toml", "no-such-estimator.toml");
+    let path = dir.join("copy.toml");
+    std::fs::write(&path, copy).expect("write");
+    let out = Command::new(target_bin("stairdog").expect("stairdog binary"))
+        .args(["validate-estimation", "--duration", "1", "--config"])
+        .arg(&path)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("no-such-estimator.toml"), "{err}");
+}

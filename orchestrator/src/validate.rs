@@ -138,6 +138,10 @@ pub struct ValidateArgs {
     /// Show every service's log lines.
     #[arg(long)]
     pub verbose: bool,
+    /// Deployment file to run the scenarios with (default: `stairdog sim`'s, the shipped
+    /// orchestrator/config/sim.toml): scores a copy with changed estimator or gait settings.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 /// One tick of ground truth (the columns of truth.csv used here).
@@ -756,6 +760,9 @@ fn run_scenario(
     }
     if a.verbose {
         flags.push("--verbose".into());
+    }
+    if let Some(c) = &a.config {
+        flags.extend(["--config".into(), c.display().to_string()]);
     }
     let sim = SimArgs::from_flags(&flags)?;
     let summary = simcmd::run(&sim, shutdown.clone()).with_context(|| format!("{world} run"))?;

@@ -45,7 +45,7 @@ pub struct RunSummary {
     pub fell_at_s: Option<f64>,
     /// Which rule that tick broke (`sim::fall`): tipped_over, low_over_ground, trunk_contact.
     pub fall_cause: Option<FallCause>,
-    /// Largest |roll| / |pitch| from the stand-up on.
+    /// Largest |roll| / |pitch| from the stand-up to the first fall (its tick included).
     pub max_abs_roll_rad: Option<f64>,
     pub max_abs_pitch_rad: Option<f64>,
     /// When the largest |roll| / |pitch| happened, where the trunk was (world x) at the largest
@@ -77,7 +77,7 @@ pub struct RunSummary {
     /// Motion frames that reached a simulated motor with a non-finite value or one outside the
     /// robot's envelope (`sim::envelope`); must be 0 in every run, faults included.
     pub bad_commands_to_motors: u64,
-    /// From the stand-up on (None if the robot never stood): trunk contacts with the world (events = rising edges, and ticks),
+    /// From the stand-up to the first fall (None if the robot never stood): trunk contacts with the world (events = rising edges, and ticks),
     /// thigh and shin contacts (events summed over the legs, and ticks with any).
     pub trunk_contacts: Option<u64>,
     pub trunk_contact_ticks: Option<u64>,
@@ -289,8 +289,10 @@ impl Recorder {
             s.max_trunk_down_speed_low_m_s =
                 s.max_trunk_down_speed_low_m_s.max(-t.base_v_world_m_s[2]);
         }
-        // From the moment the robot has stood up: falls, tilt and body contacts.
-        if s.stand_time_s.is_some() {
+        // From the moment the robot has stood up until it first falls (the fall's own tick
+        // included): falls, tilt and body contacts. A robot lying on the floor touches it with
+        // its trunk and tilts any way at all, which says nothing about how it walked.
+        if s.stand_time_s.is_some() && !s.fell {
             if fall_cause.is_some() && !s.fell {
                 s.fell = true;
                 s.fell_at_s = Some(out.sim_time_s);

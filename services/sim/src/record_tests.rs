@@ -79,10 +79,41 @@ fn trunk_contact_is_a_fall_and_contacts_count_as_events() {
     );
     let s = rec.finish().unwrap();
     assert_eq!(s.shin_contacts, Some(2));
-    assert_eq!(s.shin_contact_ticks, Some(30));
+    // Counted until the fall's tick (530) and with it: 10 + 10 + 1 shin ticks, 1 trunk tick.
+    assert_eq!(s.shin_contact_ticks, Some(21));
     assert_eq!(s.trunk_contacts, Some(1));
-    assert_eq!(s.trunk_contact_ticks, Some(10));
+    assert_eq!(s.trunk_contact_ticks, Some(1));
     assert!(s.fell, "the belly on the world");
+    assert_eq!(s.fell_at_s, Some(530.0 * 0.002));
+}
+
+#[test]
+fn tilt_and_contacts_after_the_first_fall_are_not_counted() {
+    // Tipped over at 1 s (1.2 rad), then lying on the floor rolled to 2.5 rad with the shins
+    // and the trunk on it: the run's figures are those of its walk up to the fall.
+    let mut rec = recorder(4.0);
+    stand_then(
+        &mut rec,
+        |k| {
+            let mut o = tick(k, 0.0, 0.25, if k < 510 { 1.2 } else { 2.5 });
+            o.truth.shin_contact = [k >= 510; 4];
+            o.truth.trunk_contact = k >= 520;
+            o
+        },
+        100,
+    );
+    let s = rec.finish().unwrap();
+    assert!(s.fell);
+    assert_eq!(s.fell_at_s, Some(1.0));
+    assert!(
+        (s.max_abs_roll_rad.unwrap() - 1.2).abs() < 1e-9,
+        "{:?}",
+        s.max_abs_roll_rad
+    );
+    assert_eq!(s.max_abs_roll_at_s, Some(1.0));
+    assert_eq!(s.shin_contacts, Some(0));
+    assert_eq!(s.trunk_contacts, Some(0));
+    assert_eq!(s.trunk_contact_ticks, Some(0));
 }
 
 #[test]
