@@ -293,7 +293,7 @@ impl Recorder {
         // included): falls, tilt and body contacts. A robot lying on the floor touches it with
         // its trunk and tilts any way at all, which says nothing about how it walked.
         if s.stand_time_s.is_some() && !s.fell {
-            if fall_cause.is_some() && !s.fell {
+            if fall_cause.is_some() {
                 s.fell = true;
                 s.fell_at_s = Some(out.sim_time_s);
                 s.fall_cause = fall_cause;
