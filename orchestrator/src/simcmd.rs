@@ -628,8 +628,14 @@ pub fn print_readable(j: &Value) {
         );
     }
     if stand.is_some() {
+        // The summary stops these at the first fall (sim record.rs).
+        let window = if j["fell"].as_bool() == Some(true) {
+            "from the stand-up to the fall"
+        } else {
+            "since the stand-up"
+        };
         println!(
-            "  since the stand-up: max |roll| {} rad, |pitch| {} rad{}; trunk contacts {}, shin contacts {}, thigh contacts {}",
+            "  {window}: max |roll| {} rad, |pitch| {} rad{}; trunk contacts {}, shin contacts {}, thigh contacts {}",
             num("max_abs_roll_rad", &|v| format!("{v:.3}")),
             num("max_abs_pitch_rad", &|v| format!("{v:.3}")),
             pitch_where(j),
