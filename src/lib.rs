@@ -13,6 +13,14 @@ pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The shipped simulation deployment (`orchestrator/config/sim.toml`) with its paths, relative
+/// to that file, made absolute: the text of a copy a test may edit and write anywhere.
+pub fn shipped_sim_deployment() -> Result<String> {
+    let path = repo_root().join("orchestrator/config/sim.toml");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
+    Ok(text.replace("../../", &format!("{}/", repo_root().display())))
+}
+
 /// A binary of the workspace, built into the same target profile directory as this test.
 pub fn target_bin(name: &str) -> Result<PathBuf> {
     let exe = std::env::current_exe().context("current_exe")?;

@@ -183,9 +183,7 @@ fn estimator_edited_deployment(
     from: &str,
     to: &str,
 ) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(stairdog::repo_root().join("orchestrator/config/sim.toml"))
-        .unwrap()
-        .replace("../../", &format!("{}/", stairdog::repo_root().display()));
+    let text = stairdog::shipped_sim_deployment().unwrap();
     let at = text.find("name = \"estimator\"").unwrap();
     let (head, tail) = text.split_at(at);
     assert!(tail.contains(from), "sim.toml's estimator has {from:?}");

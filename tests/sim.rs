@@ -182,10 +182,7 @@ fn up_with(config_text: &str) -> (bool, String) {
 #[test]
 fn bad_deployment_files_are_one_line_errors_naming_the_problem() {
     let _one = one_stack();
-    let good = std::fs::read_to_string(repo_root().join("orchestrator/config/sim.toml"))
-        .expect("sim.toml");
-    // Paths in the shipped file are relative to it; make them absolute for the temp copy.
-    let good = good.replace("../../", &format!("{}/", repo_root().display()));
+    let good = stairdog::shipped_sim_deployment().expect("sim.toml");
     let (ok, err) = up_with(&good.replace(
         "grace_period_s = 1.5",
         "grace_period_s = 1.5\ncolour = \"red\"",
@@ -328,10 +325,8 @@ fn validate_estimation_runs_the_deployment_it_is_given() {
     // the scenarios run this copy and not the shipped deployment.
     let dir = std::env::temp_dir().join(unique_prefix("val"));
     std::fs::create_dir_all(&dir).expect("dir");
-    let good = std::fs::read_to_string(repo_root().join("orchestrator/config/sim.toml"))
-        .expect("sim.toml");
-    let copy = good
-        .replace("../../", &format!("{}/", repo_root().display()))
+    let copy = stairdog::shipped_sim_deployment()
+        .expect("sim.toml")
         .replace("estimator.toml", "no-such-estimator.toml");
     let path = dir.join("copy.toml");
     std::fs::write(&path, copy).expect("write");
