@@ -196,11 +196,11 @@ fn wait_status(
     let t0 = Instant::now();
     let mut last = String::new();
     while t0.elapsed() < timeout {
-        if let Ok(s) = status_once(prefix) {
-            if ready(&s) {
-                return Ok(s);
-            }
-            last = s;
+        match status_once(prefix) {
+            Ok(s) if ready(&s) => return Ok(s),
+            Ok(s) => last = s,
+            // Kept: a status that never answers shows why instead of an empty text.
+            Err(e) => last = format!("(stairdog status failed: {e:#})"),
         }
         std::thread::sleep(every);
     }

@@ -567,7 +567,18 @@ fn a_stay_down_service_keeps_the_robot_down_after_its_return_until_an_operator_c
     let runs = std::env::var_os("STAIRDOG_RUN_DIR")
         .map_or_else(|| "/tmp/stairdog/runs".into(), std::path::PathBuf::from);
     let registered = std::time::Instant::now();
-    while !runs.join(format!("{prefix}.txt")).exists() {
+    // `<prefix>.<orchestrator pid>.txt`
+    let registered_file = || {
+        std::fs::read_dir(&runs)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .any(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                name.starts_with(&format!("{prefix}.")) && name.ends_with(".txt")
+            })
+    };
+    while !registered_file() {
         assert!(
             registered.elapsed().as_secs() < 30,
             "the run never registered"

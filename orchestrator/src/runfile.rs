@@ -1,5 +1,10 @@
-//! The run registry: `stairdog up` writes `/tmp/stairdog/runs/<prefix>.txt` so that
+//! The run registry: `stairdog up` writes `/tmp/stairdog/runs/<prefix>.<pid>.txt` so that
 //! `stairdog status` can find live runs and their domains.
+//!
+//! The orchestrator's pid is in the name so that removing a dead run's file can never remove
+//! the file of a new run with the same prefix: with one name per prefix, a reader that had just
+//! judged a crashed run's file stale could delete the file the next run wrote in its place, and
+//! that run would be invisible to `stairdog status` (seen once as a 60 s start-up wait in CI).
 
 use anyhow::{Context, Result};
 use std::path::PathBuf;
@@ -9,6 +14,11 @@ pub fn runs_dir() -> PathBuf {
     std::env::var_os("STAIRDOG_RUN_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("/tmp/stairdog/runs"))
+}
+
+/// The run file's name for the orchestrator `pid` of the run `prefix`.
+pub fn file_name(prefix: &str, pid: i32) -> String {
+    format!("{prefix}.{pid}.txt")
 }
 
 /// One registered run.
@@ -35,8 +45,8 @@ impl RunFile {
         let dir = runs_dir();
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
-        let path = dir.join(format!("{prefix}.txt"));
         let pid = std::process::id() as i32;
+        let path = dir.join(file_name(prefix, pid));
         let run = RunFile {
             path,
             prefix: prefix.into(),
@@ -108,13 +118,17 @@ impl RunFile {
 
     /// Live runs (whose orchestrator is alive); stale files are removed.
     pub fn list_live() -> Vec<RunFile> {
-        let Ok(dir) = std::fs::read_dir(runs_dir()) else {
+        RunFile::list_live_in(&runs_dir())
+    }
+
+    fn list_live_in(dir: &std::path::Path) -> Vec<RunFile> {
+        let Ok(dir) = std::fs::read_dir(dir) else {
             return Vec::new();
         };
         let mut runs = Vec::new();
         for e in dir.flatten() {
             let path = e.path();
-            // `<prefix>.tmp` is a run file being rewritten.
+            // `<prefix>.<pid>.tmp` is a run file being rewritten.
             if path.extension().is_none_or(|x| x != "txt") {
                 continue;
             }
@@ -131,5 +145,34 @@ impl RunFile {
         }
         runs.sort_by(|a, b| a.prefix.cmp(&b.prefix));
         runs
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A crashed run's file and the file of the next run with the same prefix live side by
+    /// side: listing removes the dead one and keeps the live one.
+    #[test]
+    fn a_dead_runs_file_is_removed_without_touching_the_next_run_of_its_prefix() {
+        let dir =
+            std::env::temp_dir().join(format!("stairdog-runfile-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let dead_pid = child.id() as i32;
+        child.wait().unwrap();
+        let live_pid = std::process::id() as i32;
+        for pid in [dead_pid, live_pid] {
+            let text = format!("prefix=same\npid={pid}\nservices=sim,can_driver\n");
+            std::fs::write(dir.join(file_name("same", pid)), text).unwrap();
+        }
+        let live = RunFile::list_live_in(&dir);
+        assert_eq!(live.len(), 1);
+        assert_eq!(live[0].orchestrator_pid, live_pid);
+        assert_eq!(live[0].services, ["sim", "can_driver"]);
+        assert!(!dir.join(file_name("same", dead_pid)).exists());
+        assert!(dir.join(file_name("same", live_pid)).exists());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
