@@ -231,13 +231,15 @@ fn the_blind_stair_gait_climbs_and_descends_three_steps_of_0_08_m() {
         }
     }
     let up = sets.iter().position(|f| *f == "1").expect("an up set");
-    let flat = up
-        + sets[up..]
-            .iter()
-            .position(|f| *f == "0")
-            .expect("flat after up");
+    // The 2.5 m landing: its first 0.6 m walked with the down set (stairs/decision.rs), then
+    // the flat set, then the flight down.
+    assert_eq!(
+        sets.get(up + 1..up + 3),
+        Some(&["2", "0"][..]),
+        "the landing after the climb: {sets:?}"
+    );
     assert!(
-        sets[flat..].contains(&"2"),
+        sets[up + 3..].contains(&"2"),
         "down after the landing: {sets:?}"
     );
 

@@ -188,6 +188,7 @@ impl ForceController {
             OperatorMode::Stairs => match self.stairs.decision.family() {
                 GaitFamily::Up => GaitId::StairsUp,
                 GaitFamily::Down => GaitId::StairsDown,
+                GaitFamily::Ordinary if self.stairs.decision.walks_landing() => GaitId::StairsDown,
                 GaitFamily::Ordinary => cmd.walk_gait,
             },
             OperatorMode::Passive | OperatorMode::Stand => GaitId::Stand,
@@ -729,8 +730,9 @@ impl ForceController {
         let force_world =
             (c.valid && l.force_valid && l.force_body_n.iter().all(|v| v.is_finite()))
                 .then(|| rot * Vector3::from(l.force_body_n));
-        // Going down, a force against the swing is the foot meeting its tread, not a riser.
-        if family != GaitFamily::Down
+        // Going down, a force against the swing is the foot meeting its tread, not a riser
+        // (on a landing walked with the down set it may be one: the next flight up).
+        if (family != GaitFamily::Down || self.stairs.decision.walks_landing())
             && self.stairs.check_blocked(
                 sp,
                 leg,

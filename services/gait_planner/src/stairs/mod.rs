@@ -106,6 +106,9 @@ pub struct StairsParams {
     pub step_event_m: f64,
     /// Travel with no step after which the flat set returns.
     pub flat_after_m: f64,
+    /// After a climb, the first this much of flat is walked with the down set (the landing;
+    /// `decision`), 0: the flat set at once.
+    pub landing_set_m: f64,
     /// Rise planned for before one was measured.
     pub default_rise_m: f64,
     /// Largest rise the gait plans for (caps the apex).
@@ -177,6 +180,11 @@ impl StairsParams {
         const P: &str = POSITIVE;
         check(pos(self.step_event_m), "stairs.step_event_m", P)?;
         check(pos(self.flat_after_m), "stairs.flat_after_m", P)?;
+        check(
+            self.landing_set_m.is_finite() && self.landing_set_m >= 0.0,
+            "stairs.landing_set_m",
+            "must be finite and >= 0",
+        )?;
         check(pos(self.default_rise_m), "stairs.default_rise_m", P)?;
         check(
             pos(self.max_rise_m) && self.max_rise_m >= self.default_rise_m,
@@ -347,7 +355,7 @@ impl StairsState {
         let xy = [body_world_m.x, body_world_m.y];
         if let Some(prev) = self.last_body_xy_m {
             let d = (xy[0] - prev[0]).hypot(xy[1] - prev[1]);
-            self.decision.on_travel(d, p.flat_after_m);
+            self.decision.on_travel(d, p.flat_after_m, p.landing_set_m);
         }
         self.last_body_xy_m = Some(xy);
     }
