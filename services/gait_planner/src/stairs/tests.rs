@@ -316,6 +316,11 @@ fn shipped_stairs_values_are_valid_and_bad_ones_name_the_field() {
     let mut bad = p.clone();
     bad.up.across_to = bad.up.across_from;
     assert_eq!(bad.validate().unwrap_err().field, "stairs.up.across_from");
+    for landing_m in [-0.1, f64::NAN] {
+        let mut bad = p.clone();
+        bad.landing_set_m = landing_m;
+        assert_eq!(bad.validate().unwrap_err().field, "stairs.landing_set_m");
+    }
     let mut bad = p;
     bad.blocked.until_phase = 1.0;
     assert_eq!(
