@@ -231,8 +231,8 @@ fn the_blind_stair_gait_climbs_and_descends_three_steps_of_0_08_m() {
         }
     }
     let up = sets.iter().position(|f| *f == "1").expect("an up set");
-    // The 2.5 m landing: its first 0.6 m walked with the down set (stairs/decision.rs), then
-    // the flat set, then the flight down.
+    // The 2.5 m landing: its first `landing_set_m` (1.4 m) walked with the down set
+    // (stairs/decision.rs), the rest with the flat set, then the flight down.
     assert_eq!(
         sets.get(up + 1..up + 3),
         Some(&["2", "0"][..]),
