@@ -17,7 +17,7 @@ pub fn runs_dir() -> PathBuf {
 }
 
 /// The run file's name for the orchestrator `pid` of the run `prefix`.
-pub fn file_name(prefix: &str, pid: i32) -> String {
+fn file_name(prefix: &str, pid: i32) -> String {
     format!("{prefix}.{pid}.txt")
 }
 
