@@ -118,8 +118,9 @@ fn bench_stairs_reports_every_seed_consistently() {
         for k in RUN_KEYS {
             assert!(r.get(k).is_some(), "seed {}: missing {k}", r["seed"]);
         }
-        // bench-stairs runs the stair gait: its reflex is counted.
+        // bench-stairs runs the stair gait: its reflexes are counted.
         assert!(r["blocked_swings"].as_u64().is_some(), "{r}");
+        assert!(r["lost_ground"].as_u64().is_some(), "{r}");
         let up = r["steps_up"].as_u64().unwrap();
         assert!(up <= 2 && r["steps_down"].as_u64() == Some(0));
         if r["success"].as_bool() == Some(true) {

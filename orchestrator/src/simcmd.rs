@@ -364,6 +364,7 @@ pub fn run_with(
         ("blocked_swings", pc::BLOCKED_SWINGS),
         ("late_reaches", pc::LATE_REACHES),
         ("stair_set_changes", pc::STAIR_SET_CHANGES),
+        ("lost_ground", pc::LOST_GROUND),
     ] {
         let v = planner.filter(|_| stair_gait).map(|x| x[index]);
         j.insert(key.into(), json!(v));
@@ -775,10 +776,11 @@ fn print_stairs(j: &Value, count: &dyn Fn(&str) -> String, num: FigureFmt<'_>) {
         num("mean_speed_flight_m_s", &|v| format!("{v:.3}")),
     );
     println!(
-        "  stair gait: parameter-set changes {}, blocked swings {}, late reaches {}; touchdowns early {}, late {}",
+        "  stair gait: parameter-set changes {}, blocked swings {}, late reaches {}, lost ground {}; touchdowns early {}, late {}",
         count("stair_set_changes"),
         count("blocked_swings"),
         count("late_reaches"),
+        count("lost_ground"),
         count("early_touchdowns"),
         count("late_touchdowns"),
     );

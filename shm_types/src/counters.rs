@@ -138,6 +138,9 @@ pub mod planner {
     /// Fresh stand-ups because the driver had damped the robot longer than a glitch (its hold
     /// ran out while the chain was stalled, or a safe stop).
     pub const DRIVER_DAMPED_RESTARTS: usize = 15;
+    /// Stair gait: landed stance feet found with no ground under them, which reached down again
+    /// (gait_planner stairs/lost_ground.rs).
+    pub const LOST_GROUND: usize = 16;
 }
 
 /// mpc_solver.
@@ -324,6 +327,7 @@ const PLANNER: &[CounterDef] = &[
         "driver_damped_restarts",
         Cumulative,
     ),
+    c(planner::LOST_GROUND, "lost_ground", Cumulative),
 ];
 const MPC: &[CounterDef] = &[
     c(mpc::SOLVES, "solves", Cumulative),

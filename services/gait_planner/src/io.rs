@@ -364,6 +364,9 @@ pub struct PlannerCounters {
     pub touchdown_waits: u64,
     /// Fresh stand-ups because the driver had damped the robot for longer than a glitch.
     pub driver_damped_restarts: u64,
+    /// Stair gait: landed stance feet found with no ground under them, which reached down again
+    /// (stairs/lost_ground.rs).
+    pub lost_ground: u64,
 }
 
 /// Everything one tick produces.

@@ -137,6 +137,7 @@ pub fn serve<S: Flavour>(
         stats.counters[counter::STAIR_SET_CHANGES] = c.stair_set_changes;
         stats.counters[counter::EDGES_KNOWN] = c.edges_known;
         stats.counters[counter::TOUCHDOWN_WAITS] = c.touchdown_waits;
+        stats.counters[counter::LOST_GROUND] = c.lost_ground;
         stats.counters[counter::DRIVER_DAMPED_RESTARTS] = c.driver_damped_restarts;
         stats.counters[counter::STAIR_FAMILY] = u64::from(out.gait.family as u8);
         // GaitState before JointCommand: contact_terrain reads GaitState(k) at tick k+1, and the

@@ -353,6 +353,7 @@ impl ForceController {
             let p_world = feet_world[i];
             let rt = &mut self.legs[i];
             let in_contact = contact_ok && contact.legs[i].contact;
+            let mut ground_lost = false;
             if ph.stance {
                 if stairs_mode && !rt.was_stance {
                     // A stance begun in contact (latched or not) is a landing; without, the
@@ -363,6 +364,9 @@ impl ForceController {
                     } else {
                         self.stairs.start_reach(&p.stairs, leg, p_world, tick);
                     }
+                } else if stairs_mode {
+                    let c = contact_ok.then_some(contact.legs[i].contact);
+                    ground_lost = self.stairs.watch_ground(&p.stairs, leg, c, p_world, tick);
                 }
                 rt.latched = false;
                 rt.foothold_world_m = p_world;
@@ -405,6 +409,7 @@ impl ForceController {
                 ReachNow::No
             };
             match reach[i] {
+                ReachNow::Began(..) if ground_lost => counters.lost_ground += 1,
                 ReachNow::Began(..) => counters.late_reaches += 1,
                 ReachNow::Ended { landed: true } => {
                     self.stairs

@@ -108,6 +108,24 @@ impl FootfallMemory {
         Some(StepEvent { leg, dz_m })
     }
 
+    /// `leg`'s newest footfall was not a place to stand (the foot slipped from it): it now
+    /// stands at `p_world_m`, which is no step (records it when the leg has no footfall yet).
+    pub fn replace_latest(&mut self, leg: Leg, p_world_m: Vector3<f64>) {
+        let i = leg.index();
+        let newest = (0..KEPT)
+            .filter(|&k| self.falls[i][k].is_some())
+            .max_by_key(|&k| self.falls[i][k].map_or(0, |f| f.seq));
+        self.seq += 1;
+        let slot = newest.unwrap_or(self.next[i]);
+        if newest.is_none() {
+            self.next[i] = (self.next[i] + 1) % KEPT;
+        }
+        self.falls[i][slot] = Some(Footfall {
+            p_world_m,
+            seq: self.seq,
+        });
+    }
+
     /// Every footfall kept, in no particular order.
     pub fn all(&self) -> impl Iterator<Item = &Footfall> + '_ {
         self.falls.iter().flatten().flatten()
@@ -208,6 +226,32 @@ impl FootfallMemory {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_slipped_footfall_is_replaced_where_the_foot_now_stands() {
+        let mut m = FootfallMemory::new();
+        m.record(Leg::FR, Vector3::new(0.8, -0.1, 0.13), 0.04);
+        m.record(Leg::RR, Vector3::new(0.5, -0.1, 0.01), 0.04);
+        // RR followed FR onto the nose, then slid 0.12 m down and back.
+        m.record(Leg::RR, Vector3::new(0.8, -0.1, 0.13), 0.04);
+        m.replace_latest(Leg::RR, Vector3::new(0.76, -0.1, 0.01));
+        let rr = m.latest(Leg::RR).unwrap();
+        assert_eq!(rr.p_world_m, Vector3::new(0.76, -0.1, 0.01));
+        // The nose is no longer RR's footfall, and its older one is kept.
+        assert_eq!(
+            m.footfall_near(Leg::RR, &Vector3::new(0.8, -0.1, 0.0), 0.02),
+            None
+        );
+        assert_eq!(m.all().count(), 3);
+        // Its next landing on the upper tread is a step from where it stood.
+        let e = m
+            .record(Leg::RR, Vector3::new(0.9, -0.1, 0.13), 0.04)
+            .unwrap();
+        assert!((e.dz_m - 0.12).abs() < 1e-12);
+        // A leg with no footfall yet gets one.
+        m.replace_latest(Leg::FL, Vector3::new(0.7, 0.1, 0.0));
+        assert_eq!(m.latest(Leg::FL).unwrap().p_world_m.x, 0.7);
+    }
 
     #[test]
     fn a_hind_foot_about_to_land_finds_the_height_of_the_tread_a_front_foot_found() {

@@ -7,6 +7,8 @@
 //!   expected landing at 60 % and keeps descending by `depth` ([`crate::swing`]).
 //! - [`edges`]: the stair edges the footfalls bound; [`heading`]: the trunk turned toward the
 //!   flight's axis; [`wait`]: no lift-off while a stance foot still reaches for its tread.
+//! - [`lost_ground`]: a stance foot with no ground under it (slid off a nose, or a false
+//!   touchdown) reaches down again.
 //! - [`StairsState`]: per-leg swing plans, the blocked-swing reflex and the late-touchdown
 //!   reach, used by `force_control` only in the stair modes (the walk mode never calls it).
 
@@ -14,6 +16,7 @@ pub mod decision;
 pub mod edges;
 pub mod footfall;
 pub mod heading;
+pub mod lost_ground;
 pub mod t_swing;
 pub mod wait;
 
@@ -28,6 +31,7 @@ use decision::StairDecision;
 use edges::{EdgeParams, StairEdges};
 use footfall::FootfallMemory;
 use heading::HeadingParams;
+use lost_ground::{GroundWatch, LostGroundParams};
 use t_swing::TSwing;
 use wait::{TouchdownWait, WaitParams};
 
@@ -137,6 +141,7 @@ pub struct StairsParams {
     pub edges: EdgeParams,
     pub heading: HeadingParams,
     pub wait: WaitParams,
+    pub lost_ground: LostGroundParams,
 }
 
 fn bad(field: &'static str, reason: &'static str) -> PlannerParamsValidateError {
@@ -258,7 +263,8 @@ impl StairsParams {
         )?;
         self.edges.validate()?;
         self.heading.validate()?;
-        self.wait.validate()
+        self.wait.validate()?;
+        self.lost_ground.validate()
     }
 }
 
@@ -294,6 +300,9 @@ struct StairLeg {
     reflexes: u32,
     /// A stance begun without contact: from here, reaching from this tick on.
     reach_from: Option<(Vector3<f64>, u64)>,
+    ground: GroundWatch,
+    /// The reach is one of a foot that lost its ground: its landing replaces the last one.
+    regrounding: bool,
 }
 
 /// What a stance leg's reach does this tick.
@@ -370,7 +379,11 @@ impl StairsState {
         heading_xy: [f64; 2],
         foot_radius_m: f64,
     ) {
-        if let Some(e) = self.memory.record(leg, p_world_m, p.step_event_m) {
+        let l = &mut self.legs[leg.index()];
+        l.ground.landed(p_world_m.z);
+        if std::mem::take(&mut l.regrounding) {
+            self.memory.replace_latest(leg, p_world_m);
+        } else if let Some(e) = self.memory.record(leg, p_world_m, p.step_event_m) {
             self.decision.on_step(&e);
         }
         self.edges = StairEdges::fit(
@@ -388,6 +401,28 @@ impl StairsState {
         l.replan = None;
         l.reflexes = 0;
         l.reach_from = None;
+        l.ground.reset();
+        l.regrounding = false;
+    }
+
+    /// A tick of a stance that began with a landing (`lost_ground`): true when the foot was
+    /// found with no ground under it this tick and now reaches down from `foot_world_m`, out of
+    /// the support set.
+    pub fn watch_ground(
+        &mut self,
+        p: &StairsParams,
+        leg: Leg,
+        contact: Option<bool>,
+        foot_world_m: Vector3<f64>,
+        tick: u64,
+    ) -> bool {
+        let l = &mut self.legs[leg.index()];
+        if l.reach_from.is_some() || !l.ground.step(&p.lost_ground, contact, foot_world_m.z) {
+            return false;
+        }
+        l.reach_from = Some((foot_world_m, tick));
+        l.regrounding = true;
+        true
     }
 
     /// The swing to fly for `family`. `ordinary` is the walk mode's swing (lift-off, foothold,

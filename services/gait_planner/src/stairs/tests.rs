@@ -307,6 +307,84 @@ fn a_stance_without_contact_waits_the_grace_then_reaches_down_until_it_finds_gro
 }
 
 #[test]
+fn a_foot_that_slips_off_a_nose_reaches_down_and_its_new_landing_is_no_step() {
+    let mut p = params();
+    p.lost_ground.lost_ticks = 3;
+    p.lost_ground.drop_m = 0.02;
+    let mut s = StairsState::new();
+    // Climbing: FR found a tread 0.12 m up, so the decision says up.
+    let feet = [
+        [0.4, -0.1, 0.0],
+        [0.4, 0.1, 0.0],
+        [0.0, -0.1, 0.0],
+        [0.0, 0.1, 0.0],
+    ];
+    for leg in Leg::ALL {
+        landed(&mut s, &p, feet, leg);
+    }
+    s.on_landing(
+        &p,
+        Leg::FR,
+        Vector3::new(0.66, -0.1, 0.12),
+        [1.0, 0.0],
+        0.019,
+    );
+    assert_eq!(s.decision.family(), GaitFamily::Up);
+    // FL lands on the nose, 0.12 m up (a second step up).
+    let nose = Vector3::new(0.64, 0.1, 0.12);
+    s.on_landing(&p, Leg::FL, nose, [1.0, 0.0], 0.019);
+    // It loses contact but stays put: no slip.
+    for t in 0..10 {
+        assert!(!s.watch_ground(&p, Leg::FL, Some(false), nose, t));
+    }
+    // ... and slides down: after the lost ticks with the drop it slipped, and reaches at once.
+    let slid = Vector3::new(0.62, 0.1, 0.09);
+    assert!(s.watch_ground(&p, Leg::FL, Some(false), slid, 10));
+    assert!(s.reach_pending(Leg::FL));
+    assert!(matches!(
+        s.reach_now(&p, Leg::FL, 10, 0.002, false),
+        ReachNow::Began(t, _) if t == slid
+    ));
+    assert!(!s.watch_ground(&p, Leg::FL, Some(false), slid, 11));
+    // It lands on the tread below: a 0.12 m "step down" that is no step for the decision,
+    // and the nose is no longer a footfall for the hind foot of its side to follow.
+    let below = Vector3::new(0.61, 0.1, 0.0);
+    assert_eq!(
+        s.reach_now(&p, Leg::FL, 30, 0.002, true),
+        ReachNow::Ended { landed: true }
+    );
+    s.on_landing(&p, Leg::FL, below, [1.0, 0.0], 0.019);
+    assert_eq!(s.memory.footfall_near(Leg::FL, &nose, 0.01), None);
+    assert_eq!(s.memory.latest(Leg::FL).unwrap().p_world_m, below);
+    // FR slips the same way: two front "steps down" in a row would reverse the decision.
+    let fr_slid = Vector3::new(0.64, -0.1, 0.09);
+    for t in 40..42 {
+        assert!(!s.watch_ground(&p, Leg::FR, Some(false), fr_slid, t));
+    }
+    assert!(s.watch_ground(&p, Leg::FR, Some(false), fr_slid, 42));
+    s.on_landing(
+        &p,
+        Leg::FR,
+        Vector3::new(0.63, -0.1, 0.0),
+        [1.0, 0.0],
+        0.019,
+    );
+    assert_eq!(s.decision.family(), GaitFamily::Up);
+    // Their next landings up again are steps up from where they stood.
+    s.on_landing(&p, Leg::FL, Vector3::new(0.9, 0.1, 0.12), [1.0, 0.0], 0.019);
+    assert_eq!(s.memory.expected_step_m(0.1), 0.12);
+    assert_eq!(s.decision.family(), GaitFamily::Up);
+    // With lost_ticks = 0 nothing is watched.
+    let mut q = p.clone();
+    q.lost_ground.lost_ticks = 0;
+    let mut s = StairsState::new();
+    s.on_landing(&q, Leg::FL, nose, [1.0, 0.0], 0.019);
+    for t in 0..20 {
+        assert!(!s.watch_ground(&q, Leg::FL, Some(false), slid, t));
+    }
+}
+
+#[test]
 fn shipped_stairs_values_are_valid_and_bad_ones_name_the_field() {
     let p = params();
     assert!(p.validate().is_ok());
