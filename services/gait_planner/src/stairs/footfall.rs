@@ -76,11 +76,16 @@ impl FootfallMemory {
 
     /// The newest footfall of `leg`.
     pub fn latest(&self, leg: Leg) -> Option<Footfall> {
-        self.falls[leg.index()]
-            .iter()
-            .flatten()
-            .max_by_key(|f| f.seq)
-            .copied()
+        self.newest_slot(leg.index())
+            .and_then(|k| self.falls[leg.index()][k])
+    }
+
+    /// The ring slot of leg `i`'s newest footfall.
+    fn newest_slot(&self, i: usize) -> Option<usize> {
+        (0..KEPT)
+            .filter_map(|k| self.falls[i][k].map(|f| (k, f.seq)))
+            .max_by_key(|&(_, seq)| seq)
+            .map(|(k, _)| k)
     }
 
     /// Records a landing of `leg` at `p_world_m` (odometry); returns the step event when it
@@ -112,9 +117,7 @@ impl FootfallMemory {
     /// stands at `p_world_m`, which is no step (records it when the leg has no footfall yet).
     pub fn replace_latest(&mut self, leg: Leg, p_world_m: Vector3<f64>) {
         let i = leg.index();
-        let newest = (0..KEPT)
-            .filter(|&k| self.falls[i][k].is_some())
-            .max_by_key(|&k| self.falls[i][k].map_or(0, |f| f.seq));
+        let newest = self.newest_slot(i);
         self.seq += 1;
         let slot = newest.unwrap_or(self.next[i]);
         if newest.is_none() {

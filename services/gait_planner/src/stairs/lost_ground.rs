@@ -25,14 +25,15 @@
 
 use serde::Deserialize;
 
+use super::{NON_NEGATIVE, check, nonneg};
 use crate::params::PlannerParamsValidateError;
 
 /// `[stairs.lost_ground]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LostGroundParams {
-    /// Ticks in a row without contact in a landed stance after which the foot has slipped
-    /// (0: never).
+    /// Ticks in a row without contact in a landed stance after which the foot has lost its
+    /// ground (0: never).
     pub lost_ticks: u32,
     /// ... while the foot is at least this far below its landing.
     pub drop_m: f64,
@@ -40,19 +41,16 @@ pub struct LostGroundParams {
 
 impl LostGroundParams {
     pub fn validate(&self) -> Result<(), PlannerParamsValidateError> {
-        if self.lost_ticks > 50 {
-            return Err(PlannerParamsValidateError {
-                field: "stairs.lost_ground.lost_ticks",
-                reason: "must be <= 50 (0.1 s; 0 = off)",
-            });
-        }
-        if !(self.drop_m.is_finite() && self.drop_m >= 0.0) {
-            return Err(PlannerParamsValidateError {
-                field: "stairs.lost_ground.drop_m",
-                reason: "must be finite and >= 0",
-            });
-        }
-        Ok(())
+        check(
+            self.lost_ticks <= 50,
+            "stairs.lost_ground.lost_ticks",
+            "must be <= 50 (0.1 s; 0 = off)",
+        )?;
+        check(
+            nonneg(self.drop_m),
+            "stairs.lost_ground.drop_m",
+            NON_NEGATIVE,
+        )
     }
 }
 
@@ -81,7 +79,7 @@ impl GroundWatch {
 
     /// One tick of a stance, the foot at height `foot_z_m`. `contact`: the estimate, `None`
     /// when it is not valid this tick (which neither counts nor clears). True on the tick the
-    /// foot counts as slipped.
+    /// foot counts as having lost its ground.
     pub fn step(&mut self, p: &LostGroundParams, contact: Option<bool>, foot_z_m: f64) -> bool {
         let Some(landed_z_m) = self.landed_z_m else {
             return false;

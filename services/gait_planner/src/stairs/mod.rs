@@ -186,9 +186,9 @@ impl StairsParams {
         check(pos(self.step_event_m), "stairs.step_event_m", P)?;
         check(pos(self.flat_after_m), "stairs.flat_after_m", P)?;
         check(
-            self.landing_set_m.is_finite() && self.landing_set_m >= 0.0,
+            nonneg(self.landing_set_m),
             "stairs.landing_set_m",
-            "must be finite and >= 0",
+            NON_NEGATIVE,
         )?;
         check(pos(self.default_rise_m), "stairs.default_rise_m", P)?;
         check(
@@ -257,9 +257,9 @@ impl StairsParams {
             "must be in (0, 1)",
         )?;
         check(
-            b.backoff_m.is_finite() && b.backoff_m >= 0.0,
+            nonneg(b.backoff_m),
             "stairs.blocked.backoff_m",
-            "must be finite and >= 0",
+            NON_NEGATIVE,
         )?;
         self.edges.validate()?;
         self.heading.validate()?;
