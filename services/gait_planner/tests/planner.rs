@@ -692,3 +692,43 @@ fn a_robot_the_driver_damped_stands_up_afresh_instead_of_resuming_force_control(
     assert_eq!(out.command.mode, ControlMode::ForceControl);
     assert_eq!(out.counters.driver_damped_restarts, 0);
 }
+
+/// The last MPC request's lateral (index 10) and yaw-rate (index 8) references after walking
+/// `ticks` in `mode` at 0.3 m/s with the trunk pushed to `y_m` after the first 100 ticks.
+fn lane_refs(mode: OperatorMode, p: PlannerParams, y_m: f64, ticks: usize) -> (f64, f64) {
+    let (mut g, q, mut tick) = into_force_control(mode, p);
+    let mut last = None;
+    for k in 0..ticks {
+        let mut inp = input(tick, q, mode);
+        inp.command.vx_body_m_s = 0.3;
+        if k >= 100 {
+            inp.body.position_world_m[1] = y_m;
+        }
+        if let Some(r) = g.step(&inp).mpc_request() {
+            last = Some((r.x_ref[0][10], r.x_ref[0][8]));
+        }
+        tick += 1;
+    }
+    last.expect("MPC requests")
+}
+
+#[test]
+fn in_the_stairs_mode_a_trunk_pushed_off_its_lane_is_steered_back() {
+    let mut p = params();
+    p.stairs.lane.gain_per_s = 0.5;
+    p.stairs.lane.max_speed_m_s = 0.05;
+    // 4 cm left of the lane it was walking on: 0.02 m/s to the right.
+    let (vy, wz) = lane_refs(OperatorMode::Stairs, p.clone(), 0.04, 200);
+    assert!((vy + 0.02).abs() < 1e-9, "vy_ref {vy}");
+    assert!(wz.abs() < 1e-9, "no yaw error: {wz}");
+    // 0.3 m off: clamped.
+    let (vy, _) = lane_refs(OperatorMode::Stairs, p.clone(), -0.3, 200);
+    assert!((vy - 0.05).abs() < 1e-9, "vy_ref {vy}");
+    // The walk mode has no lane.
+    let (vy, _) = lane_refs(OperatorMode::Walk, p.clone(), 0.04, 200);
+    assert_eq!(vy, 0.0);
+    // Off (gain 0): nothing either.
+    p.stairs.lane.gain_per_s = 0.0;
+    let (vy, _) = lane_refs(OperatorMode::Stairs, p, 0.04, 200);
+    assert_eq!(vy, 0.0);
+}

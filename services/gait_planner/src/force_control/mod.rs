@@ -17,6 +17,7 @@ use crate::io::{
 use crate::kinematics::{BodyKinematics, Command, LegKinematics, wrap_angle, yaw_rotation};
 use crate::leg_model::{LegMassModel, friction_compensation_nm, jacobian_rate_times_dq};
 use crate::params::PlannerParams;
+use crate::stairs::lane::LaneSteer;
 use crate::stairs::{ReachNow, StairsState, heading};
 use crate::swing::SwingTrajectory;
 use mpc::mpc_lever_arms;
@@ -277,18 +278,43 @@ impl ForceController {
                 .map(|f| (f.along, f.across))
         };
         let flight_slopes = slopes(p.stairs.slope_min_span_m);
-        let flight_cmd;
-        let cmd = if on_flight {
-            let hp = &p.stairs.heading;
-            let align_rad_s = slopes(hp.min_span_m).map_or(0.0, |(along, across)| {
+        let hp = &p.stairs.heading;
+        let align_rad_s = if on_flight {
+            slopes(hp.min_span_m).map_or(0.0, |(along, across)| {
                 heading::align_yaw_rate_rad_s(hp, along, across)
-            });
-            flight_cmd = Command {
-                v_yaw_frame_m_s: cmd.v_yaw_frame_m_s * p.stairs.speed_scale[set],
-                yaw_rate_rad_s: cmd.yaw_rate_rad_s + align_rad_s,
+            })
+        } else {
+            0.0
+        };
+        // In the stairs mode the trunk keeps to its lane (stairs/lane.rs) while it walks.
+        let lane = if stairs_mode && self.gait != GaitId::Stand {
+            let steering = cmd.v_yaw_frame_m_s.y != 0.0 || cmd.yaw_rate_rad_s != 0.0;
+            self.stairs.lane.steer(
+                &p.stairs.lane,
+                [body.p_world_m.x, body.p_world_m.y],
+                yaw,
+                self.desired_yaw_rad,
+                steering,
+                align_rad_s * p.timing.tick_s,
+            )
+        } else {
+            self.stairs.lane.reset();
+            LaneSteer::default()
+        };
+        let stairs_cmd;
+        let cmd = if stairs_mode {
+            let scale = if on_flight {
+                p.stairs.speed_scale[set]
+            } else {
+                1.0
+            };
+            let [vx, vy] = lane.v_yaw_frame_m_s;
+            stairs_cmd = Command {
+                v_yaw_frame_m_s: cmd.v_yaw_frame_m_s * scale + Vector3::new(vx, vy, 0.0),
+                yaw_rate_rad_s: cmd.yaw_rate_rad_s + align_rad_s + lane.yaw_rate_rad_s,
                 ..*cmd
             };
-            &flight_cmd
+            &stairs_cmd
         } else {
             cmd
         };

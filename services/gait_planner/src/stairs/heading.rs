@@ -5,6 +5,12 @@
 //! flight's side, start yaw 3.8-4.7 deg). The plane the footfalls span on a flight
 //! ([`super::footfall::FootfallMemory::flight_slopes`]) rises along the stairs' axis: its
 //! gradient, seen in the heading frame, is the heading error.
+//!
+//! Ships off (`gain_per_s` 0): scored against ground truth on 0.12 m flights, the gradient's
+//! direction was off by 0.13 rad (median; 90th percentile 0.42) while start yaws are within
+//! 0.09 rad. A trot's left and right feet sample the treads at different places, and the
+//! staircase's sawtooth about the plane tilts the fit sideways. `lane.rs` holds the heading and
+//! the line instead; when this is on, the lane turns with it.
 
 use serde::Deserialize;
 

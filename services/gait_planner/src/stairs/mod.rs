@@ -7,6 +7,7 @@
 //!   expected landing at 60 % and keeps descending by `depth` ([`crate::swing`]).
 //! - [`edges`]: the stair edges the footfalls bound; [`heading`]: the trunk turned toward the
 //!   flight's axis; [`wait`]: no lift-off while a stance foot still reaches for its tread.
+//! - [`lane`]: the trunk kept on the line it was steered along (odometry), against drift.
 //! - [`lost_ground`]: a stance foot with no ground under it (slid off a nose, or a false
 //!   touchdown) reaches down again.
 //! - [`StairsState`]: per-leg swing plans, the blocked-swing reflex and the late-touchdown
@@ -16,6 +17,7 @@ pub mod decision;
 pub mod edges;
 pub mod footfall;
 pub mod heading;
+pub mod lane;
 pub mod lost_ground;
 pub mod t_swing;
 pub mod wait;
@@ -31,6 +33,7 @@ use decision::StairDecision;
 use edges::{EdgeParams, StairEdges};
 use footfall::FootfallMemory;
 use heading::HeadingParams;
+use lane::{Lane, LaneParams};
 use lost_ground::{GroundWatch, LostGroundParams};
 use t_swing::TSwing;
 use wait::{TouchdownWait, WaitParams};
@@ -142,6 +145,7 @@ pub struct StairsParams {
     pub heading: HeadingParams,
     pub wait: WaitParams,
     pub lost_ground: LostGroundParams,
+    pub lane: LaneParams,
 }
 
 fn bad(field: &'static str, reason: &'static str) -> PlannerParamsValidateError {
@@ -264,7 +268,8 @@ impl StairsParams {
         self.edges.validate()?;
         self.heading.validate()?;
         self.wait.validate()?;
-        self.lost_ground.validate()
+        self.lost_ground.validate()?;
+        self.lane.validate()
     }
 }
 
@@ -343,6 +348,7 @@ pub(crate) struct StairsState {
     pub decision: StairDecision,
     pub edges: StairEdges,
     pub wait: TouchdownWait,
+    pub lane: Lane,
     legs: [StairLeg; NUM_LEGS],
     last_body_xy_m: Option<[f64; 2]>,
 }
@@ -354,6 +360,7 @@ impl StairsState {
             decision: StairDecision::new(),
             edges: StairEdges::none(),
             wait: TouchdownWait::default(),
+            lane: Lane::default(),
             legs: [StairLeg::default(); NUM_LEGS],
             last_body_xy_m: None,
         }
