@@ -1,19 +1,19 @@
 //! In the stairs mode the trunk keeps to a lane: the line through where the operator last
 //! steered it (or where the mode began), along the heading it had then. A blind robot cannot
 //! see the flight's sides, and the footfalls do not tell its axis well enough to steer by
-//! (the plane fitted over them, `heading`, points 0.2 rad off on a 0.12 m flight: ground truth
-//! over 30 seeds, sd of a fit's heading error 0.18-0.30 rad per seed), but the odometry knows
+//! (the plane fitted over them, `heading`, points 0.13 rad off, median, on 0.12 m flights:
+//! ground truth over 60 seeds, 90th percentile 0.42 rad), but the odometry knows
 //! how far the trunk has moved sideways (within 5 cm over a 17 s run in simulation). Slips,
 //! nose strikes and yaw upsets push the trunk sideways or turn it; unheld, the drift took runs
 //! off the side of a 1.5 m wide flight. So the trunk is steered back onto the lane (a lateral
 //! speed) and back to the lane's heading (a yaw rate), both clamped. The operator steering
 //! (a lateral speed or a yaw rate commanded) moves the lane with the trunk.
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
 
 use super::{NON_NEGATIVE, check, nonneg};
-use crate::kinematics::wrap_angle;
+use crate::kinematics::{wrap_angle, yaw_rotation};
 use crate::params::PlannerParamsValidateError;
 
 /// `[stairs.lane]` of the planner config.
@@ -101,13 +101,10 @@ impl Lane {
         let v_lat = (-p.gain_per_s * offset_m).clamp(-p.max_speed_m_s, p.max_speed_m_s);
         // The lateral speed along the lane's left, seen in the trunk's yaw frame.
         let v_world = v_lat * left(heading);
-        let (c, s) = (yaw_rad.cos(), yaw_rad.sin());
+        let v = yaw_rotation(yaw_rad).transpose() * Vector3::new(v_world.x, v_world.y, 0.0);
         let yaw_err = wrap_angle(heading - desired_yaw_rad);
         LaneSteer {
-            v_yaw_frame_m_s: [
-                c * v_world.x + s * v_world.y,
-                -s * v_world.x + c * v_world.y,
-            ],
+            v_yaw_frame_m_s: [v.x, v.y],
             yaw_rate_rad_s: (p.yaw_gain_per_s * yaw_err)
                 .clamp(-p.max_yaw_rate_rad_s, p.max_yaw_rate_rad_s),
             offset_m,
