@@ -258,18 +258,18 @@ fn a_restarted_service_keeps_its_earlier_counts_in_the_summary() {
         Some(1),
         "{v}"
     );
-    // The planner (never restarted) asked every 15 ticks from the trot start (~2.3 s): ~190
-    // requests, of which the new instance (from ~4 s) can have answered ~135. The run's count
-    // must cover nearly all of them: the solves between the killed instance's last heartbeat
-    // (10 Hz, wall clock) and its death are lost, up to 100 ms of lockstep, i.e. ~250 ticks or
-    // 17 requests at the fastest pace seen (~2500 ticks/s; a clean-clone CI run lost 18 of 200
-    // while the planner had 199 answers), plus the restart's. 25 still tells the whole run
-    // (~190-200) from the newest instance alone (~135).
+    // The planner (never restarted) asked every 15 ticks from the trot start (~2.3 s): ~190-200
+    // requests. The newest instance alone cannot have answered those before the kill (at 4 s of
+    // sim time or later): at least 1.7 s / 30 ms = 56 of them. The run's count must cover nearly
+    // all: only the solves between the killed instance's last heartbeat (10 Hz, wall clock) and
+    // its death are lost, up to 100 ms of wall time, which the lockstep's pace turns into a
+    // varying number of requests (clean-clone CI runs lost 18 and 26 of 200, with the
+    // restart's). 40 lies between the two: the whole run passes, the newest instance fails.
     let solves = v["mpc_solves"].as_u64().unwrap();
     let requests = v["mpc_requests"].as_u64().unwrap();
     assert!(requests >= 170, "{v}");
     assert!(
-        solves + 25 >= requests,
+        solves + 40 >= requests,
         "solves {solves} of {requests} requests: {v}"
     );
     assert_eq!(v["fell"], Value::Bool(false), "{v}");
